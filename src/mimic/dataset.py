@@ -1,0 +1,237 @@
+"""A demonstration dataset on disk: ``dataset.json`` (metadata) + ``steps.parquet`` (features).
+
+Layout of a dataset folder ``DIR``::
+
+    DIR/dataset.json    format, schema_version, dataset_id, mimic_version, created, config,
+                        features, rate_hz, demos: [ {id, source, start_time, release_time,
+                        target, status, reason, split, n_steps, origin, ...}, ... ]
+    DIR/steps.parquet   one row per step of every kept demonstration: demo, step, then the
+                        features in mimic.features.FEATURES order
+    DIR/figures/        optional per-demonstration figures
+
+Writing is atomic: the whole folder is built under a temporary name and renamed into place, and an
+existing dataset is never overwritten unless asked.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mimic import __version__
+from mimic.errors import DatasetError
+from mimic.features import FEATURES, RATE_HZ
+
+FORMAT = "mimic-dataset"
+SCHEMA_VERSION = 1
+
+
+@dataclass
+class DemoInfo:
+    """Metadata of one demonstration found in a recording (kept or rejected).
+
+    ``start_time`` and ``release_time`` are on the recording's clock (seconds); ``target`` and
+    ``origin`` (effector position at motion start) are in the recording's world frame, metres.
+    ``split`` is "train" or "val" for kept demos and None for rejected ones.
+    """
+
+    id: str
+    source: str
+    status: str = "ok"  # "ok" or "rejected"
+    reason: str = ""
+    start_time: float | None = None
+    release_time: float | None = None
+    target: list[float] | None = None
+    origin: list[float] | None = None
+    split: str | None = None
+    n_steps: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+@dataclass
+class Dataset:
+    """A loaded dataset: metadata, demonstrations and their per-step features."""
+
+    path: Path
+    meta: dict[str, Any]
+    demos: list[DemoInfo]
+    _sequences: dict[str, np.ndarray]
+
+    @property
+    def dataset_id(self) -> str:
+        return str(self.meta["dataset_id"])
+
+    def kept(self, split: str = "all") -> list[DemoInfo]:
+        """Kept demonstrations of ``split`` ("train", "val" or "all"), in dataset order."""
+        if split not in ("train", "val", "all"):
+            raise ValueError(f"split must be train, val or all, not {split!r}")
+        return [d for d in self.demos if d.ok and (split == "all" or d.split == split)]
+
+    def sequence(self, demo_id: str) -> np.ndarray:
+        """Features [T, 12] of one kept demonstration, columns in FEATURES order."""
+        try:
+            return self._sequences[demo_id]
+        except KeyError:
+            raise DatasetError(f"{self.path}: no kept demonstration {demo_id!r}") from None
+
+    def sequences(self, split: str = "all") -> list[np.ndarray]:
+        """Feature arrays [T_i, 12] of the kept demonstrations of ``split``."""
+        return [self._sequences[d.id] for d in self.kept(split)]
+
+
+def dataset_hash(sequences: dict[str, np.ndarray], config: dict[str, Any]) -> str:
+    """A short content hash of the features and the config: equal data gives an equal id."""
+    h = hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode())
+    for key in sorted(sequences):
+        h.update(key.encode())
+        h.update(np.ascontiguousarray(sequences[key], dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def write_dataset(
+    path: str | os.PathLike[str],
+    demos: list[DemoInfo],
+    sequences: dict[str, np.ndarray],
+    config: dict[str, Any],
+    *,
+    overwrite: bool = False,
+    extra_files: dict[str, Path] | None = None,
+) -> Dataset:
+    """Write a dataset folder atomically and return it loaded.
+
+    ``sequences`` maps the id of every kept demo to its [T, 12] feature array. ``extra_files``
+    maps relative names (e.g. "figures") to files or folders moved into the dataset as it is
+    built. Raises DatasetError if ``path`` exists and ``overwrite`` is False.
+    """
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise DatasetError(f"{path}: already exists (use --overwrite to replace it)")
+    kept = {d.id for d in demos if d.ok}
+    if kept != set(sequences):
+        raise DatasetError(f"{path}: kept demos and feature sequences do not match")
+    for key, seq in sequences.items():
+        if seq.ndim != 2 or seq.shape[1] != len(FEATURES):
+            raise DatasetError(f"{path}: demo {key} has shape {seq.shape}, expected [T, 12]")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
+    try:
+        frames = []
+        for d in demos:
+            if d.ok:
+                seq = sequences[d.id]
+                d.n_steps = len(seq)
+                df = pd.DataFrame(seq, columns=list(FEATURES))
+                df.insert(0, "step", np.arange(len(seq), dtype=np.int64))
+                df.insert(0, "demo", d.id)
+                frames.append(df)
+        cols = ["demo", "step", *FEATURES]
+        steps = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)
+        steps.to_parquet(tmp / "steps.parquet", index=False)
+        meta = {
+            "format": FORMAT,
+            "schema_version": SCHEMA_VERSION,
+            "dataset_id": dataset_hash(sequences, config),
+            "mimic_version": __version__,
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "rate_hz": RATE_HZ,
+            "features": list(FEATURES),
+            "config": config,
+            "demos": [_demo_to_json(d) for d in demos],
+        }
+        (tmp / "dataset.json").write_text(json.dumps(_clean(meta), indent=2) + "\n")
+        for name, src in (extra_files or {}).items():
+            shutil.move(str(src), str(tmp / name))
+        if path.exists():
+            old = path.with_name(f".{path.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(path, old)
+            os.replace(tmp, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return load_dataset(path)
+
+
+def load_dataset(path: str | os.PathLike[str]) -> Dataset:
+    """Load a dataset folder written by ``write_dataset`` (or ``mimic preprocess``)."""
+    path = Path(path)
+    meta_file = path / "dataset.json"
+    steps_file = path / "steps.parquet"
+    if not meta_file.is_file():
+        raise DatasetError(f"{path}: not a mimic dataset (no dataset.json)")
+    try:
+        meta = json.loads(meta_file.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{meta_file}: unreadable ({exc})") from None
+    if meta.get("format") != FORMAT:
+        raise DatasetError(f"{meta_file}: not a mimic dataset (format {meta.get('format')!r})")
+    if list(meta.get("features", [])) != list(FEATURES):
+        raise DatasetError(f"{meta_file}: feature columns {meta.get('features')} differ")
+    if not steps_file.is_file():
+        raise DatasetError(f"{path}: steps.parquet is missing")
+    try:
+        steps = pd.read_parquet(steps_file)
+    except Exception as exc:  # pyarrow raises several types for corrupt files
+        raise DatasetError(f"{steps_file}: unreadable ({exc})") from None
+    demos = [_demo_from_json(d) for d in meta["demos"]]
+    values = steps[list(FEATURES)].to_numpy(dtype=np.float64)
+    sequences: dict[str, np.ndarray] = {}
+    ids = steps["demo"].to_numpy()
+    if len(ids):
+        change = np.flatnonzero(ids[1:] != ids[:-1]) + 1
+        bounds = np.concatenate([[0], change, [len(ids)]])
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            sequences[str(ids[a])] = values[a:b]
+    missing = [d.id for d in demos if d.ok and d.id not in sequences]
+    if missing:
+        raise DatasetError(f"{path}: steps.parquet lacks kept demos {missing[:5]}")
+    return Dataset(path=path, meta=meta, demos=demos, _sequences=sequences)
+
+
+def _demo_to_json(d: DemoInfo) -> dict[str, Any]:
+    out = asdict(d)
+    extra = out.pop("extra")
+    out.update(extra)
+    return out
+
+
+_DEMO_FIELDS = {f for f in DemoInfo.__dataclass_fields__ if f != "extra"}
+
+
+def _demo_from_json(obj: dict[str, Any]) -> DemoInfo:
+    known = {k: v for k, v in obj.items() if k in _DEMO_FIELDS}
+    extra = {k: v for k, v in obj.items() if k not in _DEMO_FIELDS}
+    return DemoInfo(**known, extra=extra)
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe copy: NumPy scalars to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if np.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj

@@ -1,0 +1,43 @@
+"""Exceptions that carry the file, demo and reason, so the CLI can print one clear line."""
+
+from __future__ import annotations
+
+
+class MimicError(Exception):
+    """Base class of every error mimic reports to a user (the CLI prints it without a traceback)."""
+
+
+class RecordingError(MimicError):
+    """A recording file cannot be read: missing, corrupt, empty, or without the requested body."""
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+
+class ConfigError(MimicError):
+    """A configuration file is invalid (unknown key, wrong type, bad value)."""
+
+
+class DemoRejected(MimicError):
+    """One demonstration of a session cannot be used; the rest of the session goes on."""
+
+    def __init__(self, demo: object, reason: str, source: object = "") -> None:
+        self.demo = demo
+        self.reason = reason
+        self.source = str(source)
+        where = f"{self.source}: " if self.source else ""
+        super().__init__(f"{where}demo {demo}: {reason}")
+
+
+class DatasetError(MimicError):
+    """A dataset folder is missing, incomplete or inconsistent."""
+
+
+class CheckpointError(MimicError):
+    """A policy checkpoint is missing, corrupt or not a mimic checkpoint."""
+
+
+class PlanningError(MimicError):
+    """A Cartesian plan cannot be turned into a safe robot trajectory; says which waypoint and why."""

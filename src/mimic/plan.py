@@ -1,0 +1,101 @@
+"""A Cartesian motion plan: the policy's output and the robot planner's input.
+
+A plan is relative to the motion start (position of the tool at step 0 is the origin), in the
+axes of the recording's world frame, sampled at 100 Hz. CSV layout (one row per waypoint)::
+
+    time,x,y,z,qx,qy,qz,qw,release,tx,ty,tz
+
+``release`` is the policy's release probability (or the demo's 0/1 signal); ``tx, ty, tz`` is the
+commanded target relative to the start (repeated on every row; empty when unknown).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mimic.errors import MimicError
+from mimic.features import DT, G, POS, QUAT, TARGET
+from mimic.io_utils import atomic_path
+
+PLAN_COLUMNS = ("time", "x", "y", "z", "qx", "qy", "qz", "qw", "release", "tx", "ty", "tz")
+
+
+@dataclass
+class CartesianPlan:
+    """Waypoints of a tool path relative to the motion start, with the release signal."""
+
+    times: np.ndarray  # [N] seconds from motion start
+    positions: np.ndarray  # [N, 3] metres relative to the start
+    orientations: np.ndarray  # [N, 4] quaternions x, y, z, w
+    release: np.ndarray  # [N] release probability in [0, 1]
+    target: np.ndarray | None = None  # [3] relative to the start, or None
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    def release_index(self, threshold: float = 0.5) -> int | None:
+        """First waypoint whose release output reaches ``threshold``; None if it never does."""
+        hit = np.flatnonzero(self.release >= threshold)
+        return int(hit[0]) if len(hit) else None
+
+
+def plan_from_features(features: np.ndarray, has_time: bool = True) -> CartesianPlan:
+    """Turn a feature sequence [T, 12] (or [T, 11] without time signal) into a plan."""
+    f = np.asarray(features, dtype=np.float64)
+    if not has_time:
+        f = np.concatenate([np.zeros((len(f), 1)), f], axis=1)
+    times = np.arange(len(f)) * DT
+    return CartesianPlan(
+        times=times,
+        positions=f[:, POS].copy(),
+        orientations=f[:, QUAT].copy(),
+        release=f[:, G].copy(),
+        target=f[0, TARGET].copy(),
+    )
+
+
+def write_plan_csv(plan: CartesianPlan, path: str | os.PathLike[str]) -> None:
+    """Write a plan as CSV (atomically)."""
+    n = len(plan)
+    target = np.full((n, 3), np.nan) if plan.target is None else np.tile(plan.target, (n, 1))
+    data = np.column_stack(
+        [plan.times, plan.positions, plan.orientations, plan.release, target]
+    )
+    df = pd.DataFrame(data, columns=list(PLAN_COLUMNS))
+    with atomic_path(path) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.9g")
+
+
+def read_plan_csv(path: str | os.PathLike[str]) -> CartesianPlan:
+    """Read a plan CSV written by ``write_plan_csv`` (or ``mimic rollout``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise MimicError(f"{path}: no such plan file")
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:
+        raise MimicError(f"{path}: not a readable CSV ({exc})") from None
+    missing = [c for c in PLAN_COLUMNS[:9] if c not in df.columns]
+    if missing:
+        raise MimicError(f"{path}: not a mimic plan (missing columns {missing})")
+    if len(df) < 2:
+        raise MimicError(f"{path}: a plan needs at least two waypoints")
+    arr = df[list(PLAN_COLUMNS[:9])].to_numpy(dtype=np.float64)
+    if not np.isfinite(arr).all():
+        raise MimicError(f"{path}: plan contains NaN or infinite values")
+    target = None
+    if all(c in df.columns for c in ("tx", "ty", "tz")):
+        t = df[["tx", "ty", "tz"]].to_numpy(dtype=np.float64)[0]
+        target = t if np.isfinite(t).all() else None
+    return CartesianPlan(
+        times=arr[:, 0],
+        positions=arr[:, 1:4],
+        orientations=arr[:, 4:8],
+        release=arr[:, 8],
+        target=target,
+    )
