@@ -59,3 +59,23 @@ def test_plan_csv_round_trip(tmp_path) -> None:
     np.testing.assert_allclose(back.positions, f[:, 1:4], rtol=1e-8)
     np.testing.assert_allclose(back.target, f[0, 9:12], rtol=1e-8)
     assert back.release_index(0.5) == plan.release_index(0.5)
+
+
+def test_strict_config_rejects_unknown_keys(tmp_path) -> None:
+    from mimic.config import StrictModel, load_toml_model
+    from mimic.errors import ConfigError
+
+    class Section(StrictModel):
+        rate_hz: float = 100.0
+
+    class Top(StrictModel):
+        resample: Section = Section()
+
+    assert load_toml_model(None, Top).resample.rate_hz == 100.0
+    good = tmp_path / "good.toml"
+    good.write_text("[resample]\nrate_hz = 50\n")
+    assert load_toml_model(good, Top).resample.rate_hz == 50.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[resample]\nrate_hx = 50\n")
+    with pytest.raises(ConfigError, match="resample.rate_hx"):
+        load_toml_model(bad, Top)
