@@ -1,0 +1,114 @@
+"""Session configuration of the pre-processing stage (paper Section 5.2), loaded from TOML.
+
+Every key is optional; the defaults fit what ``mimic simulate`` writes (see the README section
+"Pre-processing" for the meaning of every key). Unknown keys are an error.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from mimic.config import StrictModel, load_toml_model
+
+Pair = tuple[float, float]
+
+
+class BodiesConfig(StrictModel):
+    """Which recorded bodies play which role: bag topics, or rigid-body names of a Motive CSV.
+
+    A name that is not in a file is also looked up by its segments (``/mocap_node/Bottle/Odom``
+    finds the Motive rigid body ``Bottle``), so one config serves a bag and its CSV export.
+    """
+
+    effector: str = "/mocap_node/TrashPickup/Odom"
+    object: str = "/mocap_node/Bottle/Odom"
+    net: str = "/mocap_node/CatchNet/Odom"
+    #: Convert a Y-up Motive export (Motive's default axes) to z up; bags are z up already.
+    z_up: bool = False
+
+
+class ResampleConfig(StrictModel):
+    """Eq. 8: every body onto one common time grid."""
+
+    rate_hz: float = Field(100.0, gt=0)
+    #: "linear": linear position + SLERP orientation between the bracketing samples;
+    #: "ffill": the paper's forward fill (last sample held).
+    method: Literal["linear", "ffill"] = "linear"
+    #: Gaps in tracking longer than this are never bridged: the grid points in them are NaN.
+    max_gap_s: float = Field(0.1, gt=0)
+
+
+class SplitConfig(StrictModel):
+    """Eq. 9: a demonstration starts after the effector has rested in the datum box."""
+
+    datum_xy: Pair = (0.94, 0.32)
+    tolerance_xy: Pair = (0.05, 0.05)
+    dwell_s: float = Field(1.0, gt=0)
+
+    @field_validator("tolerance_xy")
+    @classmethod
+    def _positive(cls, v: Pair) -> Pair:
+        if min(v) <= 0:
+            raise ValueError("tolerance half-widths must be positive")
+        return v
+
+
+class EventsConfig(StrictModel):
+    """Eq. 10-15: smoothing, derivatives and the thresholds of the events, in physical units."""
+
+    throw_axis: Literal["x", "-x", "y", "-y"] = "-x"
+    #: Width of the centred rolling mean applied before differentiating (s).
+    smooth_s: float = Field(0.05, ge=0)
+    #: Half-width of the windowed derivative estimator of Eq. 11 (s).
+    derivative_s: float = Field(0.03, gt=0)
+    #: Eq. 12: motion starts when the effector speed first exceeds this (m/s) ...
+    motion_speed: float = Field(0.25, gt=0)
+    #: ... traced back to where the speed was last below this (m/s).
+    rest_speed: float = Field(0.05, gt=0)
+    #: Eq. 13: release when the second derivative of the effector-object distance exceeds this
+    #: (m/s^2) while the distance has grown by at least ``release_distance`` (m) ...
+    release_accel: float = Field(8.0, gt=0)
+    release_distance: float = Field(0.03, gt=0)
+    #: ... and the time is refined to the onset of the distance growth (hinge fit on raw data).
+    refine_release: bool = True
+    #: Eq. 14: free fall while the object's acceleration stays within this of (0, 0, -g) (m/s^2).
+    freefall_accel_tol: float = Field(7.0, gt=0)
+    #: Samples this long after release are skipped (the hand still touches the object, s).
+    freefall_skip_s: float = Field(0.03, ge=0)
+    #: A free-fall segment shorter than this is no segment (s).
+    min_freefall_s: float = Field(0.12, gt=0)
+    gravity: float = Field(9.81, gt=0)
+    #: A demonstration must have its release within this long after motion start (s).
+    max_throw_s: float = Field(3.0, gt=0)
+
+
+class TargetConfig(StrictModel):
+    """Fig. 4: the target is where the fitted flight crosses the plane z = plane_z."""
+
+    plane_z: float = 0.0
+    #: "drag": fit the quadratic-drag flight (initial state + drag coefficient) and integrate it
+    #: to the plane; "parabola": the paper's x, y linear + z quadratic fit.
+    method: Literal["drag", "parabola"] = "drag"
+    #: Drag coefficient k (1/m) in a = -g z - k |v| v; None: estimated per recording (median of
+    #: the per-demonstration fits, then every demonstration refitted with it).
+    drag_coefficient: float | None = Field(None, ge=0)
+    #: Longest extrapolation from the end of the free-fall segment to the plane (s).
+    max_extrapolation_s: float = Field(3.0, gt=0)
+
+
+class SessionConfig(StrictModel):
+    """All the settings of ``mimic preprocess``; stored as ``config`` in dataset.json."""
+
+    bodies: BodiesConfig = BodiesConfig()
+    resample: ResampleConfig = ResampleConfig()
+    split: SplitConfig = SplitConfig()
+    events: EventsConfig = EventsConfig()
+    target: TargetConfig = TargetConfig()
+
+
+def load_session_config(path: str | os.PathLike[str] | None) -> SessionConfig:
+    """Read a session TOML file (None: the defaults); ConfigError names the file and key."""
+    return load_toml_model(path, SessionConfig)

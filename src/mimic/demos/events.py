@@ -1,0 +1,202 @@
+"""Step 4 (paper Eq. 12-15): the events of one demonstration, with thresholds in physical units.
+
+* motion start (Eq. 12): the effector speed first exceeds ``motion_speed`` after the rest, traced
+  back to the last sample whose speed was at most ``rest_speed``;
+* release (Eq. 13): while the object is in the hand its distance to the effector is constant;
+  after release it grows, so the second derivative of the distance jumps. We find the first
+  sustained growth of the distance by ``release_distance``, go back through the run of samples
+  where the second derivative exceeds ``release_accel`` and, optionally, refine the time to the
+  onset of the growth with a hinge fit of the raw distance (sub-sample precision);
+* free fall (Eq. 14): the first run after release in which the object's acceleration stays within
+  ``freefall_accel_tol`` of gravity (this ends where the object is stopped by the net or lost);
+* net passed (Eq. 15): the object's coordinate along the throw axis passes the net's.
+
+Failures raise ``EventError`` with a short reason code (used in the summary table) and a detail.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mimic.demos.config import EventsConfig
+from mimic.demos.signals import rolling_mean, samples, speed, windowed_derivative
+from mimic.demos.split import runs
+
+#: Unit vector of each throw-axis name.
+AXES = {
+    "x": np.array([1.0, 0.0, 0.0]),
+    "-x": np.array([-1.0, 0.0, 0.0]),
+    "y": np.array([0.0, 1.0, 0.0]),
+    "-y": np.array([0.0, -1.0, 0.0]),
+}
+
+
+class EventError(Exception):
+    """An event of one demonstration could not be found; ``code`` is the summary category."""
+
+    def __init__(self, code: str, detail: str) -> None:
+        self.code = code
+        self.detail = detail
+        super().__init__(f"{code}: {detail}")
+
+
+@dataclass
+class Events:
+    """Grid indices and recording-clock times of one demonstration's events."""
+
+    motion_start: int
+    release_time: float
+    release_index: int  # first grid index at or after the release time
+    freefall: tuple[int, int]  # half-open grid index range of the free-fall segment
+    net_passed: int  # grid index of the first sample past the net
+    net_passed_time: float
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  # for the figures
+
+
+def effector_speed(p_eff: np.ndarray, dt: float, cfg: EventsConfig) -> np.ndarray:
+    """Speed of the smoothed effector (m/s), Eq. 10-11."""
+    sm = rolling_mean(p_eff, samples(cfg.smooth_s, dt) | 1)
+    return speed(sm, dt, samples(cfg.derivative_s, dt))
+
+
+def find_motion_start(v: np.ndarray, lo: int, hi: int, cfg: EventsConfig) -> int:
+    """Eq. 12: index of motion start within ``[lo, hi)`` of the effector speed ``v`` (m/s)."""
+    seg = v[lo:hi]
+    with np.errstate(invalid="ignore"):
+        still = np.flatnonzero(seg <= cfg.rest_speed)
+        if not len(still):
+            raise EventError("no_motion", "the effector never rests after reaching the datum")
+        fast = np.flatnonzero(seg[still[0] :] > cfg.motion_speed)
+        if not len(fast):
+            raise EventError("no_motion", f"the effector never exceeds {cfg.motion_speed} m/s")
+        i_fast = still[0] + fast[0]
+        before = np.flatnonzero(seg[:i_fast] <= cfg.rest_speed)
+    return lo + int(before[-1])
+
+
+def _hinge_onset(t: np.ndarray, d: np.ndarray, lo: float, hi: float, step: float) -> float:
+    """Onset time of growth in ``d(t)``: least squares over candidate onsets ``tr`` in [lo, hi] of
+    ``d = c0`` before ``tr`` and ``c0 + c1 h + c2 h^2 + c3 h^3`` after (``h = t - tr``)."""
+    cand = np.arange(lo, hi + step / 2, step)
+    h = np.clip(t[None, :] - cand[:, None], 0.0, None)  # [C, n]
+    X = np.stack([np.ones_like(h), h, h**2, h**3], axis=-1)  # [C, n, 4]
+    XtX = np.einsum("cni,cnj->cij", X, X) + 1e-12 * np.eye(4)
+    Xty = np.einsum("cni,n->ci", X, d)
+    beta = np.linalg.solve(XtX, Xty[..., None])[..., 0]
+    resid = d[None, :] - np.einsum("cni,ci->cn", X, beta)
+    sse = np.sum(resid**2, axis=1)
+    return float(cand[int(np.argmin(sse))])
+
+
+def find_release(
+    times: np.ndarray,
+    p_eff: np.ndarray,
+    p_obj: np.ndarray,
+    start: int,
+    stop: int,
+    dt: float,
+    cfg: EventsConfig,
+) -> tuple[float, dict[str, np.ndarray]]:
+    """Eq. 13: release time (recording clock) between grid indices ``start`` and ``stop``."""
+    d = np.linalg.norm(p_obj - p_eff, axis=1)
+    k = samples(cfg.derivative_s, dt)
+    d_s = rolling_mean(d, samples(cfg.smooth_s, dt) | 1)
+    dd = windowed_derivative(windowed_derivative(d_s, dt, k), dt, k)
+    hold = d[max(0, start - samples(0.5, dt)) : start + 1]
+    hold = hold[np.isfinite(hold)]
+    sig = {"distance": d, "distance_dd": dd}
+    if not len(hold):
+        raise EventError("tracking_lost", "object not tracked at motion start")
+    d0 = float(np.median(hold))
+    stop = min(stop, start + samples(cfg.max_throw_s, dt))
+    with np.errstate(invalid="ignore"):
+        grown = (d - d0) > cfg.release_distance
+    grown[:start] = False
+    grown[stop:] = False
+    sustain = samples(0.03, dt)
+    cands = [a for a, b in runs(grown) if b - a >= sustain]
+    if not cands:
+        lost = ~np.isfinite(d[start:stop])
+        if lost.sum() * dt > 0.1:
+            t_lost = times[start + int(np.flatnonzero(lost)[0])]
+            raise EventError(
+                "flight_occluded",
+                f"object not tracked from t={t_lost:.3f} s, no release or flight seen",
+            )
+        raise EventError("no_release", "the object never leaves the effector (no release)")
+    i_c = cands[0]
+    # back through the run where the distance's second derivative exceeds the threshold
+    i_r = i_c
+    with np.errstate(invalid="ignore"):
+        while i_r - 1 > start and dd[i_r - 1] > cfg.release_accel:
+            i_r -= 1
+    t_r = float(times[i_r])
+    if cfg.refine_release:
+        w0 = max(start, i_r - samples(0.15, dt))
+        w1 = min(len(d), i_c + samples(0.05, dt))
+        tt, dw = times[w0:w1], d[w0:w1]
+        ok = np.isfinite(dw)
+        if ok.sum() >= 8:
+            t_ref = float(tt[0])  # fit on times relative to the window: no epoch cancellation
+            lo = max(float(times[max(start, i_r - samples(0.08, dt))]), float(tt[ok][1])) - t_ref
+            hi = float(times[i_c]) - t_ref
+            if hi > lo:
+                t_r = t_ref + _hinge_onset(tt[ok] - t_ref, dw[ok], lo, hi, step=0.0005)
+    return t_r, sig
+
+
+def find_freefall(
+    times: np.ndarray, p_obj: np.ndarray, release_time: float, stop: int, dt: float, cfg: EventsConfig
+) -> tuple[tuple[int, int], np.ndarray]:
+    """Eq. 14: the first free-fall run (half-open grid indices) after the release time."""
+    k = samples(cfg.derivative_s, dt)
+    sm = rolling_mean(p_obj, samples(cfg.smooth_s, dt) | 1)
+    acc = windowed_derivative(windowed_derivative(sm, dt, k), dt, k)
+    dev = np.linalg.norm(acc + np.array([0.0, 0.0, cfg.gravity]), axis=1)
+    i0 = int(np.searchsorted(times, release_time + cfg.freefall_skip_s - 1e-9))
+    i1 = min(stop, i0 + samples(cfg.max_throw_s, dt))
+    with np.errstate(invalid="ignore"):
+        ok = dev[i0:i1] < cfg.freefall_accel_tol
+    finite = np.isfinite(p_obj[i0:i1]).all(axis=1)
+    # close one- or two-sample noise holes between tracked samples
+    for a, b in runs(~ok):
+        if 0 < a and b < len(ok) and b - a <= 2 and finite[a:b].all():
+            ok[a:b] = True
+    ok &= finite
+    need = samples(cfg.min_freefall_s, dt)
+    good = [(a, b) for a, b in runs(ok) if b - a >= need]
+    if not good:
+        longest = max((b - a for a, b in runs(ok)), default=0) * dt
+        raise EventError(
+            "flight_occluded",
+            f"no free-fall segment of {cfg.min_freefall_s:.2f} s after release "
+            f"(longest {longest:.2f} s)",
+        )
+    a, b = good[0]
+    return (i0 + a, i0 + b), dev
+
+
+def find_net_passed(
+    times: np.ndarray,
+    p_obj: np.ndarray,
+    net_xyz: np.ndarray,
+    start: int,
+    stop: int,
+    cfg: EventsConfig,
+) -> tuple[int, float]:
+    """Eq. 15: first grid index (and interpolated time) where the object passes the net."""
+    axis = AXES[cfg.throw_axis]
+    s = p_obj[start:stop] @ axis
+    s_net = float(net_xyz @ axis)
+    with np.errstate(invalid="ignore"):
+        past = np.flatnonzero(s >= s_net)
+    if not len(past):
+        raise EventError("net_not_passed", "the object never passes the net")
+    i = int(past[0])
+    t = float(times[start + i])
+    if i > 0 and np.isfinite(s[i - 1]) and s[i] > s[i - 1]:
+        frac = (s_net - s[i - 1]) / (s[i] - s[i - 1])
+        t = float(times[start + i - 1] + frac * (times[start + i] - times[start + i - 1]))
+    return start + i, t

@@ -1,0 +1,206 @@
+"""Step 5 (paper Fig. 4): the target, where the object's flight crosses the plane z = plane_z.
+
+Two fits of the free-fall samples (times relative to the first free-fall sample):
+
+* ``parabola`` (the paper): x(t), y(t) linear and z(t) quadratic (``numpy.polyfit``), intersected
+  with the plane analytically (the descending root);
+* ``drag``: the flight of a body with quadratic air drag, ``a = -g e_z - k |v| v``. The initial
+  position, velocity and (unless given) the drag coefficient ``k`` are fitted to the samples with
+  ``scipy.optimize.least_squares`` (the flight is integrated with RK4 on the sample grid, for all
+  finite-difference perturbations at once), then the flight is integrated on to the plane.
+
+Empty PET bottles have a terminal speed of only 6-10 m/s, so at throwing speeds drag decelerates
+them by a sizeable fraction of g; the parabola then lands the target centimetres too far.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+
+class TargetError(Exception):
+    """The target of one demonstration cannot be computed; ``code`` is the summary category."""
+
+    def __init__(self, code: str, detail: str) -> None:
+        self.code = code
+        self.detail = detail
+        super().__init__(f"{code}: {detail}")
+
+
+@dataclass
+class FlightFit:
+    """A fitted flight: the target, when it is reached, and the fitted curve for the figures."""
+
+    method: str
+    target: np.ndarray  # [3] world, z = plane_z
+    crossing_time: float  # seconds after the first free-fall sample
+    curve_t: np.ndarray  # seconds after the first free-fall sample
+    curve_p: np.ndarray  # [n, 3] fitted flight from the segment start to the plane
+    rms: float  # RMS residual of the fit over the free-fall samples (m)
+    drag_coefficient: float | None = None
+
+
+def fit_parabola(tau: np.ndarray, p: np.ndarray, plane_z: float, tau_min: float = -np.inf) -> FlightFit:
+    """Fig. 4: x, y linear and z quadratic in ``tau``; the target where z descends to ``plane_z``.
+
+    ``tau_min`` (e.g. the release time on the same clock) bounds how early the crossing may be.
+    """
+    cx = np.polyfit(tau, p[:, 0], 1)
+    cy = np.polyfit(tau, p[:, 1], 1)
+    cz = np.polyfit(tau, p[:, 2], 2)
+    a, b, c = cz
+    fitted = np.column_stack([np.polyval(cx, tau), np.polyval(cy, tau), np.polyval(cz, tau)])
+    rms = float(np.sqrt(np.mean(np.sum((fitted - p) ** 2, axis=1))))
+    if not a < 0:
+        raise TargetError("fit_failed", f"the fitted flight is not falling (z'' = {2 * a:.2f} m/s^2)")
+    disc = b * b - 4 * a * (c - plane_z)
+    if disc < 0:
+        raise TargetError(
+            "no_plane_crossing",
+            f"the flight's apex ({c - b * b / (4 * a):.3f} m) is below the target plane z = {plane_z} m",
+        )
+    root = (-b - np.sqrt(disc)) / (2 * a)  # a < 0: the larger root, where z descends
+    if root < tau_min:
+        raise TargetError("no_plane_crossing", "the flight crosses the target plane before release")
+    curve_t = np.linspace(tau[0], root, 100)
+    curve_p = np.column_stack([np.polyval(cx, curve_t), np.polyval(cy, curve_t), np.polyval(cz, curve_t)])
+    target = np.array([np.polyval(cx, root), np.polyval(cy, root), plane_z])
+    return FlightFit("parabola", target, float(root), curve_t, curve_p, rms)
+
+
+def _accel(v: np.ndarray, k: np.ndarray, g: float) -> np.ndarray:
+    """Quadratic-drag acceleration for a batch: v [B, 3], k [B] -> [B, 3]."""
+    a = -k[:, None] * np.linalg.norm(v, axis=1, keepdims=True) * v
+    a[:, 2] -= g
+    return a
+
+
+def integrate_drag(state: np.ndarray, k: np.ndarray, g: float, h: float, n: int) -> np.ndarray:
+    """RK4 of the drag flight for a batch: state [B, 6] (p, v), ``n`` steps of ``h`` -> [B, n+1, 6]."""
+    out = np.empty((state.shape[0], n + 1, 6))
+    out[:, 0] = s = np.array(state, dtype=np.float64)
+    for i in range(n):
+        p, v = s[:, :3], s[:, 3:]
+        a1 = _accel(v, k, g)
+        v2 = v + 0.5 * h * a1
+        a2 = _accel(v2, k, g)
+        v3 = v + 0.5 * h * a2
+        a3 = _accel(v3, k, g)
+        v4 = v + h * a3
+        a4 = _accel(v4, k, g)
+        p_next = p + h * (v + h / 6.0 * (a1 + a2 + a3))
+        v_next = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        s = np.concatenate([p_next, v_next], axis=1)
+        out[:, i + 1] = s
+    return out
+
+
+def fit_drag(
+    tau: np.ndarray,
+    p: np.ndarray,
+    plane_z: float,
+    *,
+    gravity: float = 9.81,
+    drag_coefficient: float | None = None,
+    max_extrapolation_s: float = 3.0,
+    tau_min: float = -np.inf,
+) -> FlightFit:
+    """Drag-aware target: least-squares fit of the quadratic-drag flight, integrated to the plane.
+
+    ``tau`` must be uniformly spaced (the resampled grid) and start at 0. With
+    ``drag_coefficient`` None, k (1/m) is fitted together with the initial state.
+    """
+    h = float(tau[1] - tau[0])
+    n = len(tau) - 1
+    cx = np.polyfit(tau, p, 2)  # per-axis quadratic for the initial state guess
+    p0 = cx[2]
+    v0 = cx[1]
+    fit_k = drag_coefficient is None
+    k0 = 0.15 if fit_k else float(drag_coefficient)
+
+    def unpack(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.atleast_2d(x)
+        k = x[:, 6] if fit_k else np.full(len(x), k0)
+        return x[:, :6], k
+
+    def positions(x: np.ndarray) -> np.ndarray:
+        st, k = unpack(x)
+        return integrate_drag(st, k, gravity, h, n)[:, :, :3]  # [B, n+1, 3]
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        return (positions(x)[0] - p).ravel()
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        eps = np.full(len(x), 1e-6)
+        batch = np.vstack([x, x + np.diag(eps)])
+        sim = positions(batch)
+        return ((sim[1:] - sim[0]) / eps[:, None, None]).reshape(len(x), -1).T
+
+    x0 = np.concatenate([p0, v0, [k0]]) if fit_k else np.concatenate([p0, v0])
+    lower = np.full(len(x0), -np.inf)
+    upper = np.full(len(x0), np.inf)
+    if fit_k:
+        lower[6], upper[6] = 0.0, 5.0
+    res = least_squares(residuals, x0, jac=jacobian, bounds=(lower, upper), method="trf", x_scale="jac")
+    st, k = unpack(res.x)
+    rms = float(np.sqrt(np.mean(np.sum(res.fun.reshape(-1, 3) ** 2, axis=1))))
+    # integrate on (or back, if the segment starts below the plane) to the descending crossing
+    hs = 0.001
+    if st[0, 2] >= plane_z:
+        m = int(np.ceil(max_extrapolation_s / hs))
+        traj = integrate_drag(st, k, gravity, hs, m)[0]
+        sign = 1.0
+    else:
+        m = int(np.ceil(max(0.0, -tau_min if np.isfinite(tau_min) else 0.0) / hs))
+        traj = integrate_drag(st, k, gravity, -hs, m)[0][::-1] if m else st[:1]
+        sign = -1.0
+    z = traj[:, 2]
+    down = np.flatnonzero((z[:-1] >= plane_z) & (z[1:] < plane_z) & (traj[:-1, 5] < 0))
+    if not len(down):
+        raise TargetError(
+            "no_plane_crossing",
+            f"the fitted flight does not descend through z = {plane_z} m "
+            f"(lowest {z.min():.3f} m, highest {z.max():.3f} m)",
+        )
+    i = int(down[0]) if sign > 0 else int(down[-1])
+    frac = (z[i] - plane_z) / (z[i] - z[i + 1])
+    hit = traj[i] + frac * (traj[i + 1] - traj[i])
+    t_axis = np.arange(len(traj)) * hs if sign > 0 else (np.arange(len(traj)) - (len(traj) - 1)) * hs
+    t_hit = float(t_axis[i] + frac * hs)
+    if t_hit < tau_min:
+        raise TargetError("no_plane_crossing", "the flight crosses the target plane before release")
+    keep = t_axis <= t_hit
+    target = np.array([hit[0], hit[1], plane_z])
+    curve_t = np.append(t_axis[keep], t_hit)
+    curve_p = np.vstack([traj[keep, :3], target])
+    return FlightFit("drag", target, t_hit, curve_t, curve_p, rms, float(k[0]))
+
+
+def fit_flight(
+    method: str,
+    tau: np.ndarray,
+    p: np.ndarray,
+    plane_z: float,
+    *,
+    gravity: float = 9.81,
+    drag_coefficient: float | None = None,
+    max_extrapolation_s: float = 3.0,
+    tau_min: float = -np.inf,
+) -> FlightFit:
+    """Dispatch to ``fit_parabola`` or ``fit_drag`` (``method`` "parabola" or "drag")."""
+    if method == "parabola":
+        return fit_parabola(tau, p, plane_z, tau_min)
+    if method == "drag":
+        return fit_drag(
+            tau,
+            p,
+            plane_z,
+            gravity=gravity,
+            drag_coefficient=drag_coefficient,
+            max_extrapolation_s=max_extrapolation_s,
+            tau_min=tau_min,
+        )
+    raise ValueError(f"unknown target method {method!r}")

@@ -1,0 +1,148 @@
+"""A self-contained HTML page for a demo run: tables, figures and an interactive 3D view.
+
+Everything is embedded (PNG figures as data URIs, plotly.js inline), so the page opens offline
+from any folder. The page records JavaScript errors into ``#js-errors`` and marks each plotly view
+with ``data-rendered="1"`` once drawn, so a headless browser test can check it rendered.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mimic.io_utils import write_text_atomic
+
+
+@dataclass
+class Trajectory3D:
+    """One tool path for the 3D view, in the robot base frame (metres)."""
+
+    name: str
+    positions: np.ndarray  # [N, 3]
+    release_index: int | None = None
+    target: np.ndarray | None = None  # [3]
+    landing: np.ndarray | None = None  # [3]
+
+
+@dataclass
+class ReportSection:
+    """A titled block of the page: optional text, tables and figures (PNG paths)."""
+
+    title: str
+    text: str = ""
+    tables: list[tuple[str, pd.DataFrame]] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+
+
+_ERROR_HOOK = """<script>
+window.__jsErrors = [];
+window.addEventListener('error', function (e) {
+  window.__jsErrors.push(String(e.message || e));
+  var box = document.getElementById('js-errors');
+  if (box) { box.textContent = window.__jsErrors.join('\\n'); box.dataset.count = window.__jsErrors.length; }
+});
+</script>"""
+
+_STYLE = """<style>
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; color: #222; }
+h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em; }
+table.data { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
+table.data th, table.data td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; }
+table.data th { background: #f2f2f2; }
+.figs { display: flex; flex-wrap: wrap; gap: 10px; }
+.figs img { max-width: 560px; border: 1px solid #ddd; }
+#js-errors { color: #b00; white-space: pre; }
+</style>"""
+
+
+def _img_tag(path: Path) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode()
+    return f'<img alt="{html.escape(Path(path).name)}" src="data:image/png;base64,{data}">'
+
+
+def _table_html(df: pd.DataFrame) -> str:
+    return df.to_html(classes="data", index=False, float_format=lambda v: f"{v:.4g}", na_rep="–")
+
+
+def trajectory_figure_html(trajectories: Sequence[Trajectory3D], div_id: str = "view3d") -> str:
+    """Plotly 3D view of tool paths with release points, targets and landings (paper Fig. 5a)."""
+    import plotly.graph_objects as go
+    import plotly.io as pio
+
+    fig = go.Figure()
+    for i, tr in enumerate(trajectories):
+        p = np.asarray(tr.positions)
+        color = f"hsl({(i * 97) % 360}, 70%, 45%)"
+        fig.add_trace(
+            go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines", name=tr.name,
+                         line={"color": color, "width": 5})
+        )
+        if tr.release_index is not None:
+            r = p[tr.release_index]
+            fig.add_trace(
+                go.Scatter3d(x=[r[0]], y=[r[1]], z=[r[2]], mode="markers",
+                             name=f"{tr.name} release", marker={"size": 6, "color": color,
+                                                                 "symbol": "diamond"})
+            )
+        for label, pt, sym in (("target", tr.target, "cross"), ("landing", tr.landing, "circle")):
+            if pt is not None and np.all(np.isfinite(pt)):
+                fig.add_trace(
+                    go.Scatter3d(x=[pt[0]], y=[pt[1]], z=[pt[2]], mode="markers",
+                                 name=f"{tr.name} {label}",
+                                 marker={"size": 5, "color": color, "symbol": sym})
+                )
+    fig.add_trace(
+        go.Scatter3d(x=[0], y=[0], z=[0], mode="markers", name="robot base",
+                     marker={"size": 7, "color": "black", "symbol": "square"})
+    )
+    fig.update_layout(
+        height=640, margin={"l": 0, "r": 0, "t": 30, "b": 0},
+        scene={"aspectmode": "data", "xaxis_title": "x (m)", "yaxis_title": "y (m)",
+               "zaxis_title": "z (m)"},
+        title="Generated throws in the robot frame (◆ release, ✚ target, ● landing)",
+    )
+    post = f"var d=document.getElementById('{div_id}'); if (d) {{ d.dataset.rendered='1'; }}"
+    return pio.to_html(fig, include_plotlyjs=True, full_html=False, div_id=div_id,
+                       post_script=post)
+
+
+def write_report(
+    path: str | os.PathLike[str],
+    title: str,
+    sections: Sequence[ReportSection],
+    trajectories: Sequence[Trajectory3D] = (),
+) -> Path:
+    """Write the page atomically and return its path."""
+    parts = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'>",
+        f"<title>{html.escape(title)}</title>",
+        _ERROR_HOOK,
+        _STYLE,
+        "</head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+        "<div id='js-errors' data-count='0'></div>",
+    ]
+    if trajectories:
+        parts.append("<h2>Generated throws (3D)</h2>")
+        parts.append(trajectory_figure_html(trajectories))
+    for sec in sections:
+        parts.append(f"<h2>{html.escape(sec.title)}</h2>")
+        if sec.text:
+            parts.append(f"<p>{html.escape(sec.text)}</p>")
+        for caption, df in sec.tables:
+            if caption:
+                parts.append(f"<h3>{html.escape(caption)}</h3>")
+            parts.append(_table_html(df))
+        if sec.figures:
+            parts.append("<div class='figs'>" + "".join(_img_tag(f) for f in sec.figures) + "</div>")
+    parts.append("</body></html>")
+    path = Path(path)
+    write_text_atomic(path, "\n".join(parts))
+    return path

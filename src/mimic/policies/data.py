@@ -1,0 +1,95 @@
+"""Training tensors built from a dataset's demonstrations.
+
+* Transitions (feed-forward models): every pair of consecutive steps ``(f[i], f[i+1])`` of every
+  demonstration, to be shuffled.
+* Sequences (recurrent models): every demonstration as one sequence of inputs ``f[0..T-2]`` and
+  targets ``f[1..T-1]``, zero-padded to the longest one with a mask that marks the real steps, so
+  demonstrations of any length are all used (none is cut or dropped).
+
+Targets are the standardized pose values of ``normalization`` and the next release signal g (0/1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from mimic.features import G
+from mimic.policies.normalization import Normalization
+
+
+@dataclass
+class Batchable:
+    """Inputs, pose targets, release targets and mask; first axis indexes samples.
+
+    For transitions the shapes are ``[N, F]``, ``[N, 7]``, ``[N]``, ``[N]``; for sequences
+    ``[B, T, F]``, ``[B, T, 7]``, ``[B, T]``, ``[B, T]`` with ``lengths`` ``[B]``.
+    """
+
+    inputs: torch.Tensor
+    pose: torch.Tensor
+    release: torch.Tensor
+    mask: torch.Tensor
+    lengths: torch.Tensor | None = None
+
+    def __len__(self) -> int:
+        return int(self.inputs.shape[0])
+
+    def to(self, device: torch.device | str) -> Batchable:
+        lengths = None if self.lengths is None else self.lengths.to(device)
+        return Batchable(
+            self.inputs.to(device),
+            self.pose.to(device),
+            self.release.to(device),
+            self.mask.to(device),
+            lengths,
+        )
+
+    def take(self, idx: torch.Tensor) -> Batchable:
+        """Samples ``idx``; sequences are trimmed to the longest one taken (less padding)."""
+        if self.lengths is None:
+            return Batchable(self.inputs[idx], self.pose[idx], self.release[idx], self.mask[idx])
+        lengths = self.lengths[idx]
+        t = int(lengths.max())
+        return Batchable(
+            self.inputs[idx, :t],
+            self.pose[idx, :t],
+            self.release[idx, :t],
+            self.mask[idx, :t],
+            lengths,
+        )
+
+
+def _f32(a: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
+
+
+def transitions(sequences: list[np.ndarray], norm: Normalization) -> Batchable:
+    """All consecutive-step pairs of ``sequences`` (each [T_i, 12]) as flat tensors."""
+    cur = np.concatenate([s[:-1] for s in sequences])
+    nxt = np.concatenate([s[1:] for s in sequences])
+    return Batchable(
+        inputs=_f32(norm.inputs(cur)),
+        pose=_f32(norm.pose_targets(cur, nxt)),
+        release=_f32(nxt[:, G]),
+        mask=torch.ones(len(cur), dtype=torch.float32),
+    )
+
+
+def padded_sequences(sequences: list[np.ndarray], norm: Normalization) -> Batchable:
+    """Every demonstration as one padded sequence with a mask of its real steps."""
+    lengths = np.array([len(s) - 1 for s in sequences], dtype=np.int64)
+    b, t = len(sequences), int(lengths.max())
+    x = np.zeros((b, t, norm.n_inputs))
+    yp = np.zeros((b, t, 7))
+    yg = np.zeros((b, t))
+    mask = np.zeros((b, t))
+    for i, s in enumerate(sequences):
+        n = lengths[i]
+        x[i, :n] = norm.inputs(s[:-1])
+        yp[i, :n] = norm.pose_targets(s[:-1], s[1:])
+        yg[i, :n] = s[1:, G]
+        mask[i, :n] = 1.0
+    return Batchable(_f32(x), _f32(yp), _f32(yg), _f32(mask), torch.from_numpy(lengths))

@@ -1,0 +1,208 @@
+"""Autoregressive rollout of a trained policy (paper Section 5.3, Eq. 16).
+
+Each step the network sees the current feature vector and predicts the next pose and the release
+logit; the next feature vector is then built as
+
+* time signal: previous + 1/100 s (kept in column 0 even when the model ignores it),
+* position: predicted (residual models: current + predicted change),
+* quaternion: predicted, renormalized to unit length and flipped into the hemisphere of the
+  previous one (q and -q are the same rotation; a flip would poison the next input),
+* g: the predicted release probability sigmoid(logit),
+* target: carried unchanged.
+
+A recurrent policy carries its hidden state from step to step, so a rollout of T steps costs T
+cell updates; :meth:`Policy.rollout_full_history` is the quadratic reference that re-runs the
+network over the whole history at every step, as the authors' code does. Batches of initial
+vectors (one per target) run together.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import torch
+
+from mimic.features import DT, FEATURES
+from mimic.plan import CartesianPlan, plan_from_features
+from mimic.policies.normalization import Normalization
+from mimic.policies.registry import PolicyNet, State
+
+N_FEATURES = len(FEATURES)
+
+
+class Policy:
+    """A trained policy ready to generate trajectories (see the module docstring).
+
+    Attributes: ``info`` (the run.json dict), ``time_signal`` (whether the model uses column t),
+    ``architecture`` (registry name), ``recurrent``, ``device``, ``net`` and ``normalization``.
+    """
+
+    def __init__(
+        self,
+        net: PolicyNet,
+        info: dict[str, Any],
+        normalization: Normalization,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        self.device = torch.device(device)
+        self.net = net.to(self.device).eval()
+        self.info = info
+        self.normalization = normalization
+        self.time_signal = normalization.time_signal
+        self.architecture = str(info.get("architecture", type(net).__name__))
+        self._norm = normalization.torch(self.device)
+
+    @property
+    def recurrent(self) -> bool:
+        return self.net.recurrent
+
+    def __repr__(self) -> str:
+        hidden = self.info.get("hyperparameters", {}).get("hidden", "?")
+        return (
+            f"Policy({self.architecture}, hidden={hidden}, time_signal={self.time_signal}, "
+            f"dataset={self.info.get('dataset_id')})"
+        )
+
+    # --- public API ---------------------------------------------------------------------------
+    def initial_state(self, batch: int) -> State:
+        """The network state before the first step of ``batch`` trajectories."""
+        return self.net.initial_state(batch, self.device)
+
+    def step(self, features: np.ndarray, state: State = None) -> tuple[np.ndarray, State]:
+        """One closed-loop step: features ``[B, 12]`` -> (next features ``[B, 12]``, state).
+
+        The caller may replace the pose of the returned features by an observed one before the
+        next call. ``state=None`` means the initial state.
+        """
+        x = self._as_tensor(features)
+        if state is None:
+            state = self.initial_state(x.shape[0])
+        with torch.inference_mode():
+            nxt, state = self._advance(x, state)
+        out = nxt.to("cpu", torch.float64).numpy()
+        return (out[0] if np.ndim(features) == 1 else out), state
+
+    def rollout(self, initial: np.ndarray, steps: int) -> np.ndarray:
+        """Generate ``steps`` steps from initial vectors ``[B, 12]`` -> ``[B, steps + 1, 12]``.
+
+        Row 0 is the initial vector (time signal 0, start pose, g = 0, target). The state is
+        carried step to step (linear cost); nothing leaves the device until the end.
+        """
+        x = self._as_tensor(initial)
+        steps = _check_steps(steps)
+        with torch.inference_mode():
+            traj = torch.empty(x.shape[0], steps + 1, N_FEATURES, device=self.device)
+            traj[:, 0] = x
+            state = self.initial_state(x.shape[0])
+            for i in range(steps):
+                x, state = self._advance(x, state)
+                traj[:, i + 1] = x
+        out = traj.to("cpu", torch.float64).numpy()
+        return out[0] if np.ndim(initial) == 1 else out
+
+    def rollout_full_history(self, initial: np.ndarray, steps: int) -> np.ndarray:
+        """Reference rollout re-running the network over the whole history at every step.
+
+        Quadratic in ``steps`` (what the authors' code does); gives the same trajectory as
+        :meth:`rollout` to float tolerance. Used by the tests and the benchmark.
+        """
+        x = self._as_tensor(initial)
+        steps = _check_steps(steps)
+        with torch.inference_mode():
+            traj = torch.empty(x.shape[0], steps + 1, N_FEATURES, device=self.device)
+            traj[:, 0] = x
+            for i in range(steps):
+                hist = self._norm.inputs(traj[:, : i + 1])
+                y, _ = self.net(hist, self.initial_state(x.shape[0]))
+                traj[:, i + 1] = self._next_features(traj[:, i], y[:, -1])
+        out = traj.to("cpu", torch.float64).numpy()
+        return out[0] if np.ndim(initial) == 1 else out
+
+    def initial_features(
+        self, targets: np.ndarray, start_orientation: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Initial vectors ``[B, 12]`` for targets ``[B, 3]`` (or ``[3]``) relative to the start.
+
+        Time signal 0, position 0 (the plan is relative to the motion start), the given start
+        orientation (default: the mean start orientation of the training demonstrations, from
+        run.json), g = 0 and the target.
+        """
+        tgt = np.atleast_2d(np.asarray(targets, dtype=np.float64))
+        if tgt.shape[1] != 3:
+            raise ValueError(f"targets must have shape [B, 3], got {np.shape(targets)}")
+        if start_orientation is None:
+            start_orientation = self.info["rollout_defaults"]["start_orientation"]
+        q = np.asarray(start_orientation, dtype=np.float64)
+        norm = np.linalg.norm(q)
+        if q.shape != (4,) or not np.isfinite(q).all() or norm < 1e-9:
+            raise ValueError(f"start orientation must be a quaternion qx qy qz qw, got {q}")
+        init = np.zeros((len(tgt), N_FEATURES))
+        init[:, 4:8] = q / norm
+        init[:, 9:12] = tgt
+        return init
+
+    def plan(
+        self,
+        target: np.ndarray,
+        start_orientation: np.ndarray | None = None,
+        steps: int | None = None,
+    ) -> CartesianPlan:
+        """Roll out one target (relative to the start) into a Cartesian plan.
+
+        ``steps`` defaults to the longest training demonstration (run.json ``rollout_defaults``).
+        """
+        if steps is None:
+            steps = int(self.info["rollout_defaults"]["steps"])
+        traj = self.rollout(self.initial_features(target, start_orientation), steps)
+        return plan_from_features(traj[0])
+
+    # --- internals ----------------------------------------------------------------------------
+    def _advance(self, x: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
+        y, state = self.net.step(self._norm.inputs(x), state)
+        return self._next_features(x, y), state
+
+    def _next_features(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """Next feature vectors [B, 12] from current ones and network outputs [B, 8]."""
+        pose = self._norm.decode_pose(x, y[:, :7])
+        q = pose[:, 3:7]
+        q = q / torch.linalg.vector_norm(q, dim=1, keepdim=True).clamp_min(1e-12)
+        flip = (q * x[:, 4:8]).sum(dim=1, keepdim=True) < 0
+        q = torch.where(flip, -q, q)
+        return torch.cat(
+            [x[:, :1] + DT, pose[:, :3], q, torch.sigmoid(y[:, 7:8]), x[:, 9:12]], dim=1
+        )
+
+    def _as_tensor(self, features: np.ndarray) -> torch.Tensor:
+        f = np.asarray(features, dtype=np.float64)
+        if f.ndim == 1:
+            f = f[None, :]
+        if f.ndim != 2 or f.shape[1] != N_FEATURES or f.shape[0] < 1:
+            raise ValueError(
+                f"features must have shape [B, {N_FEATURES}] ({', '.join(FEATURES)}), "
+                f"got {np.shape(features)}"
+            )
+        if not np.isfinite(f).all():
+            raise ValueError("features contain NaN or infinite values")
+        return torch.as_tensor(f, dtype=torch.float32).to(self.device)
+
+
+def _check_steps(steps: int) -> int:
+    if int(steps) != steps or steps < 0:
+        raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
+    return int(steps)
+
+
+def load(run_dir: str | os.PathLike[str], device: str = "cpu") -> Policy:
+    """Load a run folder written by :func:`mimic.policies.train` as a :class:`Policy`.
+
+    ``device``: "cpu" (default: fastest for small batches), "cuda" or "auto". Raises
+    CheckpointError for a missing, corrupt or foreign checkpoint.
+    """
+    from mimic.policies.checkpoint import load_checkpoint
+    from mimic.policies.training import pick_device
+
+    dev = pick_device(device)
+    net, info, norm = load_checkpoint(run_dir, dev)
+    return Policy(net, info, norm, dev)

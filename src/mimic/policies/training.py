@@ -1,0 +1,399 @@
+"""Training a policy on a dataset (paper Section 5.3): Adam, Huber pose loss, BCE release loss.
+
+Loss per predicted step (teacher forcing: the inputs are the demonstration's own features)::
+
+    L = mean_k Huber_delta(y_k - y*_k)  +  release_weight * BCEWithLogits(g_logit, g*)
+
+over the seven standardized pose outputs k (see ``normalization``) plus the release term: the
+network's eighth output is a logit, ``sigmoid(logit)`` is the release probability fed back during
+a rollout, and the demonstration's next release signal g* (0 or 1) is its target. BCE on the logit
+is the proper likelihood loss for a probability (numerically stable, no vanishing gradient of a
+saturated sigmoid, unlike Huber on sigmoid(logit)); with ``release_weight = 1`` both terms have a
+similar scale at the start of training. The step losses are averaged over every real step of every
+demonstration (padding masked out), so long and short demonstrations weigh per step.
+
+Feed-forward models train on shuffled transitions; recurrent models on whole demonstrations,
+shuffled each epoch, each batch padded to its longest member. Same seed -> same weights on CPU
+(seeded init, seeded shuffling generator, deterministic algorithms).
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from scipy.spatial.transform import Rotation
+
+from mimic import __version__
+from mimic.dataset import Dataset, load_dataset
+from mimic.errors import ConfigError, DatasetError
+from mimic.features import FEATURES, OUTPUTS, QUAT
+from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
+from mimic.policies.data import Batchable, padded_sequences, transitions
+from mimic.policies.normalization import Normalization
+from mimic.policies.registry import PolicyNet, get_architecture
+
+
+@dataclass
+class TrainConfig:
+    """Hyperparameters of one training run (``None`` -> the architecture's paper default)."""
+
+    model: str = "gru"
+    hidden: int = 256
+    epochs: int = 200
+    lr: float | None = None  # mlp 1e-4, gru 1e-3
+    batch_size: int | None = None  # mlp 64 transitions, gru 32 demonstrations
+    seed: int = 0
+    time_signal: bool = True
+    device: str = "auto"  # "auto" (CUDA when available), "cpu", "cuda"
+    val_every: int = 5  # epochs between validation losses (the last epoch always has one)
+    residual: bool = True  # predict the pose change (True) or the next pose itself (False)
+    release_weight: float = 1.0
+    huber_delta: float = 1.0
+    grad_clip: float | None = 1.0  # max gradient norm; None disables clipping
+    threads: int | None = None  # torch CPU threads during training; None keeps the current
+
+
+@dataclass
+class TrainResult:
+    """What a training run produced."""
+
+    run_dir: Path
+    train_seconds: float
+    final_train_loss: float
+    final_val_loss: float | None
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def resolve_config(config: TrainConfig) -> TrainConfig:
+    """A copy with the architecture defaults filled in; ConfigError for an invalid value."""
+    arch = get_architecture(config.model)
+    cfg = TrainConfig(**asdict(config))
+    cfg.lr = arch.default_lr if cfg.lr is None else cfg.lr
+    cfg.batch_size = arch.default_batch_size if cfg.batch_size is None else cfg.batch_size
+    checks = {
+        "hidden": cfg.hidden >= 1,
+        "epochs": cfg.epochs >= 1,
+        "lr": cfg.lr > 0 and math.isfinite(cfg.lr),
+        "batch_size": cfg.batch_size >= 1,
+        "val_every": cfg.val_every >= 1,
+        "release_weight": cfg.release_weight >= 0,
+        "huber_delta": cfg.huber_delta > 0,
+        "device": cfg.device in ("auto", "cpu", "cuda"),
+    }
+    bad = [k for k, ok in checks.items() if not ok]
+    if bad:
+        raise ConfigError(
+            f"invalid training settings: {', '.join(f'{k}={getattr(cfg, k)!r}' for k in bad)}"
+        )
+    return cfg
+
+
+def pick_device(name: str) -> torch.device:
+    """``auto`` -> CUDA when available, else CPU; ``cuda`` without a GPU is a ConfigError."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("--device cuda requested but no CUDA GPU is available")
+    return torch.device(name)
+
+
+def batch_loss(
+    net: PolicyNet, batch: Batchable, cfg: TrainConfig
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Masked mean loss of one batch: (total, pose part, release part); see the module doc."""
+    y, _ = net(batch.inputs)
+    pose = F.huber_loss(y[..., :7], batch.pose, reduction="none", delta=cfg.huber_delta).mean(-1)
+    release = F.binary_cross_entropy_with_logits(y[..., 7], batch.release, reduction="none")
+    count = batch.mask.sum().clamp_min(1.0)
+    pose_l = (pose * batch.mask).sum() / count
+    rel_l = (release * batch.mask).sum() / count
+    return pose_l + cfg.release_weight * rel_l, pose_l, rel_l
+
+
+def train(
+    dataset: str | os.PathLike[str] | Dataset,
+    config: TrainConfig,
+    out: str | os.PathLike[str],
+    progress: bool = True,
+) -> TrainResult:
+    """Train ``config.model`` on the dataset's train split and write the run folder ``out``.
+
+    ``out`` receives ``weights.safetensors``, ``run.json``, ``loss.csv`` and ``loss.png``. It is
+    built under a temporary name and renamed into place when training finished, so an interrupted
+    run never leaves a half-written folder. An existing run folder is replaced; an existing
+    folder that is not a mimic run (and not empty) is refused.
+    """
+    out = Path(out)
+    _check_out(out)
+    ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
+    cfg = resolve_config(config)
+    arch = get_architecture(cfg.model)
+    train_demos = [d for d in ds.kept("train") if len(ds.sequence(d.id)) >= 2]
+    val_demos = [d for d in ds.kept("val") if len(ds.sequence(d.id)) >= 2]
+    if not train_demos:
+        raise DatasetError(f"{ds.path}: no training demonstrations with at least two steps")
+    train_seqs = [ds.sequence(d.id) for d in train_demos]
+    val_seqs = [ds.sequence(d.id) for d in val_demos]
+    norm = Normalization.fit(train_seqs, time_signal=cfg.time_signal, residual=cfg.residual)
+    device = pick_device(cfg.device)
+
+    build = padded_sequences if arch.recurrent else transitions
+    train_data = build(train_seqs, norm).to(device)
+    val_data = build(val_seqs, norm).to(device) if val_seqs else None
+
+    prev_threads = torch.get_num_threads()
+    prev_det = torch.are_deterministic_algorithms_enabled()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    if device.type == "cpu":
+        torch.use_deterministic_algorithms(True)
+    try:
+        torch.manual_seed(cfg.seed)
+        net = arch.build(norm.n_inputs, cfg.hidden).to(device)
+        history, seconds = _fit(net, train_data, val_data, cfg, device, progress)
+    finally:
+        torch.use_deterministic_algorithms(prev_det)
+        torch.set_num_threads(prev_threads)
+
+    final_train = history[-1]["train_loss"]
+    final_val = history[-1]["val_loss"]
+    info = _run_info(ds, cfg, arch.name, norm, train_demos, val_demos, train_seqs, device)
+    info["training"] = {
+        "seconds": seconds,
+        "seconds_per_epoch": seconds / cfg.epochs,
+        "epochs": cfg.epochs,
+        "final_train_loss": final_train,
+        "final_val_loss": None if math.isnan(final_val) else final_val,
+        "device": str(device),
+        "threads": cfg.threads or prev_threads,
+        "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+    _write_run(out, net, info, history)
+    return TrainResult(
+        run_dir=out,
+        train_seconds=seconds,
+        final_train_loss=final_train,
+        final_val_loss=None if math.isnan(final_val) else final_val,
+        history=history,
+    )
+
+
+def _fit(
+    net: PolicyNet,
+    train_data: Batchable,
+    val_data: Batchable | None,
+    cfg: TrainConfig,
+    device: torch.device,
+    progress: bool,
+) -> tuple[list[dict[str, float]], float]:
+    """The epoch loop; returns the per-epoch history and the training seconds."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    assert cfg.lr is not None and cfg.batch_size is not None
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    n = len(train_data)
+    history: list[dict[str, float]] = []
+    bar = Progress(
+        TextColumn("[bold]training {task.fields[model]}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("loss {task.fields[loss]}  val {task.fields[val]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        disable=not progress,
+        transient=False,
+    )
+    val_loss = float("nan")
+    start = time.perf_counter()
+    with bar:
+        task = bar.add_task("train", total=cfg.epochs, model=cfg.model, loss="-", val="-")
+        for epoch in range(1, cfg.epochs + 1):
+            net.train()
+            perm = torch.randperm(n, generator=gen).to(device)
+            sums = torch.zeros(3, device=device)
+            weight = 0.0
+            for i in range(0, n, cfg.batch_size):
+                batch = train_data.take(perm[i : i + cfg.batch_size])
+                total, pose_l, rel_l = batch_loss(net, batch, cfg)
+                opt.zero_grad(set_to_none=True)
+                total.backward()
+                if cfg.grad_clip:
+                    torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+                opt.step()
+                w = float(batch.mask.sum())
+                sums += torch.stack([total, pose_l, rel_l]).detach() * w
+                weight += w
+            train_l, train_pose, train_rel = (sums / weight).tolist()
+            row = {
+                "epoch": epoch,
+                "train_loss": train_l,
+                "train_pose_loss": train_pose,
+                "train_release_loss": train_rel,
+                "val_loss": float("nan"),
+                "val_pose_loss": float("nan"),
+                "val_release_loss": float("nan"),
+            }
+            if val_data is not None and (epoch % cfg.val_every == 0 or epoch == cfg.epochs):
+                v = evaluate_loss(net, val_data, cfg)
+                row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v
+                val_loss = v[0]
+            row["seconds"] = time.perf_counter() - start
+            history.append(row)
+            bar.update(
+                task,
+                advance=1,
+                loss=f"{train_l:.4g}",
+                val="-" if math.isnan(val_loss) else f"{val_loss:.4g}",
+            )
+    return history, time.perf_counter() - start
+
+
+@torch.no_grad()
+def evaluate_loss(
+    net: PolicyNet, data: Batchable, cfg: TrainConfig, chunk: int = 4096
+) -> tuple[float, float, float]:
+    """Teacher-forced loss (total, pose, release) over all of ``data``, in chunks."""
+    net.eval()
+    sums = np.zeros(3)
+    weight = 0.0
+    for i in range(0, len(data), chunk):
+        batch = data.take(torch.arange(i, min(i + chunk, len(data)), device=data.inputs.device))
+        parts = batch_loss(net, batch, cfg)
+        w = float(batch.mask.sum())
+        sums += np.array([float(p) for p in parts]) * w
+        weight += w
+    net.train()
+    return tuple((sums / max(weight, 1.0)).tolist())  # type: ignore[return-value]
+
+
+def _run_info(
+    ds: Dataset,
+    cfg: TrainConfig,
+    arch: str,
+    norm: Normalization,
+    train_demos: list[Any],
+    val_demos: list[Any],
+    train_seqs: list[np.ndarray],
+    device: torch.device,
+) -> dict[str, Any]:
+    """The run.json content except the training figures."""
+    starts = np.array([s[0, QUAT] for s in train_seqs])
+    targets = np.array([s[0, 9:12] for s in train_seqs])
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "mimic_version": __version__,
+        "torch_version": torch.__version__,
+        "architecture": arch,
+        "hyperparameters": asdict(cfg),
+        "inputs": list(FEATURES),
+        "outputs": list(OUTPUTS),
+        "normalization": norm.to_dict(),
+        "dataset_id": ds.dataset_id,
+        "dataset_path": str(ds.path),
+        "train_demos": [d.id for d in train_demos],
+        "val_demos": [d.id for d in val_demos],
+        "rollout_defaults": {
+            "start_orientation": mean_quaternion(starts).tolist(),
+            "steps": int(max(len(s) for s in train_seqs) - 1),
+            "target_min": targets.min(axis=0).tolist(),
+            "target_max": targets.max(axis=0).tolist(),
+        },
+        "device": str(device),
+    }
+
+
+def mean_quaternion(quats: np.ndarray) -> np.ndarray:
+    """Average rotation of quaternions [N, 4] (x, y, z, w), signed like most of the inputs."""
+    q = Rotation.from_quat(quats).mean().as_quat()
+    if np.sum(quats @ q < 0) > len(quats) / 2:
+        q = -q
+    return q
+
+
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / RUN_JSON).is_file():
+        raise ConfigError(f"{out}: folder exists and is not a mimic run; refusing to overwrite it")
+
+
+def _write_run(out: Path, net: PolicyNet, info: dict[str, Any], history: list[dict]) -> None:
+    """Write the run folder under a temporary name, then rename it into place."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        save_checkpoint(tmp, net, info)
+        _write_loss_csv(tmp / "loss.csv", history)
+        _plot_loss(tmp / "loss.png", history, info)
+        if out.exists():
+            old = out.with_name(f".{out.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _write_loss_csv(path: Path, history: list[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(history[0]))
+        writer.writeheader()
+        for row in history:
+            writer.writerow(
+                {k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+            )
+
+
+def _plot_loss(path: Path, history: list[dict], info: dict[str, Any]) -> None:
+    """Training and validation loss curves (log scale), without touching pyplot's global state."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    epochs = np.array([r["epoch"] for r in history])
+    fig = Figure(figsize=(7, 4), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for key, label, style in (
+        ("train_loss", "train", "-"),
+        ("train_pose_loss", "train pose (Huber)", ":"),
+        ("train_release_loss", "train release (BCE)", ":"),
+        ("val_loss", "validation", "o-"),
+    ):
+        y = np.array([r[key] for r in history], dtype=float)
+        ok = np.isfinite(y) & (y > 0)
+        if ok.any():
+            ax.plot(epochs[ok], y[ok], style, label=label, markersize=3)
+    ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss")
+    hp = info["hyperparameters"]
+    ax.set_title(f"{info['architecture']} hidden={hp['hidden']} lr={hp['lr']:g} seed={hp['seed']}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)

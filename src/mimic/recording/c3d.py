@@ -1,0 +1,189 @@
+"""C3D marker files (through ezc3d): marker trajectories, and rigid bodies fitted to marker sets.
+
+A rigid body is a set of three or more named markers. Its reference shape is the markers' layout
+in the first frame where all of them are visible (the body frame is the world frame there, so the
+orientation is identity at that frame). In every frame the best-fit rotation R of the visible
+markers onto their reference layout is found with the Kabsch method (SciPy's
+``Rotation.align_vectors``, the SVD solution of min sum ||a_i - R b_i||^2 over centred points).
+The position is the centroid of the body's markers; in a frame where some are hidden it is the
+reference centroid carried by the fitted pose (``mean(visible) + R (c_ref - mean(ref visible))``),
+so it does not jump when a marker drops out. Frames with fewer than three visible markers are NaN.
+
+Times are ``(first_frame + i) / POINT:RATE`` with ezc3d's zero-based first frame, so a file whose
+first frame is 705 (one-based, as C3D headers count) starts at 704 / rate seconds. Units come from
+POINT:UNITS (mm, cm or m) and are converted to metres. C3D files are z up (biomechanics
+convention), so no axis change is applied.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mimic.errors import RecordingError
+from mimic.recording.model import BodyTrack, Recording
+from mimic.recording.quaternions import continuous_hemisphere
+
+FORMAT = "c3d"
+MSGTYPE = "c3d/markers"
+MIN_MARKERS = 3
+_UNIT_SCALE = {"mm": 1e-3, "cm": 1e-2, "m": 1.0, "meters": 1.0, "millimeters": 1e-3}
+
+
+@dataclass
+class C3DMarkers:
+    """Raw marker trajectories of a C3D file: ``positions[frame, marker, xyz]`` in metres, NaN
+    where a marker is not visible (residual < 0)."""
+
+    path: str
+    labels: list[str]
+    times: np.ndarray
+    positions: np.ndarray
+    rate: float
+    first_frame: int  # one-based, as the C3D header counts
+
+    def index(self, label: str) -> int:
+        """Column of marker ``label`` (RecordingError listing the labels when it is not there)."""
+        try:
+            return self.labels.index(label)
+        except ValueError:
+            raise RecordingError(
+                self.path, f"no marker {label!r} (available: {', '.join(self.labels)})"
+            ) from None
+
+
+def read_c3d_markers(path: str | os.PathLike[str]) -> C3DMarkers:
+    """Read every marker trajectory of a C3D file (labels stripped of their padding)."""
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(path, "no such file")
+    import ezc3d
+
+    try:
+        c3d = ezc3d.c3d(str(path))
+    except (RuntimeError, OSError, ValueError, IndexError) as exc:
+        raise RecordingError(path, f"cannot read C3D file: {exc}") from None
+    point = c3d["parameters"]["POINT"]
+    labels = [str(lbl).strip() for lbl in point["LABELS"]["value"]]
+    data = np.asarray(c3d["data"]["points"], dtype=np.float64)  # 4 x markers x frames
+    if data.ndim != 3 or data.shape[1] == 0 or data.shape[2] == 0:
+        raise RecordingError(path, "empty recording: C3D file has no marker data")
+    labels = (labels + [f"marker{i}" for i in range(len(labels), data.shape[1])])[: data.shape[1]]
+    rate = float(np.asarray(point["RATE"]["value"]).reshape(-1)[0]) if "RATE" in point else 0.0
+    if not rate > 0:
+        rate = float(c3d["header"]["points"]["frame_rate"])
+    if not rate > 0:
+        raise RecordingError(path, "C3D file has no point rate (POINT:RATE)")
+    units = ""
+    if "UNITS" in point and len(point["UNITS"]["value"]):
+        units = str(point["UNITS"]["value"][0]).strip().lower()
+    scale = _UNIT_SCALE.get(units or "mm")
+    if scale is None:
+        raise RecordingError(path, f"unknown POINT:UNITS {units!r} (expected mm, cm or m)")
+    xyz = np.transpose(data[:3], (2, 1, 0)) * scale  # frames x markers x 3
+    residuals = c3d["data"].get("meta_points", {}).get("residuals")
+    if residuals is not None:
+        res = np.asarray(residuals, dtype=np.float64)
+        if res.shape[1:] == data.shape[1:]:
+            xyz[np.transpose(res[0] < 0)] = np.nan
+    first = int(c3d["header"]["points"]["first_frame"])  # zero-based in ezc3d
+    times = (first + np.arange(xyz.shape[0], dtype=np.float64)) / rate
+    return C3DMarkers(str(path), labels, times, xyz, rate, first + 1)
+
+
+def default_marker_sets(labels: Sequence[str]) -> dict[str, list[str]]:
+    """Group ``Subject:Marker`` labels by subject; each subject with >= 3 markers is a body."""
+    groups: dict[str, list[str]] = {}
+    for label in labels:
+        if ":" in label:
+            subject = label.split(":", 1)[0].strip()
+            if subject:
+                groups.setdefault(subject, []).append(label)
+    return {k: v for k, v in groups.items() if len(v) >= MIN_MARKERS}
+
+
+def fit_rigid_body(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid positions [N, 3] and orientations [N, 4] (x, y, z, w) of one marker set
+    ``points[frame, marker, xyz]`` (NaN = hidden), relative to its first fully visible frame.
+
+    Raises ValueError when no frame shows at least three of the markers.
+    """
+    n, k, _ = points.shape
+    visible = np.isfinite(points).all(axis=2)
+    counts = visible.sum(axis=1)
+    full = np.flatnonzero(counts == k)
+    if len(full):
+        ref_frame = int(full[0])
+    elif counts.max(initial=0) >= MIN_MARKERS:
+        ref_frame = int(np.argmax(counts))  # never all visible: the best frame, markers it has
+    else:
+        raise ValueError(f"no frame shows {MIN_MARKERS} or more of the {k} markers")
+    use = visible[ref_frame]
+    ref = points[ref_frame][use]
+    ref_centroid = ref.mean(axis=0)
+    pts, vis = points[:, use], visible[:, use]
+
+    pos = np.full((n, 3), np.nan)
+    quat = np.full((n, 4), np.nan)
+    ok = vis.sum(axis=1) >= MIN_MARKERS
+    all_vis = vis.all(axis=1)
+    # frames with every marker visible: one centring for all of them at once
+    if all_vis.any():
+        pos[all_vis] = pts[all_vis].mean(axis=1)
+    for i in np.flatnonzero(ok):
+        m = vis[i]
+        cur, base = pts[i, m], ref[m]
+        cur_c, base_c = cur.mean(axis=0), base.mean(axis=0)
+        rot, _ = Rotation.align_vectors(cur - cur_c, base - base_c)
+        quat[i] = rot.as_quat()
+        if not all_vis[i]:
+            pos[i] = cur_c + rot.apply(ref_centroid - base_c)
+    return pos, continuous_hemisphere(quat)
+
+
+def read_c3d(
+    path: str | os.PathLike[str], bodies: Mapping[str, Sequence[str]] | None = None
+) -> Recording:
+    """Rigid bodies from the marker sets of a C3D file (see the module docstring).
+
+    ``bodies`` maps a body name to its marker labels; by default labels are grouped by their
+    ``Subject:`` prefix and each subject with three or more markers is a body. A label that is not
+    in the file raises RecordingError listing those there.
+    """
+    markers = read_c3d_markers(path)
+    sets = default_marker_sets(markers.labels) if bodies is None else dict(bodies)
+    if not sets:
+        raise RecordingError(
+            markers.path,
+            "no rigid bodies: no 'Subject:' prefix groups three or more markers; name the marker "
+            f"sets explicitly ({len(markers.labels)} markers: {', '.join(markers.labels[:12])}"
+            f"{', ...' if len(markers.labels) > 12 else ''})",
+        )
+    recording = Recording(path=markers.path, format=FORMAT)
+    for name, labels in sets.items():
+        labels = [str(lbl).strip() for lbl in labels]
+        if len(labels) < MIN_MARKERS:
+            raise RecordingError(
+                markers.path, f"body {name!r} needs at least {MIN_MARKERS} markers, got {labels}"
+            )
+        cols = [markers.index(lbl) for lbl in labels]
+        try:
+            pos, quat = fit_rigid_body(markers.positions[:, cols])
+        except ValueError as exc:
+            raise RecordingError(markers.path, f"body {name!r}: {exc}") from None
+        recording.bodies[name] = BodyTrack(
+            name=name,
+            times=markers.times.copy(),
+            positions=pos,
+            orientations=quat,
+            source=markers.path,
+            format=FORMAT,
+            topic=name,
+            msgtype=MSGTYPE,
+        )
+    return recording

@@ -1,0 +1,181 @@
+"""``mimic inspect``: what is in a recording, per body or topic, as a dict (for ``--json``) or a
+rich table.
+
+For each body/topic: message type, sample count, mean rate ((N - 1) / duration over all samples),
+duration, the largest gap between consecutive *tracked* samples (seconds, and where it starts,
+relative to the track's first sample), and the number of NaN (occluded / lost) samples. Bags also
+list their other (non-pose) topics; C3D files also summarise their raw markers.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimic.errors import RecordingError
+from mimic.recording.model import BodyTrack, Recording
+
+
+def summarize_track(track: BodyTrack) -> dict[str, Any]:
+    """Counts, rate, duration, largest tracking gap and NaN samples of one track."""
+    n = len(track)
+    valid = track.valid
+    t = track.times
+    start = float(t[0]) if n else None
+    duration = track.duration
+    rate = (n - 1) / duration if n > 1 and duration > 0 else None
+    gap = gap_at = None
+    tv = t[valid]
+    if len(tv) > 1:
+        d = np.diff(tv)
+        i = int(np.argmax(d >= d.max() - 1e-9))  # first of near-equal gaps, not float noise
+        gap, gap_at = float(d[i]), float(tv[i] - t[0])
+    return {
+        "name": track.name,
+        "topic": track.topic or track.name,
+        "msgtype": track.msgtype,
+        "samples": n,
+        "tracked": int(valid.sum()),
+        "nan": int(n - valid.sum()),
+        "rate_hz": rate,
+        "duration_s": duration,
+        "start_s": start,
+        "end_s": float(t[-1]) if n else None,
+        "largest_gap_s": gap,
+        "largest_gap_at_s": gap_at,
+    }
+
+
+def _marker_summary(markers: Any) -> dict[str, Any]:
+    """Raw C3D markers: how many, how many have gaps, the most hidden one (total frames) and the
+    longest contiguous gap of any marker (frames)."""
+    vis = np.isfinite(markers.positions).all(axis=2)  # frames x markers
+    hidden = (~vis).sum(axis=0)
+    longest = np.zeros(vis.shape[1], dtype=int)
+    for j in np.flatnonzero(hidden):
+        run = np.concatenate([[0], (~vis[:, j]).astype(np.int8), [0]])
+        edges = np.flatnonzero(np.diff(run))
+        longest[j] = int((edges[1::2] - edges[0::2]).max())
+    most = int(np.argmax(hidden)) if len(hidden) else 0
+    run = int(np.argmax(longest)) if len(longest) else 0
+    any_gap = bool(len(hidden)) and hidden[most] > 0
+    return {
+        "count": len(markers.labels),
+        "frames": int(vis.shape[0]),
+        "rate_hz": markers.rate,
+        "first_frame": markers.first_frame,
+        "with_gaps": int((hidden > 0).sum()),
+        "most_hidden_marker": markers.labels[most] if any_gap else None,
+        "most_hidden_frames": int(hidden[most]) if any_gap else 0,
+        "longest_gap_marker": markers.labels[run] if any_gap else None,
+        "longest_gap_frames": int(longest[run]) if any_gap else 0,
+        "labels": list(markers.labels),
+    }
+
+
+def summarize_recording(
+    path: str | os.PathLike[str], *, z_up: bool = False, bodies: list[str] | None = None
+) -> dict[str, Any]:
+    """Summary dict of one recording file (RecordingError when it cannot be read)."""
+    from mimic.recording.reader import detect_format, read_recording
+
+    path = Path(path)
+    kind = detect_format(path)
+    out: dict[str, Any] = {"path": str(path), "format": kind, "bodies": []}
+    rec: Recording | None = None
+    if kind == "c3d":
+        from mimic.recording.c3d import default_marker_sets, read_c3d_markers
+
+        markers = read_c3d_markers(path)
+        out["markers"] = _marker_summary(markers)
+        if default_marker_sets(markers.labels) or bodies:
+            rec = read_recording(path, bodies=bodies)
+    else:
+        rec = read_recording(path, bodies=bodies, z_up=z_up)
+    if rec is not None:
+        out["format"] = rec.format
+        out["bodies"] = [summarize_track(tr) for tr in rec.bodies.values()]
+    if kind == "bag":
+        out["other_topics"] = _other_topics(path, rec)
+    elif kind == "motive-csv":
+        from mimic.recording.motive_csv import motive_metadata
+
+        meta = motive_metadata(path)
+        keep = ("Format Version", "Take Name", "Capture Frame Rate", "Export Frame Rate",
+                "Rotation Type", "Length Units", "Coordinate Space")  # fmt: skip
+        out["header"] = {k: meta[k] for k in keep if k in meta}
+    if not out["bodies"] and not out.get("markers"):
+        raise RecordingError(path, "empty recording: no bodies, topics or markers")
+    return out
+
+
+def _other_topics(path: Path, rec: Recording | None) -> list[dict[str, Any]]:
+    """Topics of a bag that are not read as poses (with their type and message count)."""
+    try:
+        from mimic.recording.rosbag import bag_topics
+    except ImportError:  # the bag reader is not installed yet
+        return []
+    pose = {tr.topic or tr.name for tr in rec.bodies.values()} if rec else set()
+    return [
+        {"topic": topic, "msgtype": msgtype, "count": int(count)}
+        for topic, msgtype, count in bag_topics(path)
+        if topic not in pose
+    ]
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def print_summary(summary: dict[str, Any], console: Any) -> None:
+    """Print one file's summary as a rich table (plus other topics / markers below it)."""
+    from rich.table import Table
+
+    table = Table(title=f"{summary['path']}  [{summary['format']}]", title_justify="left")
+    table.add_column("body / topic", overflow="fold")
+    table.add_column("type", overflow="fold")
+    for col in ("N", "Hz", "dur s", "max gap s", "gap at +s", "NaN"):
+        table.add_column(col, justify="right")
+    for b in summary["bodies"]:
+        gap = b["largest_gap_s"]
+        nan = f"{b['nan']}" + (f" ({100 * b['nan'] / b['samples']:.1f}%)" if b["nan"] else "")
+        table.add_row(
+            b["topic"],
+            b["msgtype"],
+            str(b["samples"]),
+            _fmt(b["rate_hz"], ".2f"),
+            _fmt(b["duration_s"], ".3f"),
+            _fmt(gap, ".4f"),
+            _fmt(b["largest_gap_at_s"], ".3f"),
+            nan,
+        )
+    console.print(table)
+    if summary.get("header"):
+        console.print(
+            "  header: " + ", ".join(f"{k}={v}" for k, v in summary["header"].items()),
+            highlight=False,
+        )
+    for t in summary.get("other_topics", []):
+        console.print(
+            f"  other topic {t['topic']} ({t['msgtype']}): {t['count']} messages", highlight=False
+        )
+    m = summary.get("markers")
+    if m:
+        line = (
+            f"  markers: {m['count']} at {m['rate_hz']:g} Hz, {m['frames']} frames from frame "
+            f"{m['first_frame']}; {m['with_gaps']} with gaps"
+        )
+        if m["most_hidden_marker"]:
+            line += (
+                f"; most hidden {m['most_hidden_marker']} ({m['most_hidden_frames']} frames), "
+                f"longest gap {m['longest_gap_frames']} frames ({m['longest_gap_marker']})"
+            )
+        console.print(line, highlight=False)
+        if not summary["bodies"]:
+            console.print(
+                "  no marker set with a 'Subject:' prefix and >= 3 markers: no rigid bodies",
+                highlight=False,
+            )

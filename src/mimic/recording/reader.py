@@ -1,0 +1,100 @@
+"""One entry point for every recording format: look at the file, pick the reader.
+
+The content decides first (a ROS 1 bag starts with ``#ROSBAG V2.0``, an MCAP file with its magic
+bytes, a ROS 2 sqlite3 bag with ``SQLite format 3``, a Motive export with ``Format Version``, a C3D
+file has 0x50 as its second byte); the suffix decides when the content says nothing, and a CSV that
+is not a Motive export is refused rather than guessed at.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from mimic.errors import RecordingError
+from mimic.recording.model import Recording
+
+BAG_SUFFIXES = (".bag", ".db3", ".mcap")
+KNOWN = ".bag, .db3, .mcap, a ROS 2 bag folder, a Motive .csv export or .c3d"
+
+
+def detect_format(path: str | os.PathLike[str]) -> str:
+    """``"bag"``, ``"motive-csv"`` or ``"c3d"`` for ``path``; RecordingError when it is none of them
+    (missing, empty, unknown, or a CSV that is not a Motive export)."""
+    path = Path(path)
+    if path.is_dir():
+        if (path / "metadata.yaml").is_file():
+            return "bag"
+        raise RecordingError(path, "a folder that is not a ROS 2 bag (no metadata.yaml in it)")
+    if not path.exists():
+        raise RecordingError(path, "no such file")
+    if not path.is_file():
+        raise RecordingError(path, "not a regular file")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(64)
+    except OSError as exc:
+        raise RecordingError(path, f"cannot read file: {exc.strerror or exc}") from None
+    if not head:
+        raise RecordingError(path, "empty recording: the file is empty (0 bytes)")
+    suffix = path.suffix.lower()
+    text = head.lstrip(b"\xef\xbb\xbf")
+    if head.startswith(b"#ROSBAG") or head.startswith(b"\x89MCAP") or head.startswith(b"SQLite"):
+        return "bag"
+    if text.startswith(b"Format Version"):
+        return "motive-csv"
+    if suffix == ".c3d" or (not suffix and len(head) > 1 and head[1] == 0x50):
+        return "c3d"
+    if suffix in BAG_SUFFIXES:
+        return "bag"  # let the bag reader say what is wrong with it (truncated, corrupt)
+    if suffix == ".csv":
+        raise RecordingError(
+            path, "a CSV that is not a Motive export (the first cell is not 'Format Version')"
+        )
+    raise RecordingError(
+        path, f"unknown recording format {suffix or '(no suffix)'!r} (expected {KNOWN})"
+    )
+
+
+def read_recording(
+    path: str | os.PathLike[str],
+    *,
+    bodies: Sequence[str] | Mapping[str, Sequence[str]] | None = None,
+    z_up: bool = False,
+) -> Recording:
+    """Read any supported recording into a Recording.
+
+    ``bodies`` selects topics (bags), rigid-body names (Motive) or marker-set names (C3D, grouped
+    by their ``Subject:`` prefix; a mapping name -> marker labels defines the sets instead). A name
+    that is not there raises RecordingError listing those that are. ``z_up`` converts a Y-up Motive
+    export to z up; bags and C3D files are z up already and ignore it. A recording without any
+    sample raises RecordingError ("empty recording").
+    """
+    path = Path(path)
+    kind = detect_format(path)
+    names = None if bodies is None or isinstance(bodies, Mapping) else list(bodies)
+    if kind == "bag":
+        try:
+            from mimic.recording.rosbag import read_bag
+        except ImportError as exc:
+            raise RecordingError(path, f"the ROS bag reader is not available ({exc})") from None
+        rec = read_bag(path, topics=names)
+    elif kind == "motive-csv":
+        from mimic.recording.motive_csv import read_motive_csv
+
+        rec = read_motive_csv(path, bodies=names, z_up=z_up)
+    else:
+        from mimic.recording.c3d import read_c3d
+
+        if isinstance(bodies, Mapping):
+            rec = read_c3d(path, bodies=bodies)
+        else:
+            rec = read_c3d(path)
+            if names is not None:
+                for name in names:
+                    rec.body(name)  # RecordingError listing the marker sets there
+                rec.bodies = {n: rec.bodies[n] for n in names}
+    if not rec.bodies or all(len(tr) == 0 for tr in rec.bodies.values()):
+        raise RecordingError(path, "empty recording: no samples of any body or topic")
+    return rec

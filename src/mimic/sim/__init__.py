@@ -1,0 +1,37 @@
+"""MuJoCo throw simulation: a UR5e-like arm tracks a TRAJ.json, the release trigger opens the
+gripper, and the bottle's flight (gravity + quadratic air drag) gives the landing point and miss.
+
+``MUJOCO_GL`` is set to ``egl`` (headless offscreen rendering) unless already chosen; it must be
+set before mujoco is first imported, hence here.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from mimic.sim.execute import ControlSpec, ThrowResult, simulate_release, simulate_throw  # noqa: E402
+from mimic.sim.scene import BottleSpec, Scene, SceneSpec, build_mjcf, build_scene  # noqa: E402
+from mimic.sim.trajectory import (  # noqa: E402
+    SimulationError,
+    ThrowTrajectory,
+    load_trajectory,
+    trajectory_dict,
+)
+
+__all__ = [
+    "BottleSpec",
+    "ControlSpec",
+    "Scene",
+    "SceneSpec",
+    "SimulationError",
+    "ThrowResult",
+    "ThrowTrajectory",
+    "build_mjcf",
+    "build_scene",
+    "load_trajectory",
+    "simulate_release",
+    "simulate_throw",
+    "trajectory_dict",
+]

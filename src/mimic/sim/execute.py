@@ -1,0 +1,329 @@
+"""Executing a TRAJ.json in the MuJoCo scene: the arm tracks the trajectory, the gripper opens when
+the release trigger fires, and the bottle flies until its centre crosses the target plane.
+
+Control. A computed-torque position loop at every physics step (1 kHz; a UR5e's controller runs
+at 500 Hz): ``tau = M(q) (qdd_d + Kp e + Kd de) + c(q, qd)``, with ``Kp = w^2``, ``Kd = 2 zeta w``
+(default w = 2 pi 8 Hz, zeta = 1: a critically damped 8 Hz servo, about a UR's joint bandwidth),
+clipped at the rated joint torques. The reference ``q_d(t)`` is the cubic Hermite interpolant of
+the points' positions and velocities, as a streaming (``servoj``) controller would follow them;
+after the last point the arm holds it.
+
+Release. As on the real robot: at every control step the *simulated* joint state is compared with
+the trigger's joint state; when every joint is within the tolerance the weld is switched off. The
+trigger is watched while the trajectory streams (the URScript's loop); a trajectory that never gets
+within tolerance keeps the bottle.
+
+Landing. After release the bottle flies (gravity + quadratic drag); the landing point is where its
+centre crosses the target plane going down, interpolated linearly between the two steps around the
+crossing (O(dt^2) error, well below 0.1 mm at 1 kHz). The miss is the horizontal distance of that
+point to the target.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mimic.robot import ur5e
+from mimic.sim.scene import TORQUE_LIMITS, BottleSpec, Scene, SceneSpec, build_scene
+from mimic.sim.trajectory import SimulationError, ThrowTrajectory, load_trajectory
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """Gains of the computed-torque position loop."""
+
+    bandwidth_hz: float = 8.0
+    damping_ratio: float = 1.0
+
+    @property
+    def kp(self) -> float:
+        return (2 * np.pi * self.bandwidth_hz) ** 2
+
+    @property
+    def kd(self) -> float:
+        return 2 * self.damping_ratio * 2 * np.pi * self.bandwidth_hz
+
+
+@dataclass
+class ThrowResult:
+    """What happened in one simulated throw (robot base frame, metres, seconds)."""
+
+    source: str
+    released: bool
+    outcome: str  # "plane" (crossed the target plane), "floor", "timeout", "not-released"
+    release_time: float | None  # simulated time the gripper opened
+    planned_release_time: float | None
+    release_joint_error: float | None  # max |q - q_trigger| over joints when it opened (rad)
+    release_tool_position: list[float] | None
+    release_tool_velocity: list[float] | None  # TCP velocity at release
+    release_bottle_velocity: list[float] | None  # bottle centre velocity right after release
+    planned_tool_velocity: list[float] | None
+    landing_point: list[float] | None  # where the bottle's centre crossed the target plane
+    landing_time: float | None
+    flight_time: float | None
+    target: list[float] | None
+    miss_distance: float | None  # horizontal distance landing -> target (m)
+    miss_vector: list[float] | None  # landing - target (x, y)
+    tracking_rms: list[float]  # per joint, over the trajectory (rad)
+    tracking_max: list[float]  # per joint (rad)
+    tcp_tracking_max: float  # max distance simulated TCP -> fk(q_desired) (m)
+    torque_saturated_steps: int
+    duration: float  # trajectory duration (s)
+    sim_seconds: float
+    wall_seconds: float
+    bottle: dict[str, float] = field(default_factory=dict)
+    control: dict[str, float] = field(default_factory=dict)
+    video: str | None = None
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
+
+    def to_dict(self) -> dict[str, Any]:
+        out = asdict(self)
+        out["realtime_factor"] = self.realtime_factor
+        out["format"] = "mimic-throw-result"
+        out["version"] = 1
+        return out
+
+
+class _Crossing:
+    """Watches the bottle's centre for a downward crossing of z = plane_z."""
+
+    def __init__(self, plane_z: float) -> None:
+        self.plane_z = plane_z
+
+    def check(
+        self, p0: np.ndarray, p1: np.ndarray, t0: float, t1: float
+    ) -> tuple[np.ndarray, float] | None:
+        if p0[2] > self.plane_z >= p1[2]:
+            s = (p0[2] - self.plane_z) / (p0[2] - p1[2])
+            point = p0 + s * (p1 - p0)
+            point[2] = self.plane_z
+            return point, t0 + s * (t1 - t0)
+        return None
+
+
+def simulate_throw(
+    traj: dict[str, Any] | str | os.PathLike[str] | ThrowTrajectory,
+    target: np.ndarray | list[float] | None = None,
+    video: str | os.PathLike[str] | None = None,
+    *,
+    bottle: BottleSpec | None = None,
+    control: ControlSpec | None = None,
+    max_flight: float = 5.0,
+    floor_z: float | None = None,
+    video_fps: int = 30,
+    video_size: tuple[int, int] = (640, 480),
+) -> ThrowResult:
+    """Throw the bottle with trajectory ``traj`` (TRAJ.json path or dict) and measure the landing.
+
+    ``target`` (robot frame) defaults to the trajectory's own ``target``; its z is the height of the
+    target plane (0 when there is no target at all). ``video`` writes an mp4 rendered offscreen.
+    """
+    tr = traj if isinstance(traj, ThrowTrajectory) else load_trajectory(traj)
+    tgt = tr.target if target is None else np.asarray(target, dtype=np.float64)
+    if tgt is not None and (tgt.shape != (3,) or not np.isfinite(tgt).all()):
+        raise SimulationError(f"{tr.source}: target must be three finite numbers")
+    bottle = bottle or BottleSpec()
+    control = control or ControlSpec()
+    spec = SceneSpec(
+        tool=tr.tool,
+        bottle=bottle,
+        target_z=0.0 if tgt is None else float(tgt[2]),
+        target_xy=None if tgt is None else (float(tgt[0]), float(tgt[1])),
+        floor_z=floor_z,
+    )
+    scene = build_scene(spec)
+    recorder = None
+    if video is not None:
+        from mimic.sim.video import VideoRecorder
+
+        recorder = VideoRecorder(video, scene, fps=video_fps, size=video_size, target=tgt)
+    try:
+        return _run(scene, tr, tgt, control, max_flight, recorder)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
+
+
+def _run(
+    scene: Scene,
+    tr: ThrowTrajectory,
+    tgt: np.ndarray | None,
+    control: ControlSpec,
+    max_flight: float,
+    recorder: Any,
+) -> ThrowResult:
+    m, d = scene.model, scene.data
+    dt = m.opt.timestep
+    n_traj = int(np.ceil(tr.duration / dt - 1e-9))
+    t_grid = np.minimum(np.arange(n_traj + 1) * dt, tr.duration)
+    spline = tr.spline()
+    q_ref = spline(t_grid)
+    qd_ref = spline(t_grid, 1)
+    qdd_ref = spline(t_grid, 2)
+    q_end = tr.positions[-1]
+
+    scene.set_arm(tr.positions[0], tr.velocities[0])
+    scene.attach_bottle()
+    arm_q, arm_v = scene.arm_qpos, scene.arm_dof
+    limits = np.asarray(TORQUE_LIMITS)
+    kp, kd = control.kp, control.kd
+    acc = np.zeros(m.nv)
+    m_acc = np.zeros(m.nv)
+    errors = np.zeros((n_traj + 1, 6))
+    tcp = np.zeros((n_traj + 1, 3))
+    crossing = _Crossing(scene.spec.target_z)
+    trigger = tr.release_positions
+
+    released = False
+    release: dict[str, Any] = {}
+    outcome = "timeout"
+    landing_point = landing_time = None
+    saturated = 0
+    if recorder is not None:
+        recorder.capture(d)
+    wall0 = time.perf_counter()
+    k = 0
+    while True:
+        t = d.time
+        q = d.qpos[arm_q]
+        qd = d.qvel[arm_v]
+        if k <= n_traj:
+            qr, vr, ar = q_ref[k], qd_ref[k], qdd_ref[k]
+            errors[k] = q - qr
+            tcp[k] = d.site_xpos[scene.tcp_site]
+            if (
+                not released
+                and trigger is not None
+                and np.all(np.abs(q - trigger) <= tr.tolerance)
+            ):
+                released = True
+                release = {
+                    "time": float(t),
+                    "joint_error": float(np.max(np.abs(q - trigger))),
+                    "tool_position": d.site_xpos[scene.tcp_site].tolist(),
+                    "tool_velocity": scene.tcp_velocity().tolist(),
+                }
+                scene.release_bottle()
+        else:
+            qr, vr, ar = q_end, 0.0, 0.0
+        # Computed torque on the current state (mj_forward has run: qM, qfrc_bias are current).
+        acc[arm_v] = ar + kp * (qr - q) + kd * (vr - qd)
+        mujoco.mj_mulM(m, d, m_acc, acc)  # M is block diagonal: arm rows = M_arm @ acc_arm
+        tau = m_acc[arm_v] + d.qfrc_bias[arm_v]
+        if np.any(np.abs(tau) > limits):
+            saturated += 1
+        d.ctrl[:] = np.clip(tau, -limits, limits)
+        scene.apply_drag()
+        p0 = scene.bottle_position()
+        mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)  # state-consistent derived quantities for the next control step
+        k += 1
+        if released and landing_point is None:
+            if "bottle_velocity" not in release:
+                release["bottle_velocity"] = scene.bottle_velocity().tolist()
+            hit = crossing.check(p0, scene.bottle_position(), t, d.time)
+            if hit is not None:
+                landing_point, landing_time = hit[0], hit[1]
+                outcome = "plane"
+            elif scene.bottle_on_floor():
+                landing_point, landing_time = scene.bottle_position(), float(d.time)
+                outcome = "floor"
+        if recorder is not None:
+            recorder.maybe_capture(d)
+        if k > n_traj:  # the arm has finished the trajectory (tracking stats are complete)
+            if not released:
+                outcome = "not-released"
+                break
+            if landing_point is not None:
+                break
+        if d.time > max(tr.duration, release.get("time", 0.0)) + max_flight:
+            break
+    wall = time.perf_counter() - wall0
+    video_path = None
+    if recorder is not None:
+        recorder.capture(d)
+        video_path = recorder.close()
+
+    q_des_tcp = ur5e.fk(q_ref, scene.spec.tool)[:, :3, 3]
+    miss = miss_vec = None
+    if landing_point is not None and tgt is not None:
+        miss_vec = (landing_point[:2] - tgt[:2]).tolist()
+        miss = float(np.hypot(*miss_vec))
+    rel_t = release.get("time")
+    return ThrowResult(
+        source=tr.source,
+        released=released,
+        outcome=outcome,
+        release_time=rel_t,
+        planned_release_time=tr.release_time,
+        release_joint_error=release.get("joint_error"),
+        release_tool_position=release.get("tool_position"),
+        release_tool_velocity=release.get("tool_velocity"),
+        release_bottle_velocity=release.get("bottle_velocity"),
+        planned_tool_velocity=(
+            None if tr.release_tool_velocity is None else tr.release_tool_velocity.tolist()
+        ),
+        landing_point=None if landing_point is None else np.asarray(landing_point).tolist(),
+        landing_time=None if landing_time is None else float(landing_time),
+        flight_time=(
+            None if landing_time is None or rel_t is None else float(landing_time - rel_t)
+        ),
+        target=None if tgt is None else tgt.tolist(),
+        miss_distance=miss,
+        miss_vector=miss_vec,
+        tracking_rms=np.sqrt(np.mean(errors**2, axis=0)).tolist(),
+        tracking_max=np.max(np.abs(errors), axis=0).tolist(),
+        tcp_tracking_max=float(np.max(np.linalg.norm(tcp - q_des_tcp, axis=1))),
+        torque_saturated_steps=saturated,
+        duration=tr.duration,
+        sim_seconds=float(d.time),
+        wall_seconds=wall,
+        bottle={
+            "mass": scene.spec.bottle.mass,
+            "drag_k": scene.spec.bottle.drag_k,
+            "terminal_speed": scene.spec.bottle.terminal_speed,
+        },
+        control={"bandwidth_hz": control.bandwidth_hz, "damping_ratio": control.damping_ratio},
+        video=video_path,
+    )
+
+
+def simulate_release(
+    position: np.ndarray,
+    velocity: np.ndarray,
+    plane_z: float = 0.0,
+    *,
+    bottle: BottleSpec | None = None,
+    max_flight: float = 10.0,
+) -> tuple[np.ndarray | None, float | None]:
+    """Free flight of the bottle alone (no arm): where/when its centre crosses z = ``plane_z``.
+
+    Same scene, integrator and drag as :func:`simulate_throw`, so it checks the ballistics in
+    isolation. Returns ``(None, None)`` if the plane is not crossed within ``max_flight``.
+    """
+    spec = SceneSpec(bottle=bottle or BottleSpec(), target_z=plane_z)
+    scene = build_scene(spec)
+    scene.set_arm(np.asarray(ur5e.HOME))
+    scene.place_bottle(np.asarray(position, float), np.asarray(velocity, float))
+    crossing = _Crossing(plane_z)
+    m, d = scene.model, scene.data
+    d.ctrl[:] = 0.0
+    while d.time < max_flight:
+        scene.apply_drag()
+        p0, t0 = scene.bottle_position(), d.time
+        mujoco.mj_step(m, d)
+        hit = crossing.check(p0, scene.bottle_position(), t0, d.time)
+        if hit is not None:
+            return hit
+    return None, None

@@ -1,0 +1,353 @@
+"""The MuJoCo throwing scene, built as MJCF text from the UR5e's published parameters.
+
+Kinematics. Every link body sits at the DH frame of its joint: body ``i`` is placed in body
+``i-1`` by the constant part of ``A_{i-1} = Rz(q) Tz(d) Tx(a) Rx(alpha)``, i.e. position
+``(a, 0, d)`` and rotation ``Rx(alpha)``, and its hinge turns about its local z. So MuJoCo's
+flange frame equals ``mimic.robot.ur5e.fk(q)`` exactly (tested to 1e-9 m).
+
+Dynamics. Link masses and centres of mass are Universal Robots' published values
+(``ur5e.LINK_MASSES``, ``ur5e.LINK_COMS``). UR does not publish inertia tensors; each link's is
+approximated by a solid cylinder of the link's size about its centre of mass (:data:`LINK_CYLINDERS`,
+the same kind of approximation as the ``ur_description`` URDF). A gripper (default 0.925 kg, a
+Robotiq 2F-85) is fixed to the flange; the tool centre point (TCP) is the trajectory's tool offset.
+Joints are torque driven with the UR5e's rated torques (150 N m on base, shoulder and elbow,
+28 N m on the wrists); :mod:`mimic.sim.execute` closes a computed-torque position loop on them.
+
+Bottle. A free body: an empty PET bottle (25 g, 0.07 m diameter, 0.25 m long, inertia of a thin
+cylindrical shell) whose centre sits at the TCP, held by a weld equality constraint (``grip``) that
+is switched off (``eq_active``) when the release trigger fires. It collides only with the floor.
+Air drag is applied explicitly (see :class:`BottleSpec`), not with MuJoCo's fluid model.
+
+Planes. The target plane (z = target height) is drawn, not collided with; the floor lies below it
+(by default 0.3 m lower) so that the bottle's centre always crosses the target plane before it
+can touch anything, and the crossing point is the landing point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mimic.robot import ur5e
+
+#: Rated joint torques of a UR5e (N m): size-3 joints (base, shoulder, elbow), size-1 wrists.
+TORQUE_LIMITS: tuple[float, ...] = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
+
+#: Cylinder approximation of each link for its inertia: (radius m, length m, axis in the link's
+#: body frame). Links 2 and 3 are the upper arm and forearm tubes (axis along the DH ``a``); the
+#: others are motor housings along their joint axis.
+LINK_CYLINDERS: tuple[tuple[float, float, str], ...] = (
+    (0.060, 0.150, "z"),
+    (0.054, 0.425, "x"),
+    (0.040, 0.392, "x"),
+    (0.045, 0.120, "z"),
+    (0.045, 0.120, "z"),
+    (0.040, 0.040, "z"),
+)
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class BottleSpec:
+    """An empty PET bottle with quadratic air drag.
+
+    Drag is the force ``F = -1/2 rho Cd A |v| v`` applied at the bottle's centre of mass
+    (``xfrc_applied``) every physics step. It is orientation independent: a thrown bottle tumbles,
+    and this averaged model is the one the demonstration simulator and the target estimation use, so
+    simulated landings are comparable with the targets the plans were made for. MuJoCo's ellipsoid
+    fluid model was not used because it makes drag (and lift) depend on the bottle's attitude with
+    coefficients nobody has measured for a tumbling bottle, and it cannot be checked against a
+    closed-form model. Defaults give a terminal speed of about 8 m/s (see :attr:`terminal_speed`).
+    """
+
+    mass: float = 0.025  # kg, empty 0.5 l PET bottle
+    radius: float = 0.035  # m
+    length: float = 0.25  # m
+    drag_coefficient: float = 0.37  # side-on cylinder, tumbling average
+    area: float = 0.0175  # m^2, reference area (side-on: diameter x length)
+    air_density: float = 1.204  # kg/m^3, 20 degC
+    drag: bool = True
+
+    @property
+    def drag_k(self) -> float:
+        """Drag per unit mass per speed^2 (1/m): ``a_drag = -k |v| v``."""
+        if not self.drag:
+            return 0.0
+        return 0.5 * self.air_density * self.drag_coefficient * self.area / self.mass
+
+    @property
+    def terminal_speed(self) -> float:
+        """Speed at which drag balances gravity, ``sqrt(g / k)`` (inf without drag)."""
+        k = self.drag_k
+        return float("inf") if k == 0 else float(np.sqrt(GRAVITY / k))
+
+    def inertia(self) -> tuple[float, float, float]:
+        """Diagonal inertia of a thin cylindrical shell about its centre (axis = body x)."""
+        m, r, h = self.mass, self.radius, self.length
+        axial = m * r**2
+        transverse = m * (r**2 / 2 + h**2 / 12)
+        return (axial, transverse, transverse)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Everything that shapes the scene. Robot frame = world frame, base at the origin."""
+
+    tool: np.ndarray = field(default_factory=lambda: np.eye(4))  # flange -> TCP
+    gripper_mass: float = 0.925  # kg (Robotiq 2F-85)
+    bottle: BottleSpec = field(default_factory=BottleSpec)
+    target_z: float = 0.0  # height of the target plane (robot frame)
+    target_xy: tuple[float, float] | None = None  # drawn as a marker when given
+    floor_z: float | None = None  # None: 0.3 m below the target plane
+    timestep: float = 0.001  # s; controller and trigger run at every step (1 kHz)
+
+    @property
+    def floor_height(self) -> float:
+        return self.target_z - 0.3 if self.floor_z is None else float(self.floor_z)
+
+
+def _vec(v: np.ndarray | tuple[float, ...]) -> str:
+    return " ".join(f"{float(x):.12g}" for x in v)
+
+
+def _quat_wxyz(r: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternion (w, x, y, z) of a rotation matrix."""
+    x, y, z, w = Rotation.from_matrix(r).as_quat()
+    return np.array([w, x, y, z])
+
+
+def _cylinder_inertia(mass: float, radius: float, length: float, axis: str) -> np.ndarray:
+    axial = 0.5 * mass * radius**2
+    trans = mass * (3 * radius**2 + length**2) / 12
+    return np.array([axial if a == axis else trans for a in "xyz"])
+
+
+def _link_constant(i: int) -> tuple[np.ndarray, np.ndarray]:
+    """Constant part of the DH transform of link ``i`` (0-based): ``Tz(d) Tx(a) Rx(alpha)``."""
+    a, d, alpha = ur5e.DH_A[i], ur5e.DH_D[i], ur5e.DH_ALPHA[i]
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]])
+    return np.array([a, 0.0, d]), rot
+
+
+def build_mjcf(spec: SceneSpec) -> str:
+    """MJCF text of the scene described by ``spec``."""
+    bottle = spec.bottle
+    lines: list[str] = []
+    # Arm: nested bodies link1..link6, each at the DH frame of its joint.
+    pos, rot = np.zeros(3), np.eye(3)
+    depth = 0
+    for i in range(6):
+        ind = "  " * (depth + 2)
+        name = ur5e.JOINT_NAMES[i]
+        lines.append(
+            f'{ind}<body name="link{i + 1}" pos="{_vec(pos)}" quat="{_vec(_quat_wxyz(rot))}">'
+        )
+        cpos, crot = _link_constant(i)
+        com = crot @ np.asarray(ur5e.LINK_COMS[i]) + cpos
+        r, length, axis = LINK_CYLINDERS[i]
+        inertia = _cylinder_inertia(ur5e.LINK_MASSES[i], r, length, axis)
+        lines.append(
+            f'{ind}  <inertial pos="{_vec(com)}" mass="{ur5e.LINK_MASSES[i]}" '
+            f'diaginertia="{_vec(inertia)}"/>'
+        )
+        lines.append(f'{ind}  <joint name="{name}" type="hinge" axis="0 0 1"/>')
+        lines.append(
+            f'{ind}  <geom class="arm" type="cylinder" size="{r} {min(length, 0.15) / 2}"/>'
+        )
+        if np.linalg.norm(cpos) > 1e-9:
+            lines.append(
+                f'{ind}  <geom class="arm" type="capsule" fromto="0 0 0 {_vec(cpos)}" '
+                f'size="{0.8 * r}"/>'
+            )
+        pos, rot = cpos, crot
+        depth += 1
+    ind = "  " * (depth + 2)
+    tool = np.asarray(spec.tool, dtype=np.float64)
+    lines.append(
+        f'{ind}<body name="flange" pos="{_vec(pos)}" quat="{_vec(_quat_wxyz(rot))}">'
+    )
+    lines.append(f'{ind}  <site name="flange" size="0.01" rgba="0 0 1 1"/>')
+    lines.append(
+        f'{ind}  <body name="gripper" pos="{_vec(tool[:3, 3])}" '
+        f'quat="{_vec(_quat_wxyz(tool[:3, :3]))}">'
+    )
+    half = max(np.linalg.norm(tool[:3, 3]) / 2, 0.02)
+    lines.append(
+        f'{ind}    <inertial pos="{_vec(-tool[:3, :3].T @ tool[:3, 3] / 2)}" '
+        f'mass="{spec.gripper_mass}" diaginertia="{_vec([0.002, 0.002, 0.001])}"/>'
+    )
+    lines.append(
+        f'{ind}    <geom class="arm" type="capsule" fromto="0 0 0 '
+        f'{_vec(-tool[:3, :3].T @ tool[:3, 3])}" size="0.03" rgba="0.2 0.2 0.2 1"/>'
+        if half > 0.02
+        else f'{ind}    <geom class="arm" type="sphere" size="0.03" rgba="0.2 0.2 0.2 1"/>'
+    )
+    lines.append(f'{ind}    <site name="tcp" size="0.012" rgba="1 0 0 1"/>')
+    lines.append(f"{ind}  </body>")
+    lines.append(f"{ind}</body>")
+    for d in range(depth, 0, -1):
+        lines.append("  " * (d + 1) + "</body>")
+    arm = "\n".join(lines)
+
+    actuators = "\n".join(
+        f'    <motor name="{n}" joint="{n}" ctrlrange="{-t} {t}" ctrllimited="true"/>'
+        for n, t in zip(ur5e.JOINT_NAMES, TORQUE_LIMITS, strict=True)
+    )
+    marker = ""
+    if spec.target_xy is not None:
+        marker = (
+            f'    <site name="target" type="cylinder" pos="{_vec(spec.target_xy)} '
+            f'{spec.target_z + 0.001:.6g}" size="0.1 0.001" rgba="1 0.1 0.1 0.6"/>'
+        )
+    return f"""<mujoco model="mimic-ur5e-throw">
+  <compiler angle="radian" inertiafromgeom="auto"/>
+  <option timestep="{spec.timestep}" integrator="RK4" gravity="0 0 {-GRAVITY}"/>
+  <visual><global offwidth="1280" offheight="720"/></visual>
+  <default>
+    <default class="arm"><geom contype="0" conaffinity="0" rgba="0.55 0.6 0.65 1"/></default>
+  </default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1=".25 .3 .35" rgb2=".35 .4 .45"
+             width="300" height="300"/>
+    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
+  </asset>
+  <worldbody>
+    <light pos="0 0 4" dir="0 0 -1" directional="true"/>
+    <geom name="floor" type="plane" pos="0 0 {spec.floor_height:.6g}" size="8 8 0.1"
+          material="grid" contype="1" conaffinity="1"/>
+    <geom name="target_plane" type="box" pos="0 0 {spec.target_z:.6g}" size="6 6 0.0005"
+          contype="0" conaffinity="0" rgba="0.2 0.6 1 0.15"/>
+    <geom name="pedestal" type="cylinder" pos="0 0 -0.05" size="0.08 0.05" class="arm"/>
+{marker}
+{arm}
+    <body name="bottle" pos="0 0 -5">
+      <freejoint name="bottle"/>
+      <inertial pos="0 0 0" mass="{bottle.mass}" diaginertia="{_vec(bottle.inertia())}"/>
+      <geom name="bottle" type="cylinder" size="{bottle.radius} {bottle.length / 2}"
+            zaxis="1 0 0" contype="1" conaffinity="1" rgba="0.7 0.9 1 0.8" mass="0"/>
+    </body>
+  </worldbody>
+  <equality>
+    <weld name="grip" body1="gripper" body2="bottle" relpose="0 0 0 1 0 0 0"
+          solref="0.004 1"/>
+  </equality>
+  <actuator>
+{actuators}
+  </actuator>
+</mujoco>
+"""
+
+
+@dataclass
+class Scene:
+    """A compiled scene with the indices the executor needs."""
+
+    spec: SceneSpec
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    arm_qpos: np.ndarray  # qpos addresses of the 6 arm joints
+    arm_dof: np.ndarray  # dof addresses of the 6 arm joints
+    bottle_body: int
+    bottle_qpos: int  # first qpos address of the bottle's free joint
+    bottle_dof: int
+    bottle_geom: int
+    floor_geom: int
+    tcp_site: int
+    flange_site: int
+    grip_eq: int
+
+    def set_arm(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Put the arm at ``q`` (and velocity ``qd``) and recompute positions."""
+        self.data.qpos[self.arm_qpos] = q
+        self.data.qvel[self.arm_dof] = 0.0 if qd is None else qd
+        mujoco.mj_forward(self.model, self.data)
+
+    def attach_bottle(self) -> None:
+        """Place the bottle exactly at the gripper, at rest relative to it, and weld it there."""
+        mujoco.mj_forward(self.model, self.data)
+        gid = self.model.body("gripper").id
+        a = self.bottle_qpos
+        self.data.qpos[a : a + 3] = self.data.xpos[gid]
+        self.data.qpos[a + 3 : a + 7] = self.data.xquat[gid]
+        self.data.qvel[self.bottle_dof : self.bottle_dof + 6] = 0.0
+        self.data.eq_active[self.grip_eq] = 1
+        mujoco.mj_forward(self.model, self.data)
+
+    def release_bottle(self) -> None:
+        """Open the gripper: the weld stops acting from the next step on."""
+        self.data.eq_active[self.grip_eq] = 0
+
+    def place_bottle(self, position: np.ndarray, velocity: np.ndarray) -> None:
+        """Free flight from ``position`` with ``velocity`` (no arm involved)."""
+        self.release_bottle()
+        a = self.bottle_qpos
+        self.data.qpos[a : a + 3] = position
+        self.data.qpos[a + 3 : a + 7] = (1.0, 0.0, 0.0, 0.0)
+        self.data.qvel[self.bottle_dof : self.bottle_dof + 3] = velocity
+        self.data.qvel[self.bottle_dof + 3 : self.bottle_dof + 6] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def bottle_position(self) -> np.ndarray:
+        a = self.bottle_qpos
+        return self.data.qpos[a : a + 3].copy()
+
+    def bottle_velocity(self) -> np.ndarray:
+        """Linear velocity of the bottle's centre (world frame; free-joint qvel is world-linear)."""
+        b = self.bottle_dof
+        return self.data.qvel[b : b + 3].copy()
+
+    def tcp_velocity(self) -> np.ndarray:
+        """Linear velocity of the TCP site in the world (robot) frame."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.tcp_site, vel, 0
+        )
+        return vel[3:].copy()
+
+    def apply_drag(self) -> None:
+        """Quadratic air drag on the bottle's centre of mass for the coming step."""
+        k = self.spec.bottle.drag_k
+        force = np.zeros(3)
+        if k:
+            v = self.bottle_velocity()
+            force = -self.spec.bottle.mass * k * np.linalg.norm(v) * v
+        self.data.xfrc_applied[self.bottle_body, :3] = force
+
+    def bottle_on_floor(self) -> bool:
+        """Whether the bottle touches the floor now."""
+        for c in self.data.contact[: self.data.ncon]:
+            if {int(c.geom1), int(c.geom2)} == {self.bottle_geom, self.floor_geom}:
+                return True
+        return False
+
+
+def build_scene(spec: SceneSpec | None = None) -> Scene:
+    """Compile the scene; the arm starts at ``ur5e.HOME`` with the bottle welded to the gripper."""
+    spec = spec or SceneSpec()
+    model = mujoco.MjModel.from_xml_string(build_mjcf(spec))
+    data = mujoco.MjData(model)
+    joints = [model.joint(n) for n in ur5e.JOINT_NAMES]
+    bottle_joint = model.joint("bottle")
+    scene = Scene(
+        spec=spec,
+        model=model,
+        data=data,
+        arm_qpos=np.array([int(j.qposadr[0]) for j in joints]),
+        arm_dof=np.array([int(j.dofadr[0]) for j in joints]),
+        bottle_body=model.body("bottle").id,
+        bottle_qpos=int(bottle_joint.qposadr[0]),
+        bottle_dof=int(bottle_joint.dofadr[0]),
+        bottle_geom=model.geom("bottle").id,
+        floor_geom=model.geom("floor").id,
+        tcp_site=model.site("tcp").id,
+        flange_site=model.site("flange").id,
+        grip_eq=model.equality("grip").id,
+    )
+    scene.set_arm(np.asarray(ur5e.HOME))
+    scene.attach_bottle()
+    return scene

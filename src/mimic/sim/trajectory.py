@@ -1,0 +1,222 @@
+"""Reading a TRAJ.json (``mimic plan``'s output, ROS ``JointTrajectory`` layout plus the release
+trigger) and interpolating it the way a joint-streaming controller does: a cubic Hermite spline
+through the points' positions and velocities (C1; accelerations are its derivative)."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+from scipy.spatial.transform import Rotation
+
+from mimic.errors import MimicError
+from mimic.robot import ur5e
+
+TRAJ_FORMAT = "mimic-joint-trajectory"
+
+
+class SimulationError(MimicError):
+    """A trajectory cannot be simulated (bad TRAJ.json, missing renderer, ...); names file and reason."""
+
+
+@dataclass
+class ThrowTrajectory:
+    """The parts of a TRAJ.json the simulator uses (robot base frame)."""
+
+    source: str
+    times: np.ndarray  # [N] s from start
+    positions: np.ndarray  # [N, 6] rad
+    velocities: np.ndarray  # [N, 6] rad/s
+    release_positions: np.ndarray | None  # [6] trigger joint state, None: never opens
+    tolerance: float  # rad, every joint
+    release_time: float | None  # planned release time (s)
+    release_tool_position: np.ndarray | None  # planned [3]
+    release_tool_velocity: np.ndarray | None  # planned [3]
+    target: np.ndarray | None  # [3] robot frame
+    tool: np.ndarray  # [4, 4] flange -> TCP
+    timing: str | None
+    raw: dict[str, Any]
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def spline(self) -> CubicHermiteSpline:
+        """Cubic Hermite interpolation of positions with the given velocities."""
+        return CubicHermiteSpline(self.times, self.positions, self.velocities, axis=0)
+
+
+def _stamp(value: Any) -> float:
+    """``time_from_start`` as ROS {sec, nanosec} (or a plain number of seconds)."""
+    if isinstance(value, dict):
+        return float(value.get("sec", 0)) + 1e-9 * float(value.get("nanosec", 0))
+    return float(value)
+
+
+def tool_from_config(robot_config: dict[str, Any] | None) -> np.ndarray:
+    """Flange -> TCP transform from a TRAJ.json ``robot_config``.
+
+    Accepts ``tool_offset`` (or ``tool``) as ``[x, y, z]`` or UR's TCP convention
+    ``[x, y, z, rx, ry, rz]`` (rotation vector), or a 4x4 matrix; identity when absent.
+    """
+    out = np.eye(4)
+    if not robot_config:
+        return out
+    value = None
+    for key in ("tool_offset", "tool", "tcp"):
+        if key in robot_config and robot_config[key] is not None:
+            value = robot_config[key]
+            break
+    if isinstance(value, dict):  # e.g. {"position": [...], "rotvec": [...]}
+        pos = value.get("position", value.get("xyz", [0.0, 0.0, 0.0]))
+        rv = value.get("rotvec", value.get("rotation", [0.0, 0.0, 0.0]))
+        value = list(pos) + list(rv)
+    if value is None:
+        return out
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape == (4, 4):
+        return arr
+    if arr.shape == (3,):
+        out[:3, 3] = arr
+        return out
+    if arr.shape == (6,):
+        out[:3, 3] = arr[:3]
+        out[:3, :3] = Rotation.from_rotvec(arr[3:]).as_matrix()
+        return out
+    raise ValueError(f"tool offset must have 3 or 6 numbers or be 4x4, got shape {arr.shape}")
+
+
+def _vector(value: Any, n: int, what: str) -> np.ndarray | None:
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (n,) or not np.isfinite(arr).all():
+        raise ValueError(f"{what} must be {n} finite numbers")
+    return arr
+
+
+def load_trajectory(traj: dict[str, Any] | str | os.PathLike[str]) -> ThrowTrajectory:
+    """Parse and check a TRAJ.json (a path or the already-loaded dict)."""
+    if isinstance(traj, dict):
+        data, source = traj, "<trajectory>"
+    else:
+        path = Path(traj)
+        source = str(path)
+        if not path.is_file():
+            raise SimulationError(f"{path}: no such trajectory file")
+        try:
+            data = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise SimulationError(f"{path}: not valid JSON ({exc})") from None
+    try:
+        return _parse(data, source)
+    except (KeyError, TypeError, ValueError) as exc:
+        reason = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
+        raise SimulationError(f"{source}: not a usable mimic joint trajectory ({reason})") from None
+
+
+def _parse(data: dict[str, Any], source: str) -> ThrowTrajectory:
+    if not isinstance(data, dict) or data.get("format") != TRAJ_FORMAT:
+        raise ValueError(f"'format' is not {TRAJ_FORMAT!r}")
+    names = list(data["joint_names"])
+    if names != list(ur5e.JOINT_NAMES):
+        raise ValueError(f"joint_names {names} are not the UR5e's {list(ur5e.JOINT_NAMES)}")
+    points = data["points"]
+    if len(points) < 2:
+        raise ValueError("needs at least two points")
+    times = np.array([_stamp(p["time_from_start"]) for p in points])
+    pos = np.array([p["positions"] for p in points], dtype=np.float64)
+    vel = np.array(
+        [p.get("velocities") or [0.0] * 6 for p in points], dtype=np.float64
+    )
+    if pos.shape != (len(points), 6) or vel.shape != (len(points), 6):
+        raise ValueError("every point needs 6 positions (and 6 velocities)")
+    if not (np.isfinite(pos).all() and np.isfinite(vel).all() and np.isfinite(times).all()):
+        raise ValueError("points contain NaN or infinite values")
+    if abs(times[0]) > 1e-9 or np.any(np.diff(times) <= 0):
+        raise ValueError("time_from_start must start at 0 and increase strictly")
+    rel = data.get("release") or {}
+    release_positions = _vector(rel.get("positions"), 6, "release.positions")
+    tolerance = float(rel.get("tolerance", 0.05))
+    if not tolerance > 0:
+        raise ValueError("release.tolerance must be positive")
+    release_time = rel.get("time")
+    return ThrowTrajectory(
+        source=source,
+        times=times,
+        positions=pos,
+        velocities=vel,
+        release_positions=release_positions,
+        tolerance=tolerance,
+        release_time=None if release_time is None else float(release_time),
+        release_tool_position=_vector(rel.get("tool_position"), 3, "release.tool_position"),
+        release_tool_velocity=_vector(rel.get("tool_velocity"), 3, "release.tool_velocity"),
+        target=_vector(data.get("target"), 3, "target"),
+        tool=tool_from_config(data.get("robot_config")),
+        timing=data.get("timing"),
+        raw=data,
+    )
+
+
+def trajectory_dict(
+    times: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    accelerations: np.ndarray | None = None,
+    *,
+    release_index: int | None = None,
+    tolerance: float = 0.05,
+    target: np.ndarray | None = None,
+    tool: np.ndarray | None = None,
+    timing: str = "exact",
+) -> dict[str, Any]:
+    """A TRAJ.json dict in the contract layout from a sampled joint trajectory.
+
+    The release trigger is the joint state at ``release_index``, with the tool position and
+    velocity there from ``ur5e.fk`` / ``ur5e.jacobian`` (used by tests and by hand-made throws).
+    """
+    times = np.asarray(times, dtype=np.float64)
+    positions = np.asarray(positions, dtype=np.float64)
+    velocities = np.asarray(velocities, dtype=np.float64)
+    acc = np.zeros_like(positions) if accelerations is None else np.asarray(accelerations)
+    points = []
+    for t, p, v, a in zip(times, positions, velocities, acc, strict=True):
+        sec = int(np.floor(t + 1e-12))
+        points.append(
+            {
+                "positions": p.tolist(),
+                "velocities": v.tolist(),
+                "accelerations": a.tolist(),
+                "time_from_start": {"sec": sec, "nanosec": int(round((t - sec) * 1e9))},
+            }
+        )
+    release = None
+    tool_m = np.eye(4) if tool is None else np.asarray(tool, dtype=np.float64)
+    if release_index is not None:
+        q = positions[release_index]
+        pose = ur5e.fk(q, tool_m)
+        tool_vel = ur5e.jacobian(q, tool_m)[:3] @ velocities[release_index]
+        release = {
+            "positions": q.tolist(),
+            "tolerance": tolerance,
+            "time": float(times[release_index]),
+            "waypoint": int(release_index),
+            "tool_position": pose[:3, 3].tolist(),
+            "tool_velocity": tool_vel.tolist(),
+        }
+    offset = tool_m[:3, 3].tolist() + Rotation.from_matrix(tool_m[:3, :3]).as_rotvec().tolist()
+    return {
+        "format": TRAJ_FORMAT,
+        "version": 1,
+        "joint_names": list(ur5e.JOINT_NAMES),
+        "points": points,
+        "release": release,
+        "target": None if target is None else np.asarray(target, dtype=float).tolist(),
+        "timing": timing,
+        "robot_config": {"tool_offset": offset},
+    }

@@ -1,0 +1,113 @@
+"""Offscreen rendering of a simulated throw to mp4 (``mujoco.Renderer`` + imageio's ffmpeg).
+
+Rendering needs an OpenGL context without a display: ``mimic.sim`` sets ``MUJOCO_GL=egl`` unless
+the environment chose another backend (``osmesa`` also works, slower). The mp4 writer is the
+optional extra ``pip install 'mimic[video]'`` (imageio + imageio-ffmpeg, which ships ffmpeg).
+Either missing is reported as one :class:`SimulationError` before the simulation starts. The file
+is written to a temporary name and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from mimic.sim.scene import Scene
+from mimic.sim.trajectory import SimulationError
+
+
+def _writer_module() -> Any:
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401  (the ffmpeg binary imageio's mp4 plugin needs)
+    except ImportError:
+        raise SimulationError(
+            "--video needs imageio and imageio-ffmpeg: pip install 'mimic[video]'"
+        ) from None
+    return imageio
+
+
+class VideoRecorder:
+    """Renders frames at ``fps`` of simulated time and streams them into an mp4."""
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        scene: Scene,
+        fps: int = 30,
+        size: tuple[int, int] = (640, 480),
+        target: np.ndarray | None = None,
+    ) -> None:
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".mp4":
+            raise SimulationError(f"{self.path}: the video must be an .mp4 file")
+        imageio = _writer_module()
+        self.fps = fps
+        width, height = size
+        try:
+            self.renderer = mujoco.Renderer(scene.model, height=height, width=width)
+        except Exception as exc:  # no EGL/OSMesa context, or a too small offscreen buffer
+            raise SimulationError(
+                f"cannot render offscreen with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} "
+                f"({exc}); install EGL (libegl1) or set MUJOCO_GL=osmesa"
+            ) from None
+        self.camera = _camera(target)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = self.path.with_name(f".{self.path.stem}.partial.mp4")
+        try:
+            self.writer = imageio.get_writer(
+                self._tmp, fps=fps, codec="libx264", quality=7, macro_block_size=8
+            )
+        except Exception as exc:
+            self.renderer.close()
+            raise SimulationError(f"{self.path}: cannot open an mp4 writer ({exc})") from None
+        self.next_time = 0.0
+        self.frames = 0
+
+    def capture(self, data: mujoco.MjData) -> None:
+        """Render the current state as one frame."""
+        self.renderer.update_scene(data, camera=self.camera)
+        self.writer.append_data(self.renderer.render())
+        self.frames += 1
+        self.next_time = data.time + 1.0 / self.fps
+
+    def maybe_capture(self, data: mujoco.MjData) -> None:
+        """Render a frame if the simulated time has reached the next frame time."""
+        if data.time >= self.next_time - 1e-9:
+            self.capture(data)
+
+    def close(self) -> str:
+        """Finish the file; returns its path."""
+        self.writer.close()
+        self.renderer.close()
+        os.replace(self._tmp, self.path)
+        return str(self.path)
+
+    def abort(self) -> None:
+        """Drop a partial video (on an error during the simulation)."""
+        try:
+            self.writer.close()
+            self.renderer.close()
+        finally:
+            if self._tmp.exists():
+                self._tmp.unlink()
+
+
+def _camera(target: np.ndarray | None) -> mujoco.MjvCamera:
+    """A free camera looking at the throw from the side, framing robot and target."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    goal = np.zeros(3) if target is None else np.asarray(target, dtype=np.float64)
+    mid = 0.5 * goal
+    mid[2] = 0.5 * max(goal[2], -0.5) + 0.3
+    cam.lookat[:] = mid
+    horizontal = float(np.hypot(goal[0], goal[1]))
+    cam.distance = max(2.5, 1.6 * horizontal + 1.0)
+    heading = np.degrees(np.arctan2(goal[1], goal[0])) if horizontal > 1e-6 else 0.0
+    cam.azimuth = heading + 90.0
+    cam.elevation = -15.0
+    return cam

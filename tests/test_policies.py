@@ -1,0 +1,361 @@
+"""mimic.policies: training, checkpoints, rollout and the train/rollout commands.
+
+The datasets are small synthetic throw-like demonstrations written with mimic.dataset, so the tests
+run in seconds; the networks are tiny.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+from typer.testing import CliRunner
+
+from mimic.cli import app
+from mimic.dataset import DemoInfo, write_dataset
+from mimic.errors import CheckpointError, ConfigError
+from mimic.features import FEATURES, QUAT, G
+from mimic.plan import read_plan_csv
+from mimic.policies import ARCHITECTURES, TrainConfig, load, train
+from mimic.policies.checkpoint import WEIGHTS
+
+torch.set_num_threads(1)
+
+
+def synthetic_throw(target: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """A smooth throw-like demonstration [n, 12] toward ``target`` (relative to the start)."""
+    s = np.linspace(0.0, 1.0, n)
+    ease = 3 * s**2 - 2 * s**3
+    direction = target / np.linalg.norm(target)
+    reach = 0.5 + 0.1 * rng.standard_normal()
+    pos = (reach * ease)[:, None] * direction[None, :]
+    pos[:, 2] += 0.3 * np.sin(np.pi * s)  # lift the arm along an arc
+    axis = np.array([0.0, 1.0, 0.2]) / np.linalg.norm([0.0, 1.0, 0.2])
+    start = Rotation.from_euler("xyz", [0.1, -0.2, 0.3] + 0.05 * rng.standard_normal(3))
+    quat = (Rotation.from_rotvec((0.8 * ease)[:, None] * axis[None, :]) * start).as_quat()
+    quat *= np.sign(quat[:, 3:4])  # one hemisphere (w > 0 for these small rotations)
+    f = np.zeros((n, len(FEATURES)))
+    f[:, 0] = np.arange(n) / 100.0
+    f[:, 1:4] = pos
+    f[:, QUAT] = quat
+    f[:, G] = (s >= 0.6 + 0.05 * rng.standard_normal()).astype(float)
+    f[:, 9:12] = target
+    return f
+
+
+def make_dataset(path, n_demos: int = 12, seed: int = 0, lengths=(30, 45)):
+    rng = np.random.default_rng(seed)
+    demos, seqs = [], {}
+    for i in range(n_demos):
+        target = np.array([2.0 + rng.uniform(-0.5, 0.5), rng.uniform(-0.8, 0.8), -0.5])
+        seq = synthetic_throw(target, int(rng.integers(lengths[0], lengths[1])), rng)
+        demo_id = f"synth:{i:03d}"
+        split = "val" if i % 4 == 3 else "train"
+        demos.append(
+            DemoInfo(
+                id=demo_id,
+                source="synthetic",
+                split=split,
+                n_steps=len(seq),
+                target=target.tolist(),
+                origin=[0.0, 0.0, 1.0],
+            )
+        )
+        seqs[demo_id] = seq
+    return write_dataset(path, demos, seqs, {"target": {"plane_z": 0.5}})
+
+
+@pytest.fixture(scope="session")
+def dataset(tmp_path_factory):
+    return make_dataset(tmp_path_factory.mktemp("policies") / "ds")
+
+
+@pytest.fixture(scope="session")
+def gru_run(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "gru"
+    cfg = TrainConfig(model="gru", hidden=16, epochs=30, seed=3, val_every=5)
+    return train(dataset, cfg, out, progress=False)
+
+
+@pytest.fixture(scope="session")
+def mlp_run(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "mlp"
+    cfg = TrainConfig(model="mlp", hidden=32, epochs=8, lr=1e-3, seed=3, val_every=2)
+    return train(dataset, cfg, out, progress=False)
+
+
+def initial_features(policy, targets: np.ndarray) -> np.ndarray:
+    init = np.zeros((len(targets), 12))
+    init[:, QUAT] = policy.info["rollout_defaults"]["start_orientation"]
+    init[:, 9:12] = targets
+    return init
+
+
+def _state_dicts_equal(a, b) -> bool:
+    return all(torch.equal(a[k], b[k]) for k in a) and set(a) == set(b)
+
+
+def test_registry_has_the_paper_models_and_an_lstm() -> None:
+    assert {"mlp", "gru", "lstm"} <= set(ARCHITECTURES)
+    assert ARCHITECTURES["gru"].recurrent and not ARCHITECTURES["mlp"].recurrent
+    assert ARCHITECTURES["mlp"].default_lr == 1e-4 and ARCHITECTURES["mlp"].default_batch_size == 64
+    assert ARCHITECTURES["gru"].default_batch_size == 32
+
+
+@pytest.mark.parametrize("which", ["gru_run", "mlp_run"])
+def test_training_lowers_the_loss_and_writes_the_run(which, request) -> None:
+    res = request.getfixturevalue(which)
+    hist = res.history
+    assert hist[-1]["train_loss"] < 0.5 * hist[0]["train_loss"]
+    vals = [r["val_loss"] for r in hist if np.isfinite(r["val_loss"])]
+    assert len(vals) >= 2 and vals[-1] < vals[0]
+    assert res.final_val_loss == pytest.approx(vals[-1])
+    for name in ("weights.safetensors", "run.json", "loss.csv", "loss.png"):
+        assert (res.run_dir / name).is_file()
+    info = json.loads((res.run_dir / "run.json").read_text())
+    assert info["dataset_id"] and info["training"]["seconds"] > 0
+    assert len(info["train_demos"]) == 9 and len(info["val_demos"]) == 3
+    lines = (res.run_dir / "loss.csv").read_text().splitlines()
+    assert lines[0].startswith("epoch,train_loss") and len(lines) == len(hist) + 1
+    assert (res.run_dir / "loss.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_same_seed_same_weights_other_seed_differs(dataset, gru_run, tmp_path) -> None:
+    cfg = TrainConfig(model="gru", hidden=16, epochs=30, seed=3, val_every=5)
+    again = train(dataset, cfg, tmp_path / "again", progress=False)
+    a, b = load(gru_run.run_dir).net.state_dict(), load(again.run_dir).net.state_dict()
+    assert _state_dicts_equal(a, b)
+    cfg.seed, cfg.epochs = 4, 2
+    other = train(dataset, cfg, tmp_path / "other", progress=False)
+    assert not _state_dicts_equal(a, load(other.run_dir).net.state_dict())
+
+
+def test_checkpoint_round_trip(gru_run, dataset) -> None:
+    policy = load(gru_run.run_dir)
+    assert policy.architecture == "gru" and policy.time_signal
+    assert policy.info["dataset_id"] == dataset.dataset_id
+    assert policy.info["hyperparameters"]["lr"] == 1e-3
+    # the reloaded network reproduces the teacher-forced validation loss stored at the end
+    from mimic.policies.data import padded_sequences
+    from mimic.policies.training import TrainConfig as TC
+    from mimic.policies.training import evaluate_loss
+
+    val = padded_sequences(dataset.sequences("val"), policy.normalization)
+    loss = evaluate_loss(policy.net, val, TC(model="gru"))[0]
+    assert loss == pytest.approx(gru_run.final_val_loss, rel=1e-5)
+
+
+def test_corrupt_and_foreign_checkpoints(gru_run, tmp_path) -> None:
+    import shutil
+
+    with pytest.raises(CheckpointError, match="no such run folder"):
+        load(tmp_path / "nothing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(CheckpointError, match="no run.json"):
+        load(tmp_path / "empty")
+
+    def copy(name):
+        dst = tmp_path / name
+        shutil.copytree(gru_run.run_dir, dst)
+        return dst
+
+    bad = copy("truncated")
+    data = (bad / WEIGHTS).read_bytes()
+    (bad / WEIGHTS).write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load(bad)
+
+    bad = copy("pickle")
+    torch.save({"w": torch.zeros(3)}, bad / WEIGHTS)  # a pickle named like safetensors
+    with pytest.raises(CheckpointError, match="corrupt or not a safetensors"):
+        load(bad)
+
+    bad = copy("foreign_json")
+    (bad / "run.json").write_text(json.dumps({"format": "something-else"}))
+    with pytest.raises(CheckpointError, match="not a mimic policy run"):
+        load(bad)
+
+    bad = copy("broken_json")
+    (bad / "run.json").write_text("{ not json")
+    with pytest.raises(CheckpointError, match="corrupt JSON"):
+        load(bad)
+
+    bad = copy("wrong_hidden")
+    info = json.loads((bad / "run.json").read_text())
+    info["hyperparameters"]["hidden"] = 32
+    (bad / "run.json").write_text(json.dumps(info))
+    with pytest.raises(CheckpointError, match="shape"):
+        load(bad)
+
+    bad = copy("unknown_arch")
+    info["hyperparameters"]["hidden"] = 16
+    info["architecture"] = "transformer9000"
+    (bad / "run.json").write_text(json.dumps(info))
+    with pytest.raises(CheckpointError, match="unknown model architecture"):
+        load(bad)
+
+    from safetensors.torch import save_file
+
+    bad = copy("foreign_weights")
+    save_file({"weight": torch.zeros(2, 2)}, str(bad / WEIGHTS))
+    with pytest.raises(CheckpointError, match="not mimic policy weights"):
+        load(bad)
+
+
+@pytest.mark.parametrize("which", ["gru_run", "mlp_run"])
+def test_rollout_equals_repeated_step(which, request) -> None:
+    policy = load(request.getfixturevalue(which).run_dir)
+    init = initial_features(policy, np.array([[2.0, 0.3, -0.5], [1.7, -0.6, -0.5]]))
+    traj = policy.rollout(init, 40)
+    assert traj.shape == (2, 41, 12)
+    np.testing.assert_array_equal(traj[:, 0], init.astype(np.float32))
+    x, state = init, policy.initial_state(2)
+    for i in range(40):
+        x, state = policy.step(x, state)
+        np.testing.assert_allclose(x, traj[:, i + 1], rtol=1e-5, atol=1e-6)
+    # carried features: time advances by 1/100, target unchanged, g is a probability
+    np.testing.assert_allclose(traj[0, :, 0], np.arange(41) / 100, atol=1e-5)
+    np.testing.assert_allclose(traj[:, :, 9:12], np.repeat(init[:, None, 9:12], 41, 1), atol=1e-6)
+    assert ((traj[:, 1:, G] > 0) & (traj[:, 1:, G] < 1)).all()
+
+
+def test_carried_state_equals_full_history_rerun(gru_run) -> None:
+    policy = load(gru_run.run_dir)
+    init = initial_features(
+        policy, np.array([[2.2, 0.0, -0.5], [1.6, 0.7, -0.5], [2.4, -0.7, -0.5]])
+    )
+    fast = policy.rollout(init, 45)
+    slow = policy.rollout_full_history(init, 45)
+    np.testing.assert_allclose(fast, slow, rtol=1e-4, atol=2e-5)
+
+
+def test_quaternions_unit_and_hemisphere_continuous(gru_run, mlp_run) -> None:
+    for run in (gru_run, mlp_run):
+        policy = load(run.run_dir)
+        init = initial_features(policy, np.array([[2.0, 0.5, -0.5], [2.3, -0.2, -0.5]]))
+        init[1, QUAT] *= -1  # a start in the other hemisphere must be followed, not flipped
+        traj = policy.rollout(init, 60)
+        q = traj[:, :, QUAT]
+        np.testing.assert_allclose(np.linalg.norm(q[:, 1:], axis=-1), 1.0, atol=1e-5)
+        assert (np.sum(q[:, 1:] * q[:, :-1], axis=-1) > 0).all()
+        assert (q[1, :, 3] < 0).all() and (q[0, :, 3] > 0).all()
+
+
+def test_gru_rollout_follows_the_demonstrations(gru_run, dataset) -> None:
+    """A GRU trained on the synthetic throws reproduces a training throw toward its target."""
+    policy = load(gru_run.run_dir)
+    demo = dataset.sequences("train")[0]
+    traj = policy.rollout(demo[0], len(demo) - 1)
+    err = np.linalg.norm(traj[:, 1:4] - demo[:, 1:4], axis=1)
+    reach = np.linalg.norm(demo[-1, 1:4])
+    assert err.max() < 0.5 * reach  # a loose check: the tiny 30-epoch GRU roughly follows
+
+
+def test_no_time_signal_variant(dataset, tmp_path) -> None:
+    cfg = TrainConfig(model="gru", hidden=8, epochs=3, seed=0, time_signal=False)
+    res = train(dataset, cfg, tmp_path / "nt", progress=False)
+    policy = load(res.run_dir)
+    assert not policy.time_signal and policy.net.n_inputs == 11
+    assert len(policy.info["normalization"]["in_mean"]) == 11
+    init = initial_features(policy, np.array([[2.0, 0.0, -0.5]]))
+    traj = policy.rollout(init, 10)
+    assert traj.shape == (1, 11, 12)
+    np.testing.assert_allclose(traj[0, :, 0], np.arange(11) / 100, atol=1e-6)
+    # the model ignores column t: changing it changes nothing
+    shifted = init.copy()
+    shifted[:, 0] = 5.0
+    np.testing.assert_allclose(policy.rollout(shifted, 10)[:, :, 1:], traj[:, :, 1:], atol=1e-6)
+
+
+def test_lstm_trains_and_rolls_out(dataset, tmp_path) -> None:
+    res = train(
+        dataset, TrainConfig(model="lstm", hidden=8, epochs=3), tmp_path / "l", progress=False
+    )
+    policy = load(res.run_dir)
+    init = initial_features(policy, np.array([[2.0, 0.0, -0.5]]))
+    np.testing.assert_allclose(
+        policy.rollout(init, 12), policy.rollout_full_history(init, 12), rtol=1e-4, atol=2e-5
+    )
+
+
+def test_bad_settings_and_outputs(dataset, tmp_path) -> None:
+    with pytest.raises(ConfigError, match="unknown model architecture"):
+        train(dataset, TrainConfig(model="nope"), tmp_path / "x", progress=False)
+    with pytest.raises(ConfigError, match="hidden"):
+        train(dataset, TrainConfig(model="mlp", hidden=0), tmp_path / "x", progress=False)
+    (tmp_path / "keep").mkdir()
+    (tmp_path / "keep" / "precious.txt").write_text("user data")
+    with pytest.raises(ConfigError, match="not a mimic run"):
+        train(
+            dataset, TrainConfig(model="mlp", hidden=4, epochs=1), tmp_path / "keep", progress=False
+        )
+    assert (tmp_path / "keep" / "precious.txt").read_text() == "user data"
+
+
+def test_cli_train_and_rollout(dataset, tmp_path) -> None:
+    runner = CliRunner()
+    run = tmp_path / "cli-run"
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            str(dataset.path),
+            "--model",
+            "gru",
+            "--hidden",
+            "8",
+            "--epochs",
+            "3",
+            "--seed",
+            "1",
+            "--device",
+            "cpu",
+            "--out",
+            str(run),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert (run / "weights.safetensors").is_file()
+    plan_path = tmp_path / "plan.csv"
+    res = runner.invoke(
+        app,
+        [
+            "rollout",
+            str(run),
+            "--target",
+            "2.0",
+            "0.1",
+            "-0.5",
+            "--steps",
+            "25",
+            "--out",
+            str(plan_path),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    plan = read_plan_csv(plan_path)
+    assert len(plan) == 26
+    np.testing.assert_allclose(plan.target, [2.0, 0.1, -0.5], atol=1e-6)
+    np.testing.assert_allclose(plan.positions[0], 0.0)
+    np.testing.assert_allclose(plan.times, np.arange(26) / 100, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(plan.orientations, axis=1), 1.0, atol=1e-5)
+    # default steps and start orientation come from run.json
+    res = runner.invoke(
+        app, ["rollout", str(run), "--target", "2", "0", "-0.5", "--out", str(tmp_path / "p2.csv")]
+    )
+    assert res.exit_code == 0, res.output
+    info = json.loads((run / "run.json").read_text())
+    plan2 = read_plan_csv(tmp_path / "p2.csv")
+    assert len(plan2) == info["rollout_defaults"]["steps"] + 1
+    np.testing.assert_allclose(
+        plan2.orientations[0], info["rollout_defaults"]["start_orientation"], atol=1e-6
+    )
+    # a foreign run folder is one clear error line
+    res = runner.invoke(
+        app,
+        ["rollout", str(tmp_path), "--target", "1", "0", "0", "--out", str(tmp_path / "p3.csv")],
+    )
+    assert res.exit_code == 1 and "not a mimic policy run" in res.output
