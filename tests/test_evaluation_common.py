@@ -9,7 +9,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mimic.dataset import Dataset, DemoInfo, load_dataset, write_dataset
-from mimic.features import G, POS, QUAT
+from mimic.features import POS, QUAT, G
 
 PLANE_Z = 0.2  # world height of the target plane
 

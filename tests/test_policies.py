@@ -24,6 +24,9 @@ from mimic.policies.checkpoint import WEIGHTS
 
 torch.set_num_threads(1)
 
+#: A tiny GRU that learns the synthetic throws in about a second.
+GRU_SMALL = dict(model="gru", hidden=16, epochs=30, batch_size=3, lr=5e-3, seed=3, val_every=5)
+
 
 def synthetic_throw(target: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """A smooth throw-like demonstration [n, 12] toward ``target`` (relative to the start)."""
@@ -76,14 +79,14 @@ def dataset(tmp_path_factory):
 @pytest.fixture(scope="session")
 def gru_run(dataset, tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "gru"
-    cfg = TrainConfig(model="gru", hidden=16, epochs=30, seed=3, val_every=5)
+    cfg = TrainConfig(**GRU_SMALL)
     return train(dataset, cfg, out, progress=False)
 
 
 @pytest.fixture(scope="session")
 def mlp_run(dataset, tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "mlp"
-    cfg = TrainConfig(model="mlp", hidden=32, epochs=8, lr=1e-3, seed=3, val_every=2)
+    cfg = TrainConfig(model="mlp", hidden=32, epochs=15, lr=3e-3, seed=3, val_every=3)
     return train(dataset, cfg, out, progress=False)
 
 
@@ -124,7 +127,7 @@ def test_training_lowers_the_loss_and_writes_the_run(which, request) -> None:
 
 
 def test_same_seed_same_weights_other_seed_differs(dataset, gru_run, tmp_path) -> None:
-    cfg = TrainConfig(model="gru", hidden=16, epochs=30, seed=3, val_every=5)
+    cfg = TrainConfig(**GRU_SMALL)
     again = train(dataset, cfg, tmp_path / "again", progress=False)
     a, b = load(gru_run.run_dir).net.state_dict(), load(again.run_dir).net.state_dict()
     assert _state_dicts_equal(a, b)
@@ -137,7 +140,8 @@ def test_checkpoint_round_trip(gru_run, dataset) -> None:
     policy = load(gru_run.run_dir)
     assert policy.architecture == "gru" and policy.time_signal
     assert policy.info["dataset_id"] == dataset.dataset_id
-    assert policy.info["hyperparameters"]["lr"] == 1e-3
+    assert policy.info["hyperparameters"]["lr"] == 5e-3
+    assert policy.info["hyperparameters"]["batch_size"] == 3
     # the reloaded network reproduces the teacher-forced validation loss stored at the end
     from mimic.policies.data import padded_sequences
     from mimic.policies.training import TrainConfig as TC
@@ -236,12 +240,16 @@ def test_quaternions_unit_and_hemisphere_continuous(gru_run, mlp_run) -> None:
     for run in (gru_run, mlp_run):
         policy = load(run.run_dir)
         init = initial_features(policy, np.array([[2.0, 0.5, -0.5], [2.3, -0.2, -0.5]]))
-        init[1, QUAT] *= -1  # a start in the other hemisphere must be followed, not flipped
+        init[1, QUAT] *= -1  # a start in the other hemisphere is followed, never flipped
         traj = policy.rollout(init, 60)
         q = traj[:, :, QUAT]
         np.testing.assert_allclose(np.linalg.norm(q[:, 1:], axis=-1), 1.0, atol=1e-5)
         assert (np.sum(q[:, 1:] * q[:, :-1], axis=-1) > 0).all()
-        assert (q[1, :, 3] < 0).all() and (q[0, :, 3] > 0).all()
+        np.testing.assert_array_equal(q[1, 0], init[1, QUAT].astype(np.float32))
+        # initial_features puts a start quaternion into the training data's hemisphere
+        start = np.asarray(policy.info["rollout_defaults"]["start_orientation"])
+        flipped = policy.initial_features(np.array([2.0, 0.0, -0.5]), -start)
+        np.testing.assert_allclose(flipped[0, QUAT], start, atol=1e-12)
 
 
 def test_gru_rollout_follows_the_demonstrations(gru_run, dataset) -> None:
@@ -348,6 +356,7 @@ def test_cli_train_and_rollout(dataset, tmp_path) -> None:
     )
     assert res.exit_code == 0, res.output
     info = json.loads((run / "run.json").read_text())
+    assert info["hyperparameters"]["lr"] == 1e-3 and info["hyperparameters"]["batch_size"] == 32
     plan2 = read_plan_csv(tmp_path / "p2.csv")
     assert len(plan2) == info["rollout_defaults"]["steps"] + 1
     np.testing.assert_allclose(

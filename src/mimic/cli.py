@@ -75,8 +75,8 @@ def inspect_cmd(
 ) -> None:
     """Summarise recordings: per body/topic the type, samples, rate, duration, largest gap, NaNs.
 
-    A file that cannot be read prints one error line and the others are still inspected; the exit
-    code is 1 if any file failed.
+    A file that cannot be read prints one error line naming it and the reason; the other files
+    are still inspected, and the exit code is 1 if any file failed.
     """
     import json
 
@@ -104,6 +104,93 @@ def inspect_cmd(
 
 # --- Simulated sessions (mimic.simulate) ------------------------------------------------------
 
+_SIM_SUFFIX_FORMATS = {".bag": "ros1", ".db3": "ros2", ".mcap": "ros2-mcap", ".csv": "motive-csv"}
+
+
+@app.command("simulate")
+@friendly_errors
+def simulate_cmd(
+    out: Path = typer.Argument(
+        ...,
+        help="Recording to write: .bag (ROS 1), a folder or .db3 (ROS 2), .mcap, .csv (Motive).",
+    ),
+    demos: int = typer.Option(10, "--demos", "-n", min=1, help="Number of demonstrations."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same file)."),
+    style: str = typer.Option(
+        "compact",
+        "--style",
+        help="compact: yaw within +-30 deg, targets 1.5-1.8 m; wide: +-90 deg, 1.6-3.6 m.",
+    ),
+    fmt: str | None = typer.Option(
+        None,
+        "--format",
+        help="ros1, ros2 (sqlite3), ros2-mcap or motive-csv (default: from OUT's suffix, else ros1).",
+    ),
+    aborted: float = typer.Option(
+        0.0, "--aborted", min=0.0, max=1.0, help="Fraction of throws swung but never released."
+    ),
+    occluded: float = typer.Option(
+        0.0, "--occluded", min=0.0, max=1.0, help="Fraction of throws whose flight is not tracked."
+    ),
+    camera_rate: float = typer.Option(120.0, "--camera-rate", help="Mocap camera rate (Hz)."),
+    dropout: float = typer.Option(
+        0.002, "--dropout", min=0.0, max=1.0, help="Probability that a body's frame is lost."
+    ),
+    occlusions: float = typer.Option(
+        0.0, "--occlusions", min=0.0, help="Extra occlusion gaps (0.05-0.4 s) per body per minute."
+    ),
+    force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
+) -> None:
+    """Simulate a throwing session as a mocap driver records it, plus OUT.truth.json (ground truth)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from mimic.simulate import simulate_to_file, truth_path
+
+    if fmt is None:
+        fmt = _SIM_SUFFIX_FORMATS.get(out.suffix.lower(), "ros2" if out.suffix == "" else "ros1")
+    if out.exists() and not force:
+        raise MimicError(f"{out}: already exists (pass --force to overwrite it)")
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("simulating demonstrations", total=demos)
+
+        def advance(done: int, total: int) -> None:
+            bar.update(task, completed=done)
+            if done == total:
+                bar.update(task, description=f"writing {fmt}")
+
+        truth = simulate_to_file(
+            out,
+            demos,
+            seed,
+            style=style,
+            fmt=fmt,
+            aborted_fraction=aborted,
+            occluded_fraction=occluded,
+            camera_rate_hz=camera_rate,
+            dropout_rate=dropout,
+            occlusions_per_min=occlusions,
+            progress=advance,
+        )
+    rows = truth["demos"]
+    n_ab = sum(d["kind"] == "aborted" for d in rows)
+    n_oc = sum(d["kind"] == "flight_occluded" for d in rows)
+    duration = truth["duration_s"]
+    console.print(
+        f"wrote {fmt} recording {out} and truth {truth_path(out)}: {len(rows)} demos "
+        f"({n_ab} aborted, {n_oc} flight occluded), style {style}, seed {seed}, "
+        f"{duration:.1f} s at {camera_rate:g} Hz",
+        highlight=False,
+        soft_wrap=True,
+    )
+
+
 # --- Pre-processing (mimic.demos) -------------------------------------------------------------
 
 # --- Policies (mimic.policies) ----------------------------------------------------------------
@@ -114,7 +201,9 @@ def inspect_cmd(
 def train_cmd(
     dataset: Path = typer.Argument(..., help="Dataset folder written by `mimic preprocess`."),
     model: str = typer.Option("gru", "--model", help="Architecture: mlp, gru (or lstm)."),
-    hidden: int = typer.Option(256, "--hidden", help="Hidden width (paper: 128-1024 MLP, 128-512 GRU)."),
+    hidden: int = typer.Option(
+        256, "--hidden", help="Hidden width (paper: 128-1024 MLP, 128-512 GRU)."
+    ),
     epochs: int = typer.Option(200, "--epochs", help="Training epochs."),
     lr: float | None = typer.Option(
         None, "--lr", help="Adam learning rate [default: mlp 1e-4, gru 1e-3]."
@@ -199,9 +288,202 @@ def rollout_cmd(
 
 # --- Evaluation, sweeps, reports (mimic.evaluation) -------------------------------------------
 
+
+@app.command("evaluate")
+@friendly_errors
+def evaluate_cmd(
+    run: Path = typer.Argument(..., help="Run folder written by `mimic train`."),
+    dataset: Path = typer.Option(..., "--dataset", help="Dataset folder to evaluate on."),
+    split: str = typer.Option(
+        "val", "--split", help="Demonstrations to roll out: train, val or all."
+    ),
+    out: Path | None = typer.Option(
+        None,
+        "--out",
+        help="metrics.json to write (a per-demo CSV <stem>_per_demo.csv goes beside it).",
+    ),
+) -> None:
+    """Roll the policy out from every demonstration's start and compare (paper Section 5.5):
+    global (Eq. 19), stepwise (Eq. 20) and throw (Eq. 21-25) metrics."""
+    from rich.table import Table
+
+    from mimic.evaluation import evaluate, write_result
+
+    res = evaluate(run, dataset, split)
+    table = Table(title=f"{run} on {dataset} ({split}, {res.n_demos} demos)")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, value in res.metrics.items():
+        table.add_row(key, f"{value:.6g}")
+    console.print(table)
+    if out is not None:
+        metrics_path, csv_path = write_result(res, out)
+        console.print(f"-> {metrics_path}, {csv_path}")
+
+
+@app.command("sweep")
+@friendly_errors
+def sweep_cmd(
+    spec: Path = typer.Argument(..., help="Sweep spec TOML (datasets + grids of settings)."),
+    out: Path = typer.Option(..., "--out", help="Sweep folder (runs, results.parquet/.csv)."),
+    backend: str = typer.Option("local", "--backend", help="local (process pool) or ray."),
+    workers: int | None = typer.Option(
+        None, "--workers", help="Parallel runs [default: one per CPU core]."
+    ),
+    threads: int | None = typer.Option(
+        None, "--threads", help="Torch threads per run [default: cores / workers]."
+    ),
+    address: str | None = typer.Option(
+        None, "--address", help="Ray cluster address [default: RAY_ADDRESS, else a local Ray]."
+    ),
+    dry_run: bool = typer.Option(
+        False, "--dry-run", help="Print the runs and their count; train nothing."
+    ),
+) -> None:
+    """Train and evaluate every run of a spec (train and val split); resumes: complete runs
+    (those with a result.json) are skipped. Writes OUT/results.parquet and OUT/results.csv."""
+    from mimic.evaluation.sweep import plan_sweep, run_sweep
+
+    if dry_run:
+        from rich.table import Table
+
+        plan = plan_sweep(spec, out)
+        varying = [
+            k
+            for k in plan.runs[0].settings
+            if len({repr(r.settings.get(k)) for r in plan.runs}) > 1
+        ]
+        table = Table(title=f"sweep {plan.spec.name}")
+        for col in ("run", "group", "dataset", *varying, "state"):
+            table.add_column(col)
+        for r in plan.runs:
+            state = "complete" if plan.is_complete(r) else "to run"
+            table.add_row(
+                r.run_id, r.group, r.dataset, *(str(r.settings[k]) for k in varying), state
+            )
+        console.print(table)
+        n_done = sum(plan.is_complete(r) for r in plan.runs)
+        console.print(
+            f"{len(plan.runs)} runs ({len(plan.runs) - n_done} to run, {n_done} complete)"
+        )
+        return
+    summary = run_sweep(
+        spec, out, backend=backend, workers=workers, threads=threads, address=address
+    )
+    for f in summary.failures:
+        err_console.print(f"[red]failed[/] {f.get('run_id')}: {f.get('error')}", highlight=False)
+    console.print(
+        f"{summary.n_runs} runs: {summary.n_trained} trained, {summary.n_skipped} already "
+        f"complete, {summary.n_failed} failed in {summary.seconds:.1f} s -> {summary.parquet}"
+    )
+    if summary.n_failed:
+        raise typer.Exit(1)
+
+
+@app.command("report")
+@friendly_errors
+def report_cmd(
+    sweep_dir: Path = typer.Argument(..., help="Sweep folder (or a results .parquet/.csv)."),
+    out: Path | None = typer.Option(None, "--out", help="Report folder [default: DIR/report]."),
+) -> None:
+    """Comparison figures (paper Figures 6, 7, 8), the share of always-releasing models per
+    architecture, and an index.html with the figures and the results table."""
+    from mimic.evaluation.report import make_report
+
+    index = make_report(sweep_dir, out)
+    console.print(f"report -> {index}")
+
+
 # --- Robot planning and simulation (mimic.robot, mimic.sim) -----------------------------------
 
+
+@app.command("sim-throw")
+@friendly_errors
+def sim_throw(
+    traj: Path = typer.Argument(..., help="TRAJ.json written by `mimic plan`."),
+    target: tuple[float, float, float] | None = typer.Option(
+        None,
+        "--target",
+        help="Target X Y Z in the robot base frame (m); its Z is the target plane. "
+        "Default: the trajectory's own target.",
+    ),
+    video: Path | None = typer.Option(
+        None, "--video", help="Render the throw offscreen (MUJOCO_GL=egl) to this .mp4."
+    ),
+    out: Path | None = typer.Option(None, "--out", help="Write the full result as JSON here."),
+) -> None:
+    """Throw the bottle in a MuJoCo simulation of the UR5e and report where it lands."""
+    from mimic.io_utils import write_json_atomic
+    from mimic.sim import simulate_throw
+
+    result = simulate_throw(traj, target=target, video=video)
+    if out is not None:
+        write_json_atomic(out, result.to_dict())
+    say = functools.partial(console.print, soft_wrap=True, highlight=False)
+
+    def fmt(v: list[float] | None, unit: str = "m") -> str:
+        return "-" if v is None else "(" + ", ".join(f"{x:+.3f}" for x in v) + f") {unit}"
+
+    rms = max(result.tracking_rms)
+    worst = max(result.tracking_max)
+    say(
+        f"tracking error: rms {rms:.2e} rad, max {worst:.2e} rad (worst joint), "
+        f"TCP max {result.tcp_tracking_max * 1000:.2f} mm"
+    )
+    if not result.released:
+        say(
+            "[yellow]release trigger never fired[/]: the arm never came within "
+            "the trigger tolerance of the release joint state; the bottle stayed in the gripper"
+        )
+    else:
+        planned = result.planned_release_time
+        say(
+            f"release: t = {result.release_time:.3f} s"
+            + ("" if planned is None else f" (planned {planned:.3f} s)")
+            + f", tool velocity {fmt(result.release_tool_velocity, 'm/s')}"
+        )
+        if result.landing_point is None:
+            say(f"[yellow]bottle did not reach the target plane ({result.outcome})[/]")
+        else:
+            say(
+                f"landing point: {fmt(result.landing_point)} after {result.flight_time:.3f} s "
+                f"({'target plane' if result.outcome == 'plane' else result.outcome})"
+            )
+            if result.miss_distance is not None:
+                say(
+                    f"target {fmt(result.target)}: miss {result.miss_distance:.3f} m "
+                    f"(dx {result.miss_vector[0]:+.3f}, dy {result.miss_vector[1]:+.3f})"
+                )
+    say(
+        f"simulated {result.sim_seconds:.2f} s in {result.wall_seconds:.2f} s wall "
+        f"({result.realtime_factor:.1f}x real time)"
+    )
+    if result.video:
+        say(f"video: {result.video}")
+    if out is not None:
+        say(f"result: {out}")
+
+
 # --- Whole pipeline (mimic.pipeline) ----------------------------------------------------------
+
+
+@app.command()
+@friendly_errors
+def demo(
+    out: Path = typer.Option(
+        Path("demo-out"), "--out", help="Folder for everything the demo makes."
+    ),
+    quick: bool = typer.Option(
+        False, "--quick", help="Smaller sessions and fewer epochs (~2 min)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the simulated sessions and the training."),
+) -> None:
+    """Run the whole pipeline: simulate, pre-process, train, evaluate, plan, throw, report."""
+    from mimic.pipeline import DemoSettings, run_demo
+
+    settings = DemoSettings.quick(seed) if quick else DemoSettings(seed=seed)
+    result = run_demo(out, settings, console)
+    console.print(f"[bold green]demo finished[/]: open {result.index}")
 
 
 if __name__ == "__main__":  # pragma: no cover

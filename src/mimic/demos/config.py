@@ -72,10 +72,13 @@ class EventsConfig(StrictModel):
     #: (m/s^2) while the distance has grown by at least ``release_distance`` (m) ...
     release_accel: float = Field(8.0, gt=0)
     release_distance: float = Field(0.03, gt=0)
-    #: ... and the time is refined to the onset of the distance growth (hinge fit on raw data).
-    refine_release: bool = True
-    #: Eq. 14: free fall while the object's acceleration stays within this of (0, 0, -g) (m/s^2).
-    freefall_accel_tol: float = Field(7.0, gt=0)
+    #: ... and the time refined: "flight" (default): the switch between the object held by the
+    #: effector and its fitted free flight; "hinge": the onset of the distance growth (fit of the
+    #: raw distance); "none": the Eq. 13 threshold alone.
+    refine_release: Literal["flight", "hinge", "none"] = "flight"
+    #: Eq. 14: free fall while the object's acceleration stays within this of (0, 0, -g) plus a
+    #: drag deceleration along -v (m/s^2).
+    freefall_accel_tol: float = Field(5.0, gt=0)
     #: Samples this long after release are skipped (the hand still touches the object, s).
     freefall_skip_s: float = Field(0.03, ge=0)
     #: A free-fall segment shorter than this is no segment (s).

@@ -8,7 +8,8 @@
   where the second derivative exceeds ``release_accel`` and, optionally, refine the time to the
   onset of the growth with a hinge fit of the raw distance (sub-sample precision);
 * free fall (Eq. 14): the first run after release in which the object's acceleration stays within
-  ``freefall_accel_tol`` of gravity (this ends where the object is stopped by the net or lost);
+  ``freefall_accel_tol`` of gravity plus a drag deceleration along -v (the run ends where the
+  object is stopped by the net or lost);
 * net passed (Eq. 15): the object's coordinate along the throw axis passes the net's.
 
 Failures raise ``EventError`` with a short reason code (used in the summary table) and a detail.
@@ -133,18 +134,74 @@ def find_release(
         while i_r - 1 > start and dd[i_r - 1] > cfg.release_accel:
             i_r -= 1
     t_r = float(times[i_r])
-    if cfg.refine_release:
-        w0 = max(start, i_r - samples(0.15, dt))
+    if cfg.refine_release in ("hinge", "flight"):
+        # candidates from well before the growth was seen (the separation starts slowly: the
+        # object leaves with the hand's velocity) up to where it was seen
+        c0 = max(start, min(i_r, i_c - samples(0.25, dt)))
+        w0 = max(start, c0 - samples(0.15, dt))
         w1 = min(len(d), i_c + samples(0.05, dt))
         tt, dw = times[w0:w1], d[w0:w1]
         ok = np.isfinite(dw)
         if ok.sum() >= 8:
             t_ref = float(tt[0])  # fit on times relative to the window: no epoch cancellation
-            lo = max(float(times[max(start, i_r - samples(0.08, dt))]), float(tt[ok][1])) - t_ref
+            lo = max(float(times[c0]), float(tt[ok][1])) - t_ref
             hi = float(times[i_c]) - t_ref
             if hi > lo:
                 t_r = t_ref + _hinge_onset(tt[ok] - t_ref, dw[ok], lo, hi, step=0.0005)
     return t_r, sig
+
+
+def drag_deviation(acc: np.ndarray, vel: np.ndarray, gravity: float) -> np.ndarray:
+    """How far (m/s^2) accelerations [N, 3] are from free flight with air drag: the residual of
+    ``a + g e_z`` after removing its component against the velocity (drag only ever decelerates
+    along -v). A held object (hand acceleration instead of gravity) or an impact stands out."""
+    ad = acc + np.array([0.0, 0.0, gravity])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vhat = vel / np.linalg.norm(vel, axis=1, keepdims=True)
+        along = np.minimum(np.einsum("ij,ij->i", ad, vhat), 0.0)
+    return np.linalg.norm(ad - along[:, None] * vhat, axis=1)
+
+
+def refine_release_flight(
+    times: np.ndarray,
+    attached: np.ndarray,
+    flight_velocity: np.ndarray,
+    dt: float,
+    cfg: EventsConfig,
+) -> float | None:
+    """Release time where the held object's velocity meets its free-flight velocity.
+
+    ``attached`` [n, 3]: where the object would be if still held (effector pose applied to the
+    object's offset in the effector frame, taken at rest); ``flight_velocity`` [n, 3]: velocity
+    of the fitted drag flight extrapolated back over the same grid times. The object leaves the
+    hand with the hand's velocity, so ``dv = v_held - v_flight`` crosses zero at release, with
+    slope (hand acceleration + g + drag) that gravity keeps away from zero: a first-order
+    crossing, located far better than the second-order onset of the distance growth. A line is
+    fitted to ``dv`` around its smallest sample and its closest approach to zero is the time.
+    None when too few samples are tracked.
+    """
+    v_held = windowed_derivative(rolling_mean(attached, samples(cfg.smooth_s, dt) | 1), dt, samples(cfg.derivative_s, dt))
+    dv = v_held - flight_velocity
+    ok = np.isfinite(dv).all(axis=1)
+    if ok.sum() < 6:
+        return None
+    mag = np.where(ok, np.linalg.norm(np.where(ok[:, None], dv, 0.0), axis=1), np.inf)
+    i0 = int(np.argmin(mag))
+    half = samples(0.04, dt)
+    sel = np.arange(max(0, i0 - half), min(len(times), i0 + half + 1))
+    sel = sel[ok[sel]]
+    if len(sel) < 4:
+        return None
+    tau = times[sel] - times[i0]
+    coef = np.polyfit(tau, dv[sel], 1)  # dv ~ B tau + A per component
+    slope, icept = coef[0], coef[1]
+    denom = float(slope @ slope)
+    if denom <= 0:
+        return None
+    t_star = -float(icept @ slope) / denom
+    if abs(t_star) > half * dt:
+        return None
+    return float(times[i0] + t_star)
 
 
 def find_freefall(
@@ -154,7 +211,8 @@ def find_freefall(
     k = samples(cfg.derivative_s, dt)
     sm = rolling_mean(p_obj, samples(cfg.smooth_s, dt) | 1)
     acc = windowed_derivative(windowed_derivative(sm, dt, k), dt, k)
-    dev = np.linalg.norm(acc + np.array([0.0, 0.0, cfg.gravity]), axis=1)
+    vel = windowed_derivative(sm, dt, k)
+    dev = drag_deviation(acc, vel, cfg.gravity)
     i0 = int(np.searchsorted(times, release_time + cfg.freefall_skip_s - 1e-9))
     i1 = min(stop, i0 + samples(cfg.max_throw_s, dt))
     with np.errstate(invalid="ignore"):

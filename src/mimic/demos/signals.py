@@ -26,8 +26,12 @@ def rolling_mean(x: np.ndarray, window: int) -> np.ndarray:
     out = np.full_like(x, np.nan)
     if n < window:
         return out
-    c = np.cumsum(np.concatenate([np.zeros((1, *x.shape[1:])), x], axis=0), axis=0)
+    bad = ~np.isfinite(x)
+    zero = np.zeros((1, *x.shape[1:]))
+    c = np.cumsum(np.concatenate([zero, np.where(bad, 0.0, x)], axis=0), axis=0)
+    nb = np.cumsum(np.concatenate([zero, bad.astype(np.float64)], axis=0), axis=0)
     means = (c[window:] - c[:-window]) / window  # [n - window + 1]: window starting at i
+    means[(nb[window:] - nb[:-window]) > 0] = np.nan  # a window holding a NaN stays NaN
     half = (window - 1) // 2
     out[half : half + len(means)] = means
     return out

@@ -41,6 +41,7 @@ class FlightFit:
     curve_p: np.ndarray  # [n, 3] fitted flight from the segment start to the plane
     rms: float  # RMS residual of the fit over the free-fall samples (m)
     drag_coefficient: float | None = None
+    state: np.ndarray | None = None  # drag fit: (p, v) at the first free-fall sample
 
 
 def fit_parabola(tau: np.ndarray, p: np.ndarray, plane_z: float, tau_min: float = -np.inf) -> FlightFit:
@@ -98,6 +99,42 @@ def integrate_drag(state: np.ndarray, k: np.ndarray, g: float, h: float, n: int)
     return out
 
 
+def fit_drag_state(
+    tau: np.ndarray, p: np.ndarray, *, gravity: float = 9.81, drag_coefficient: float | None = None
+) -> tuple[np.ndarray, float, float]:
+    """Least-squares fit of the quadratic-drag flight to positions ``p`` [n, 3] at uniformly spaced
+    ``tau`` (starting at 0): the state (p, v) [6] at ``tau[0]``, the drag coefficient k (fitted
+    when ``drag_coefficient`` is None, bounded to [0, 5] 1/m) and the RMS residual (m)."""
+    h = float(tau[1] - tau[0])
+    n = len(tau) - 1
+    cq = np.polyfit(tau - tau[0], p, 2)  # per-axis quadratic: the initial state guess
+    fit_k = drag_coefficient is None
+    k_fixed = 0.0 if fit_k else float(drag_coefficient)
+
+    def positions(x: np.ndarray) -> np.ndarray:
+        x = np.atleast_2d(x)
+        k = x[:, 6] if fit_k else np.full(len(x), k_fixed)
+        return integrate_drag(x[:, :6], k, gravity, h, n)[:, :, :3]  # [B, n+1, 3]
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        return (positions(x)[0] - p).ravel()
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        eps = 1e-6
+        sim = positions(np.vstack([x, x + eps * np.eye(len(x))]))  # all perturbations at once
+        return ((sim[1:] - sim[0]) / eps).reshape(len(x), -1).T
+
+    x0 = np.concatenate([cq[2], cq[1]] + ([[0.15]] if fit_k else []))
+    lower = np.full(len(x0), -np.inf)
+    upper = np.full(len(x0), np.inf)
+    if fit_k:
+        lower[6], upper[6] = 0.0, 5.0
+    res = least_squares(residuals, x0, jac=jacobian, bounds=(lower, upper), method="trf")
+    rms = float(np.sqrt(np.mean(np.sum(res.fun.reshape(-1, 3) ** 2, axis=1))))
+    k = float(res.x[6]) if fit_k else k_fixed
+    return res.x[:6], k, rms
+
+
 def fit_drag(
     tau: np.ndarray,
     p: np.ndarray,
@@ -113,50 +150,26 @@ def fit_drag(
     ``tau`` must be uniformly spaced (the resampled grid) and start at 0. With
     ``drag_coefficient`` None, k (1/m) is fitted together with the initial state.
     """
-    h = float(tau[1] - tau[0])
-    n = len(tau) - 1
-    cx = np.polyfit(tau, p, 2)  # per-axis quadratic for the initial state guess
-    p0 = cx[2]
-    v0 = cx[1]
-    fit_k = drag_coefficient is None
-    k0 = 0.15 if fit_k else float(drag_coefficient)
-
-    def unpack(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x = np.atleast_2d(x)
-        k = x[:, 6] if fit_k else np.full(len(x), k0)
-        return x[:, :6], k
-
-    def positions(x: np.ndarray) -> np.ndarray:
-        st, k = unpack(x)
-        return integrate_drag(st, k, gravity, h, n)[:, :, :3]  # [B, n+1, 3]
-
-    def residuals(x: np.ndarray) -> np.ndarray:
-        return (positions(x)[0] - p).ravel()
-
-    def jacobian(x: np.ndarray) -> np.ndarray:
-        eps = np.full(len(x), 1e-6)
-        batch = np.vstack([x, x + np.diag(eps)])
-        sim = positions(batch)
-        return ((sim[1:] - sim[0]) / eps[:, None, None]).reshape(len(x), -1).T
-
-    x0 = np.concatenate([p0, v0, [k0]]) if fit_k else np.concatenate([p0, v0])
-    lower = np.full(len(x0), -np.inf)
-    upper = np.full(len(x0), np.inf)
-    if fit_k:
-        lower[6], upper[6] = 0.0, 5.0
-    res = least_squares(residuals, x0, jac=jacobian, bounds=(lower, upper), method="trf", x_scale="jac")
-    st, k = unpack(res.x)
-    rms = float(np.sqrt(np.mean(np.sum(res.fun.reshape(-1, 3) ** 2, axis=1))))
+    x, k_fit, rms = fit_drag_state(tau, p, gravity=gravity, drag_coefficient=drag_coefficient)
+    st = x[None, :]
+    k = np.array([k_fit])
     # integrate on (or back, if the segment starts below the plane) to the descending crossing
-    hs = 0.001
+    hs = 0.005  # RK4 step; the crossing is interpolated linearly within a step (error < 0.1 mm)
     if st[0, 2] >= plane_z:
-        m = int(np.ceil(max_extrapolation_s / hs))
-        traj = integrate_drag(st, k, gravity, hs, m)[0]
         sign = 1.0
+        chunks = [st[0][None, :]]
+        cur, t_done = st, 0.0
+        while t_done < max_extrapolation_s:
+            part = integrate_drag(cur, k, gravity, hs, 20)[0]
+            chunks.append(part[1:])
+            cur, t_done = part[-1:], t_done + 20 * hs
+            if part[-1, 2] < plane_z and part[-1, 5] < 0:
+                break
+        traj = np.vstack(chunks)
     else:
+        sign = -1.0
         m = int(np.ceil(max(0.0, -tau_min if np.isfinite(tau_min) else 0.0) / hs))
         traj = integrate_drag(st, k, gravity, -hs, m)[0][::-1] if m else st[:1]
-        sign = -1.0
     z = traj[:, 2]
     down = np.flatnonzero((z[:-1] >= plane_z) & (z[1:] < plane_z) & (traj[:-1, 5] < 0))
     if not len(down):
@@ -176,7 +189,7 @@ def fit_drag(
     target = np.array([hit[0], hit[1], plane_z])
     curve_t = np.append(t_axis[keep], t_hit)
     curve_p = np.vstack([traj[keep, :3], target])
-    return FlightFit("drag", target, t_hit, curve_t, curve_p, rms, float(k[0]))
+    return FlightFit("drag", target, t_hit, curve_t, curve_p, rms, float(k[0]), x)
 
 
 def fit_flight(

@@ -20,6 +20,7 @@ the same function on both backends.
 from __future__ import annotations
 
 import datetime as _dt
+import inspect
 import json
 import os
 import shutil
@@ -201,8 +202,11 @@ def prepare_dataset(
 
         cfg = Path(ds.session_config)
         config = load_toml_model(cfg if cfg.is_absolute() else spec_dir / cfg, SessionConfig)
+    kwargs: dict[str, Any] = {}
+    if "figures" in inspect.signature(preprocess).parameters:
+        kwargs["figures"] = False  # per-demo figures are not needed for a sweep
     result = preprocess(
-        [recording], config=config, out=path, val_fraction=sim.val_fraction, seed=sim.seed
+        [recording], config=config, out=path, val_fraction=sim.val_fraction, seed=sim.seed, **kwargs
     )
     if result.dataset is None:
         raise DatasetError(f"{recording}: pre-processing kept no demonstration for {name!r}")

@@ -127,19 +127,23 @@ class Policy:
 
         Time signal 0, position 0 (the plan is relative to the motion start), the given start
         orientation (default: the mean start orientation of the training demonstrations, from
-        run.json), g = 0 and the target.
+        run.json), g = 0 and the target. The start quaternion is normalized and put into the
+        hemisphere of the training starts (q and -q are the same rotation, but the network only
+        saw one of them).
         """
         tgt = np.atleast_2d(np.asarray(targets, dtype=np.float64))
         if tgt.shape[1] != 3:
             raise ValueError(f"targets must have shape [B, 3], got {np.shape(targets)}")
-        if start_orientation is None:
-            start_orientation = self.info["rollout_defaults"]["start_orientation"]
-        q = np.asarray(start_orientation, dtype=np.float64)
+        reference = np.asarray(self.info["rollout_defaults"]["start_orientation"], dtype=float)
+        q = reference if start_orientation is None else np.asarray(start_orientation, dtype=float)
         norm = np.linalg.norm(q)
         if q.shape != (4,) or not np.isfinite(q).all() or norm < 1e-9:
             raise ValueError(f"start orientation must be a quaternion qx qy qz qw, got {q}")
+        q = q / norm
+        if q @ reference < 0:
+            q = -q
         init = np.zeros((len(tgt), N_FEATURES))
-        init[:, 4:8] = q / norm
+        init[:, 4:8] = q
         init[:, 9:12] = tgt
         return init
 
@@ -185,7 +189,7 @@ class Policy:
             )
         if not np.isfinite(f).all():
             raise ValueError("features contain NaN or infinite values")
-        return torch.as_tensor(f, dtype=torch.float32).to(self.device)
+        return torch.tensor(f, dtype=torch.float32, device=self.device)
 
 
 def _check_steps(steps: int) -> int:

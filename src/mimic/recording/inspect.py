@@ -135,16 +135,17 @@ def print_summary(summary: dict[str, Any], console: Any) -> None:
     from rich.table import Table
 
     table = Table(title=f"{summary['path']}  [{summary['format']}]", title_justify="left")
+    # names fold onto more lines when the terminal is narrow; the numbers never do
     table.add_column("body / topic", overflow="fold")
     table.add_column("type", overflow="fold")
     for col in ("N", "Hz", "dur s", "max gap s", "gap at +s", "NaN"):
-        table.add_column(col, justify="right")
+        table.add_column(col, justify="right", no_wrap=True)
     for b in summary["bodies"]:
         gap = b["largest_gap_s"]
         nan = f"{b['nan']}" + (f" ({100 * b['nan'] / b['samples']:.1f}%)" if b["nan"] else "")
         table.add_row(
             b["topic"],
-            b["msgtype"],
+            b["msgtype"].replace("/msg/", "/"),  # nav_msgs/Odometry: shorter for the table
             str(b["samples"]),
             _fmt(b["rate_hz"], ".2f"),
             _fmt(b["duration_s"], ".3f"),

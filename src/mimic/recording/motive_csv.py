@@ -221,6 +221,8 @@ def read_motive_csv(
             skip_blank_lines=True,
             encoding="utf-8-sig",
         ).to_numpy()
+    except pd.errors.EmptyDataError:
+        raise RecordingError(path, "empty recording: Motive CSV has no data rows") from None
     except (ValueError, pd.errors.ParserError) as exc:
         raise RecordingError(path, f"bad Motive CSV data rows: {exc}") from None
     if len(data) == 0:
@@ -310,10 +312,6 @@ def motive_body_name(track: BodyTrack) -> str:
     return parts[-2] if len(parts) >= 2 else parts[0]
 
 
-def _cell(v: float) -> str:
-    return f"{v:.6f}" if math.isfinite(v) else ""
-
-
 def write_motive_csv(
     path: str | os.PathLike[str],
     tracks: Sequence[BodyTrack],
@@ -386,8 +384,10 @@ def write_motive_csv(
             w.writerow([])
             for row in (type_row, name_row, id_row, kind_row, axis_row):
                 w.writerow(row)
-            fmt_rows = (
-                [str(int(f)), f"{t:.6f}", *(_cell(v) for v in row)]
-                for f, t, row in zip(frames, times, values.tolist(), strict=True)
+            table = pd.DataFrame(values)
+            table.insert(0, "time", times)
+            table.insert(0, "frame", frames)
+            # pandas formats the numbers in bulk; NaN (tracking lost) becomes an empty cell
+            table.to_csv(
+                fh, header=False, index=False, float_format="%.6f", na_rep="", lineterminator="\r\n"
             )
-            w.writerows(fmt_rows)

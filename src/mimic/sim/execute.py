@@ -80,6 +80,8 @@ class ThrowResult:
     bottle: dict[str, float] = field(default_factory=dict)
     control: dict[str, float] = field(default_factory=dict)
     video: str | None = None
+    #: Per-step arrays (``simulate_throw(record=True)``): t, q, q_ref, tcp, bottle, held. Not in JSON.
+    history: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def realtime_factor(self) -> float:
@@ -88,6 +90,7 @@ class ThrowResult:
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
+        out.pop("history")
         out["realtime_factor"] = self.realtime_factor
         out["format"] = "mimic-throw-result"
         out["version"] = 1
@@ -122,11 +125,13 @@ def simulate_throw(
     floor_z: float | None = None,
     video_fps: int = 30,
     video_size: tuple[int, int] = (640, 480),
+    record: bool = False,
 ) -> ThrowResult:
     """Throw the bottle with trajectory ``traj`` (TRAJ.json path or dict) and measure the landing.
 
     ``target`` (robot frame) defaults to the trajectory's own ``target``; its z is the height of the
     target plane (0 when there is no target at all). ``video`` writes an mp4 rendered offscreen.
+    ``record`` keeps per-step arrays in ``result.history`` (for tests and plots).
     """
     tr = traj if isinstance(traj, ThrowTrajectory) else load_trajectory(traj)
     tgt = tr.target if target is None else np.asarray(target, dtype=np.float64)
@@ -148,7 +153,7 @@ def simulate_throw(
 
         recorder = VideoRecorder(video, scene, fps=video_fps, size=video_size, target=tgt)
     try:
-        return _run(scene, tr, tgt, control, max_flight, recorder)
+        return _run(scene, tr, tgt, control, max_flight, recorder, record)
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -162,6 +167,7 @@ def _run(
     control: ControlSpec,
     max_flight: float,
     recorder: Any,
+    record: bool,
 ) -> ThrowResult:
     m, d = scene.model, scene.data
     dt = m.opt.timestep
@@ -192,12 +198,20 @@ def _run(
     saturated = 0
     if recorder is not None:
         recorder.capture(d)
+    hist: dict[str, list[Any]] = {key: [] for key in ("t", "q", "q_ref", "tcp", "bottle", "held")}
     wall0 = time.perf_counter()
     k = 0
     while True:
         t = d.time
         q = d.qpos[arm_q]
         qd = d.qvel[arm_v]
+        if record:
+            hist["t"].append(t)
+            hist["q"].append(q)
+            hist["q_ref"].append(q_ref[min(k, n_traj)])
+            hist["tcp"].append(d.site_xpos[scene.tcp_site].copy())
+            hist["bottle"].append(scene.bottle_position())
+            hist["held"].append(bool(d.eq_active[scene.grip_eq]))
         if k <= n_traj:
             qr, vr, ar = q_ref[k], qd_ref[k], qdd_ref[k]
             errors[k] = q - qr
@@ -296,6 +310,7 @@ def _run(
         },
         control={"bandwidth_hz": control.bandwidth_hz, "damping_ratio": control.damping_ratio},
         video=video_path,
+        history={key: np.asarray(v) for key, v in hist.items()} if record else None,
     )
 
 

@@ -222,7 +222,8 @@ def build_mjcf(spec: SceneSpec) -> str:
           material="grid" contype="1" conaffinity="1"/>
     <geom name="target_plane" type="box" pos="0 0 {spec.target_z:.6g}" size="6 6 0.0005"
           contype="0" conaffinity="0" rgba="0.2 0.6 1 0.15"/>
-    <geom name="pedestal" type="cylinder" pos="0 0 -0.05" size="0.08 0.05" class="arm"/>
+    <geom name="pedestal" type="cylinder" pos="0 0 {spec.floor_height / 2:.6g}"
+          size="0.08 {max(abs(spec.floor_height) / 2, 0.01):.6g}" class="arm"/>
 {marker}
 {arm}
     <body name="bottle" pos="0 0 -5">

@@ -59,25 +59,29 @@ def _stamp(value: Any) -> float:
 
 
 def tool_from_config(robot_config: dict[str, Any] | None) -> np.ndarray:
-    """Flange -> TCP transform from a TRAJ.json ``robot_config``.
+    """Flange -> TCP transform from a TRAJ.json ``robot_config`` (identity when absent).
 
-    Accepts ``tool_offset`` (or ``tool``) as ``[x, y, z]`` or UR's TCP convention
-    ``[x, y, z, rx, ry, rz]`` (rotation vector), or a 4x4 matrix; identity when absent.
+    The layout ``mimic plan`` writes is ``RobotConfig.model_dump()``: ``tool = {offset, rpy_deg}``,
+    read with :class:`mimic.robot.config.ToolConfig`. Also accepted: ``tool_offset`` / ``tool`` as
+    ``[x, y, z]``, UR's TCP convention ``[x, y, z, rx, ry, rz]`` (rotation vector) or a 4x4 matrix.
     """
     out = np.eye(4)
     if not robot_config:
         return out
     value = None
-    for key in ("tool_offset", "tool", "tcp"):
-        if key in robot_config and robot_config[key] is not None:
+    for key in ("tool", "tool_offset"):
+        if robot_config.get(key) is not None:
             value = robot_config[key]
             break
-    if isinstance(value, dict):  # e.g. {"position": [...], "rotvec": [...]}
-        pos = value.get("position", value.get("xyz", [0.0, 0.0, 0.0]))
-        rv = value.get("rotvec", value.get("rotation", [0.0, 0.0, 0.0]))
-        value = list(pos) + list(rv)
     if value is None:
         return out
+    if isinstance(value, dict):
+        from mimic.robot.config import ToolConfig
+
+        try:
+            return ToolConfig.model_validate(value).matrix()
+        except Exception as exc:  # pydantic ValidationError: report as a bad field
+            raise ValueError(f"robot_config.tool is invalid ({exc})") from None
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape == (4, 4):
         return arr
@@ -129,6 +133,9 @@ def _parse(data: dict[str, Any], source: str) -> ThrowTrajectory:
     points = data["points"]
     if len(points) < 2:
         raise ValueError("needs at least two points")
+    for i, p in enumerate(points):
+        if len(p["positions"]) != 6 or len(p.get("velocities") or [0.0] * 6) != 6:
+            raise ValueError(f"point {i}: needs 6 positions and 6 velocities")
     times = np.array([_stamp(p["time_from_start"]) for p in points])
     pos = np.array([p["positions"] for p in points], dtype=np.float64)
     vel = np.array(
@@ -209,7 +216,7 @@ def trajectory_dict(
             "tool_position": pose[:3, 3].tolist(),
             "tool_velocity": tool_vel.tolist(),
         }
-    offset = tool_m[:3, 3].tolist() + Rotation.from_matrix(tool_m[:3, :3]).as_rotvec().tolist()
+    rpy = Rotation.from_matrix(tool_m[:3, :3]).as_euler("xyz", degrees=True)
     return {
         "format": TRAJ_FORMAT,
         "version": 1,
@@ -218,5 +225,5 @@ def trajectory_dict(
         "release": release,
         "target": None if target is None else np.asarray(target, dtype=float).tolist(),
         "timing": timing,
-        "robot_config": {"tool_offset": offset},
+        "robot_config": {"tool": {"offset": tool_m[:3, 3].tolist(), "rpy_deg": rpy.tolist()}},
     }

@@ -48,6 +48,7 @@ class VideoRecorder:
         imageio = _writer_module()
         self.fps = fps
         width, height = size
+        _check_backend()
         try:
             self.renderer = mujoco.Renderer(scene.model, height=height, width=width)
         except Exception as exc:  # no EGL/OSMesa context, or a too small offscreen buffer
@@ -95,6 +96,21 @@ class VideoRecorder:
         finally:
             if self._tmp.exists():
                 self._tmp.unlink()
+
+
+def _check_backend() -> None:
+    """Fail clearly when mujoco was imported (choosing its GL backend) before MUJOCO_GL was set."""
+    from mujoco.rendering.classic import gl_context
+
+    wanted = os.environ.get("MUJOCO_GL", "").lower()
+    chosen = getattr(gl_context, "GLContext", None)
+    module = getattr(chosen, "__module__", "") or ""
+    if wanted in ("egl", "osmesa") and not module.startswith(f"mujoco.{wanted}"):
+        raise SimulationError(
+            f"cannot render offscreen: mujoco was imported before MUJOCO_GL={wanted} was set "
+            f"(it chose {module or 'no backend'}); set MUJOCO_GL={wanted} in the environment or "
+            "import mimic.sim before mujoco"
+        )
 
 
 def _camera(target: np.ndarray | None) -> mujoco.MjvCamera:

@@ -186,20 +186,27 @@ def plan_swing(
     """Backswing, forward swing and follow-through that reach the release point with the
     release velocity (in the gripper) smoothly, with sampled human timing.
 
-    The forward swing covers about |v| T / 2 (a quintic from rest to speed |v| with zero end
-    acceleration covers half the distance it would at constant speed), from a backswing top
-    behind and below the release along the release direction; the follow-through brakes the
-    tool to rest over 0.25-0.35 s.
+    The backswing takes the tool from rest back and down, like a pendulum, to a top behind the
+    datum; the forward swing accelerates it to the release velocity. A quintic from rest to
+    speed |v| with zero end acceleration covers L = |v| T / r with r about 2 (monotonic for
+    r <= 2.5), so the forward duration T is chosen from the swing length and speed, and the
+    backswing top is moved along its direction where T has to be clipped to human timing.
+    The follow-through brakes the tool to rest over 0.25-0.35 s.
     """
     speed = float(np.linalg.norm(release_vel))
-    u = release_vel / speed
     t_back = float(rng.uniform(0.35, 0.75))
-    t_forward = float(rng.uniform(0.26, 0.40))
     t_follow = float(rng.uniform(0.25, 0.35))
-    length = min(0.5 * speed * t_forward, 0.9)
-    sag = float(rng.uniform(0.03, 0.12))
+    top = rest[:3] + np.array(
+        [rng.uniform(0.2, 0.45), rng.uniform(-0.05, 0.05), rng.uniform(-0.2, 0.05)]
+    )
+    offset = top - release_pos
+    length = float(np.linalg.norm(offset))
+    ratio = float(rng.uniform(1.7, 2.3))
+    t_forward = float(np.clip(ratio * length / speed, 0.22, 0.42))
+    ratio = float(np.clip(speed * t_forward / length, 1.4, 2.5))
+    length = speed * t_forward / ratio
     back = np.empty(STATE_DIM)
-    back[:3] = release_pos - length * u - np.array([0.0, 0.0, sag])
+    back[:3] = release_pos + offset * (length / float(np.linalg.norm(offset)))
     back[2] = max(back[2], 0.45)
     yaw0 = rest[3]
     back[3] = yaw0 + (release_euler[0] - yaw0) * float(rng.uniform(0.0, 0.4))
@@ -207,14 +214,14 @@ def plan_swing(
     back[5] = float(rng.uniform(-0.12, 0.12))
     # acceleration at the turn of the backswing: the hand already pulls forward
     back_acc = np.zeros(STATE_DIM)
-    back_acc[:3] = u * float(rng.uniform(2.0, 6.0))
+    back_acc[:3] = (release_pos - back[:3]) / length * float(rng.uniform(2.0, 6.0))
     rate = np.zeros(STATE_DIM)
     rate[:3] = release_vel
     rate[4] = float(rng.uniform(2.0, 5.0))  # wrist flick
     rate[3] = (release_euler[0] - back[3]) / t_forward
     follow = np.empty(STATE_DIM)
     follow[:3] = release_pos + release_vel * t_follow * 0.4
-    follow[2] -= float(rng.uniform(0.0, 0.08))
+    follow[2] -= float(rng.uniform(0.05, 0.15))
     follow[3] = release_euler[0] + rate[3] * t_follow * 0.3
     follow[4] = release_euler[1] + float(rng.uniform(0.2, 0.4))
     follow[5] = release_euler[2]

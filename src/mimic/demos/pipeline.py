@@ -1,0 +1,462 @@
+"""The whole pre-processing stage (paper Section 5.2): recordings in, a validated dataset out.
+
+Per recording: clean and resample every body (Eq. 8), split at the datum (Eq. 9), find each
+demonstration's events (Eq. 10-15), fit its flight and target (Fig. 4), assemble its features
+(Eq. 16). A demonstration that fails a step is kept in the list as ``rejected`` with a reason;
+a file that cannot be read is reported and the other files are processed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mimic.dataset import Dataset, DemoInfo, write_dataset
+from mimic.demos.assemble import assemble_features, split_train_val
+from mimic.demos.config import SessionConfig
+from mimic.demos.events import (
+    EventError,
+    Events,
+    effector_speed,
+    find_freefall,
+    find_motion_start,
+    find_net_passed,
+    find_release,
+    refine_release_flight,
+)
+from mimic.demos.resample import Grid, clean_track, resample_bodies
+from mimic.demos.signals import samples
+from mimic.demos.split import Segment, in_datum_box, split_at_datum
+from mimic.demos.target import FlightFit, TargetError, fit_drag_state, fit_flight, integrate_drag
+from mimic.errors import DatasetError, MimicError, RecordingError
+from mimic.recording.model import BodyTrack
+
+ROLES = ("effector", "object", "net")
+STEPS = ("read", "resample", "split", "events", "target", "assemble", "figures", "write")
+
+#: Called with a description and the fraction of the work done (0..1).
+ProgressFn = Callable[[str, float], None]
+
+
+@dataclass
+class DemoAnalysis:
+    """Everything found about one demonstration (kept or rejected), for the dataset and figures."""
+
+    info: DemoInfo
+    segment: Segment
+    code: str = "ok"
+    events: Events | None = None
+    motion_start: int | None = None
+    fits: dict[str, FlightFit] = field(default_factory=dict)
+    features: np.ndarray | None = None
+
+
+@dataclass
+class RecordingAnalysis:
+    """One recording's grid and demonstrations."""
+
+    source: str
+    grid: Grid
+    speed: np.ndarray
+    net_xyz: np.ndarray
+    demos: list[DemoAnalysis]
+    warnings: list[str]
+    drag_coefficient: float | None
+
+
+@dataclass
+class PreprocessResult:
+    """What ``preprocess`` returns: the written dataset (None without ``out``), every
+    demonstration found (kept and rejected) and a summary (counts, reasons, files, timings)."""
+
+    dataset: Dataset | None
+    demos: list[DemoInfo]
+    summary: dict[str, Any]
+    analyses: list[RecordingAnalysis] = field(default_factory=list, repr=False)
+
+
+def _name_candidates(name: str) -> list[str]:
+    """``name`` and its path segments, so ``/mocap_node/Bottle/Odom`` matches a body ``Bottle``."""
+    return [name] + [s for s in name.split("/") if s and s != name]
+
+
+def read_bodies(path: str | os.PathLike[str], config: SessionConfig) -> dict[str, BodyTrack]:
+    """Read the effector, object and net tracks of one recording (role -> BodyTrack).
+
+    The configured names are tried first; if one is missing, the file's bodies are matched by the
+    names' path segments (a bag topic config then also reads the session's Motive CSV export).
+    """
+    from mimic.recording import read_recording
+
+    names = {role: getattr(config.bodies, role) for role in ROLES}
+    try:
+        rec = read_recording(path, bodies=list(names.values()), z_up=config.bodies.z_up)
+        return {role: rec.bodies[n] for role, n in names.items()}
+    except RecordingError as first:
+        try:
+            rec = read_recording(path, z_up=config.bodies.z_up)
+        except RecordingError:
+            raise first from None
+        out = {}
+        for role, n in names.items():
+            hit = next((c for c in _name_candidates(n) if c in rec.bodies), None)
+            if hit is None:
+                raise first from None
+            out[role] = rec.bodies[hit]
+        return out
+
+
+def _nanmedian_rows(x: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(x).all(axis=1)
+    return np.median(x[ok], axis=0) if ok.any() else np.full(x.shape[1], np.nan)
+
+
+def analyse_recording(
+    tracks: dict[str, BodyTrack],
+    config: SessionConfig,
+    source: str,
+    timings: dict[str, float] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> RecordingAnalysis:
+    """Find, check and assemble every demonstration of one recording (role -> track)."""
+    timings = timings if timings is not None else dict.fromkeys(STEPS, 0.0)
+    ev, rs, sp, tg = config.events, config.resample, config.split, config.target
+    clock = time.perf_counter()
+
+    def lap(step: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[step] = timings.get(step, 0.0) + now - clock
+        clock = now
+
+    warnings: list[str] = []
+    cleaned = {}
+    for role in ROLES:
+        cleaned[role], w = clean_track(tracks[role])
+        warnings += [f"{source}: {m}" for m in w]
+        if not cleaned[role].valid.any():
+            raise RecordingError(source, f"the {role} body {tracks[role].name!r} is never tracked")
+    grid = resample_bodies(cleaned, rs.rate_hz, rs.method, rs.max_gap_s)
+    lap("resample")
+    dt = 1.0 / rs.rate_hz
+    times = grid.times
+    pe, po, pn = (grid.positions[r] for r in ROLES)
+    v = effector_speed(pe, dt, ev)
+    segments = split_at_datum(pe, dt, sp.datum_xy, sp.tolerance_xy, sp.dwell_s)
+    in_box = in_datum_box(pe, sp.datum_xy, sp.tolerance_xy)
+    net_all = _nanmedian_rows(pn)
+    stem = Path(source).stem
+    lap("split")
+
+    demos: list[DemoAnalysis] = []
+    for seg in segments:
+        try:
+            ms = find_motion_start(v, seg.rest_start, seg.end, ev)
+        except EventError:
+            continue  # a rest with no throw after it (e.g. the end of the session): no demo
+        info = DemoInfo(id=f"{stem}:{len(demos):03d}", source=source, start_time=float(times[ms]))
+        info.extra["rest_start"] = float(times[seg.rest_start])
+        demo = DemoAnalysis(info=info, segment=seg, motion_start=ms)
+        demos.append(demo)
+        try:
+            t_rel, sig = find_release(times, pe, po, ms, seg.end, dt, ev)
+            info.release_time = t_rel
+            ff, dev = find_freefall(times, po, t_rel, seg.end, dt, ev)
+            net_xyz = _nanmedian_rows(pn[seg.rest_start : seg.end])
+            if not np.isfinite(net_xyz).all():
+                net_xyz = net_all
+            i_rel = int(np.searchsorted(times, t_rel - 1e-9))
+            ni, nt = find_net_passed(times, po, net_xyz, i_rel, seg.end, ev)
+            sig.update(freefall_deviation=dev)
+            demo.events = Events(ms, t_rel, i_rel, ff, ni, nt, sig)
+            info.extra["net_passed_time"] = nt
+            info.extra["freefall"] = [float(times[ff[0]]), float(times[ff[1] - 1])]
+        except EventError as exc:
+            _reject(demo, exc.code, exc.detail, in_box, times)
+        if progress:
+            progress(0.5 * len(demos) / max(1, len(segments)))
+    lap("events")
+
+    # drag coefficient: given, or the median of free fits over this recording's flights
+    # (both methods are always fitted: the one not chosen is reported in extra for comparison)
+    k_rec = tg.drag_coefficient
+    if k_rec is None:
+        ks = []
+        for d in demos:
+            if d.events is not None:
+                tau, p, _ = _flight_samples(d.events, times, po)
+                ks.append(fit_drag_state(tau, p, gravity=ev.gravity)[1])
+        k_rec = float(np.median(ks)) if ks else None
+    for j, d in enumerate(demos):
+        if d.events is None:
+            continue
+        tau, p, tau_min = _flight_samples(d.events, times, po)
+        errors: dict[str, TargetError] = {}
+        for method in ("parabola", "drag"):
+            try:
+                d.fits[method] = fit_flight(
+                    method,
+                    tau,
+                    p,
+                    tg.plane_z,
+                    gravity=ev.gravity,
+                    drag_coefficient=k_rec,
+                    max_extrapolation_s=tg.max_extrapolation_s,
+                    tau_min=tau_min,
+                )
+                d.info.extra[f"target_{method}"] = d.fits[method].target.tolist()
+            except TargetError as exc:
+                errors[method] = exc
+                d.info.extra[f"target_{method}"] = None
+        if tg.method in errors:
+            exc = errors[tg.method]
+            _reject(d, exc.code, exc.detail, in_box, times)
+            continue
+        if ev.refine_release == "flight" and "drag" in d.fits:
+            _refine_release(d, times, grid, config)
+        fit = d.fits[tg.method]
+        d.info.target = fit.target.tolist()
+        d.info.extra["fit_rms"] = fit.rms
+        if fit.drag_coefficient is not None:
+            d.info.extra["drag_coefficient"] = fit.drag_coefficient
+        if progress:
+            progress(0.5 + 0.5 * (j + 1) / max(1, len(demos)))
+    lap("target")
+
+    for d in demos:
+        if d.events is None or d.info.target is None:
+            continue
+        e = d.events
+        try:
+            feats, origin, release_step = assemble_features(
+                times,
+                pe,
+                grid.orientations["effector"],
+                e.motion_start,
+                e.net_passed,
+                e.release_time,
+                np.asarray(d.info.target),
+                rs.rate_hz,
+            )
+        except EventError as exc:
+            _reject(d, exc.code, exc.detail, in_box, times)
+            continue
+        d.features = feats
+        d.info.origin = origin.tolist()
+        d.info.n_steps = len(feats)
+        d.info.extra["release_step"] = release_step
+        d.info.extra["target_relative"] = (np.asarray(d.info.target) - origin).tolist()
+    lap("assemble")
+    return RecordingAnalysis(source, grid, v, net_all, demos, warnings, k_rec)
+
+
+def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: SessionConfig) -> None:
+    """Replace the Eq. 13 release time by the held/flying switch (events.refine_release_flight)."""
+    e, fit = d.events, d.fits["drag"]
+    assert e is not None and fit.state is not None and d.motion_start is not None
+    dt = 1.0 / config.resample.rate_hz
+    pe, qe, po = grid.positions["effector"], grid.orientations["effector"], grid.positions["object"]
+    ms = d.motion_start
+    rest = slice(max(0, ms - samples(0.5, dt)), ms + 1)
+    ok = np.isfinite(pe[rest]).all(1) & np.isfinite(qe[rest]).all(1) & np.isfinite(po[rest]).all(1)
+    if not ok.any():
+        return
+    rot = Rotation.from_quat(qe[rest][ok])
+    r_local = np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
+    f0 = e.freefall[0]
+    lo = max(ms + 1, e.release_index - samples(0.3, dt))
+    hi = min(len(times), f0 + samples(0.05, dt))
+    if hi - lo < 6:
+        return
+    win = slice(lo, hi)
+    att = np.full((hi - lo, 3), np.nan)
+    good = np.isfinite(pe[win]).all(1) & np.isfinite(qe[win]).all(1)
+    if good.any():
+        att[good] = pe[win][good] + Rotation.from_quat(qe[win][good]).apply(r_local)
+    k = np.array([fit.drag_coefficient or 0.0])
+    g = config.events.gravity
+    back = integrate_drag(fit.state[None], k, g, -dt, f0 - lo)[0, ::-1, 3:]  # lo .. f0
+    fwd = integrate_drag(fit.state[None], k, g, dt, hi - 1 - f0)[0, 1:, 3:]  # f0+1 .. hi-1
+    v_flight = np.vstack([back, fwd])
+    t_r = refine_release_flight(times[win], att, v_flight, dt, config.events)
+    if t_r is None or not times[lo] < t_r < times[f0]:
+        return
+    e.release_time = t_r
+    e.release_index = int(np.searchsorted(times, t_r - 1e-9))
+    d.info.release_time = t_r
+    d.info.extra["release_method"] = "flight"
+
+
+def _flight_samples(e: Events, times: np.ndarray, po: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Free-fall samples: times relative to the first one, positions, and release on that clock."""
+    a, b = e.freefall
+    return times[a:b] - times[a], po[a:b], e.release_time - float(times[a])
+
+
+def _reject(demo: DemoAnalysis, code: str, detail: str, in_box: np.ndarray, times: np.ndarray) -> None:
+    """Mark ``demo`` rejected; in the last segment of a file whose effector never came back to
+    the datum the failure is the end of the recording ("cut_off")."""
+    seg = demo.segment
+    if seg.last and demo.motion_start is not None:
+        box = in_box[demo.motion_start : seg.end]
+        out = np.flatnonzero(~box)
+        returned = len(out) > 0 and bool(box[out[0] :].any())
+        if not returned:
+            left = times[seg.end - 1] - times[demo.motion_start]
+            detail = f"the recording ends {left:.2f} s after motion start ({code}: {detail})"
+            code = "cut_off"
+    demo.code = code
+    demo.info.status = "rejected"
+    demo.info.reason = f"{code}: {detail}"
+    demo.info.extra["reason_code"] = code
+    demo.info.target = None
+    demo.features = None
+
+
+def preprocess(
+    paths: Sequence[str | os.PathLike[str]],
+    config: SessionConfig | None = None,
+    out: str | os.PathLike[str] | None = None,
+    val_fraction: float = 0.1,
+    seed: int = 0,
+    overwrite: bool = False,
+    *,
+    figures: bool = True,
+    progress: ProgressFn | None = None,
+) -> PreprocessResult:
+    """Pre-process recordings into a dataset (written to ``out`` if given; atomic, never over an
+    existing dataset unless ``overwrite``). Unreadable files and rejected demonstrations are
+    reported in the result; a MimicError is raised only when no file could be read."""
+    config = config or SessionConfig()
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    out_path = Path(out) if out is not None else None
+    if out_path is not None and out_path.exists() and not overwrite:
+        raise DatasetError(f"{out_path}: already exists (use --overwrite to replace it)")
+    if not 0.0 <= val_fraction < 1.0:
+        raise MimicError(f"--val-fraction must be in [0, 1), not {val_fraction}")
+    timings = dict.fromkeys(STEPS, 0.0)
+    files: list[dict[str, Any]] = []
+    analyses: list[RecordingAnalysis] = []
+    warnings: list[str] = []
+    fig_dir: Path | None = None
+    if out_path is not None and figures:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        fig_dir = Path(tempfile.mkdtemp(prefix=f".{out_path.name}.figures.", dir=out_path.parent))
+    n = len(paths)
+    try:
+        for i, path in enumerate(paths):
+            src = str(path)
+
+            def report(frac: float, i: int = i, src: str = src) -> None:
+                if progress:
+                    progress(f"{Path(src).name}", (i + 0.1 + 0.8 * frac) / n)
+
+            if progress:
+                progress(f"reading {Path(src).name}", i / n)
+            clock = time.perf_counter()
+            try:
+                tracks = read_bodies(src, config)
+                timings["read"] += time.perf_counter() - clock
+                rec = analyse_recording(tracks, config, src, timings, report)
+            except MimicError as exc:
+                timings["read"] += 0.0
+                files.append({"path": src, "status": "error", "reason": str(exc), "found": 0, "kept": 0})
+                continue
+            analyses.append(rec)
+            warnings += rec.warnings
+            kept = sum(d.info.ok for d in rec.demos)
+            files.append(
+                {
+                    "path": src,
+                    "status": "ok",
+                    "reason": "",
+                    "found": len(rec.demos),
+                    "kept": kept,
+                    "drag_coefficient": rec.drag_coefficient,
+                }
+            )
+            if fig_dir is not None:
+                clock = time.perf_counter()
+                from mimic.demos.figures import demo_figure
+
+                for d in rec.demos:
+                    demo_figure(rec, d, config, fig_dir / f"{d.info.id.replace(':', '_')}.png")
+                timings["figures"] += time.perf_counter() - clock
+        if not analyses:
+            why = "; ".join(f["reason"] for f in files)
+            raise RecordingError(", ".join(str(p) for p in paths), f"no recording could be read ({why})")
+
+        demos = [d for rec in analyses for d in rec.demos]
+        infos = [d.info for d in demos]
+        kept = [d for d in demos if d.info.ok]
+        splits = split_train_val([d.info.id for d in kept], val_fraction, seed)
+        for d in kept:
+            d.info.split = splits[d.info.id]
+        reasons = Counter(d.code for d in demos if not d.info.ok)
+        summary: dict[str, Any] = {
+            "found": len(demos),
+            "kept": len(kept),
+            "rejected": dict(sorted(reasons.items())),
+            "train": sum(d.info.split == "train" for d in kept),
+            "val": sum(d.info.split == "val" for d in kept),
+            "files": files,
+            "warnings": warnings,
+            "timings_s": timings,
+        }
+        dataset = None
+        if out_path is not None:
+            if fig_dir is not None:
+                clock = time.perf_counter()
+                from mimic.demos.figures import targets_figure
+
+                targets_figure(analyses, config, fig_dir / "targets.png")
+                timings["figures"] += time.perf_counter() - clock
+            clock = time.perf_counter()
+            with tempfile.NamedTemporaryFile(
+                "w", suffix=".json", dir=out_path.parent, delete=False, prefix=f".{out_path.name}."
+            ) as fh:
+                json.dump(_jsonable(summary), fh, indent=2)
+                summary_file = Path(fh.name)
+            extra = {"summary.json": summary_file}
+            if fig_dir is not None:
+                extra["figures"] = fig_dir
+            try:
+                dataset = write_dataset(
+                    out_path,
+                    infos,
+                    {d.info.id: d.features for d in kept},
+                    config.model_dump(mode="json"),
+                    overwrite=overwrite,
+                    extra_files=extra,
+                )
+            finally:
+                summary_file.unlink(missing_ok=True)
+            timings["write"] += time.perf_counter() - clock
+        return PreprocessResult(dataset, infos, summary, analyses)
+    finally:
+        if fig_dir is not None and fig_dir.exists():
+            shutil.rmtree(fig_dir, ignore_errors=True)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj

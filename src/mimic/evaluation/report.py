@@ -1,0 +1,313 @@
+"""Comparison figures and an HTML report from a sweep's results table (paper Section 6).
+
+- Figure 6: the best value each architecture reaches on each metric (cosine similarity, global
+  Euclidean distance, position error, rotation error, throw error), train and val split.
+- Figure 7: the best throw error per value of each hyperparameter, per architecture.
+- Figure 8: cosine similarity and throw error against the width, the other settings held at those
+  of the architecture's best run.
+- The share of models that release on every rollout (release_rate = 1), per architecture.
+
+Everything is written atomically as PNGs (matplotlib, Agg backend) plus ``index.html``.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mimic.errors import DatasetError
+from mimic.evaluation.sweep import load_table
+from mimic.io_utils import atomic_path, write_text_atomic
+
+#: Figure 6 metrics: column suffix, label, True when higher is better.
+FIG6_METRICS: tuple[tuple[str, str, bool], ...] = (
+    ("cosine", "cosine similarity", True),
+    ("euclidean_global", "Euclidean distance (global)", False),
+    ("position_error", "position error (m)", False),
+    ("rotation_error", "rotation error (rad)", False),
+    ("throw_error", "throw error (m)", False),
+)
+SPLITS = ("train", "val")
+#: Columns that are not training settings.
+NON_SETTINGS = {
+    "run_id",
+    "group",
+    "dataset_id",
+    "status",
+    "error",
+    "train_seconds",
+    "eval_seconds",
+    "final_train_loss",
+    "final_val_loss",
+    "model",
+}
+#: Settings shown in Figure 7 when they vary (in this order), then any other varying setting.
+FIG7_ORDER = ("dataset", "hidden", "epochs", "lr", "time_signal", "batch_size", "seed")
+
+
+def ok_runs(table: pd.DataFrame) -> pd.DataFrame:
+    """The successfully finished runs of a results table."""
+    if "status" in table.columns:
+        table = table[table["status"] == "ok"]
+    if table.empty:
+        raise DatasetError("the results table has no finished run")
+    return table.reset_index(drop=True)
+
+
+def setting_columns(table: pd.DataFrame) -> list[str]:
+    """Training-setting columns (everything that is not identity, timing or a metric)."""
+    metric_prefixes = tuple(f"{s}_" for s in ("train", "val", "all"))
+    return [
+        c for c in table.columns if c not in NON_SETTINGS and not str(c).startswith(metric_prefixes)
+    ]
+
+
+def varying_settings(table: pd.DataFrame) -> list[str]:
+    """Settings with more than one value in the table, FIG7_ORDER first."""
+    cols = [c for c in setting_columns(table) if table[c].astype(str).nunique() > 1]
+    return [c for c in FIG7_ORDER if c in cols] + [c for c in cols if c not in FIG7_ORDER]
+
+
+def best(series: pd.Series, higher: bool) -> float:
+    """Best finite value of a metric column (NaN if none is finite, e.g. never released)."""
+    v = series.to_numpy(dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return float("nan")
+    return float(v.max() if higher else v.min())
+
+
+def best_table(table: pd.DataFrame) -> pd.DataFrame:
+    """Figure 6 data: rows (model, split), columns the FIG6 metrics' best values."""
+    rows = []
+    for model, sub in table.groupby("model", sort=True):
+        for split in SPLITS:
+            row = {"model": model, "split": split}
+            for key, _, higher in FIG6_METRICS:
+                col = f"{split}_{key}"
+                row[key] = best(sub[col], higher) if col in sub else float("nan")
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def release_share(table: pd.DataFrame) -> pd.DataFrame:
+    """Per architecture: number of models and the share releasing on every rollout, per split
+    (release_rate = 1) and on both splits."""
+    rows = []
+    for model, sub in table.groupby("model", sort=True):
+        row: dict[str, object] = {"model": model, "models": len(sub)}
+        always = np.ones(len(sub), dtype=bool)
+        for split in SPLITS:
+            col = f"{split}_release_rate"
+            if col in sub:
+                full = sub[col].to_numpy(dtype=np.float64) >= 1.0
+                always &= full
+                row[f"{split}_share_always_release"] = float(full.mean())
+        row["share_always_release_both"] = float(always.mean())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def best_runs(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
+    """Per architecture, the run with the lowest finite ``split`` throw error (its settings, train
+    and val throw errors); the highest cosine when no run has a finite throw error."""
+    rows = []
+    for _, sub in table.groupby("model", sort=True):
+        rows.append(sub.loc[_best_index(sub, split)])
+    cols = ["model", *varying_settings(table), "train_throw_error", "val_throw_error"]
+    cols += ["val_cosine", "train_seconds", "run_id"]
+    out = pd.DataFrame(rows)
+    return out[[c for c in dict.fromkeys(cols) if c in out.columns]].reset_index(drop=True)
+
+
+def _best_index(sub: pd.DataFrame, split: str) -> object:
+    err = sub[f"{split}_throw_error"].to_numpy(dtype=np.float64)
+    if np.isfinite(err).any():
+        return sub.index[int(np.nanargmin(np.where(np.isfinite(err), err, np.nan)))]
+    cos = sub[f"{split}_cosine"].to_numpy(dtype=np.float64)
+    if np.isfinite(cos).any():
+        return sub.index[int(np.nanargmax(np.where(np.isfinite(cos), cos, np.nan)))]
+    return sub.index[0]
+
+
+# ------------------------------------------------------------------------------- figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    _plt().close(fig)
+
+
+def figure6(table: pd.DataFrame, path: Path) -> None:
+    """Best of each architecture per metric, train and val bars."""
+    plt = _plt()
+    data = best_table(table)
+    models = sorted(data["model"].unique())
+    fig, axes = plt.subplots(1, len(FIG6_METRICS), figsize=(3.2 * len(FIG6_METRICS), 3.4))
+    x = np.arange(len(models))
+    for ax, (key, label, higher) in zip(axes, FIG6_METRICS, strict=True):
+        for j, split in enumerate(SPLITS):
+            vals = [
+                float(data[(data.model == m) & (data.split == split)][key].iloc[0]) for m in models
+            ]
+            bars = ax.bar(x + (j - 0.5) * 0.38, np.nan_to_num(vals, nan=0.0), 0.38, label=split)
+            for b, v in zip(bars, vals, strict=True):
+                text = "none" if not np.isfinite(v) else f"{v:.3g}"
+                ax.annotate(
+                    text,
+                    (b.get_x() + b.get_width() / 2, b.get_height()),
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                )
+        ax.set_xticks(x, models)
+        ax.set_title(f"{label}\n({'higher' if higher else 'lower'} is better)", fontsize=9)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Figure 6: best model of each architecture per metric")
+    _save(fig, path)
+
+
+def figure7(table: pd.DataFrame, path: Path, split: str = "val") -> None:
+    """Best throw error per hyperparameter value, per architecture (one panel per setting)."""
+    plt = _plt()
+    settings = varying_settings(table) or ["model"]
+    models = sorted(table["model"].unique())
+    fig, axes = plt.subplots(1, len(settings), figsize=(3.4 * len(settings), 3.4), squeeze=False)
+    col = f"{split}_throw_error"
+    for ax, setting in zip(axes[0], settings, strict=True):
+        values = sorted(table[setting].astype(str).unique(), key=_sort_key)
+        x = np.arange(len(values))
+        width = 0.8 / max(1, len(models))
+        for j, model in enumerate(models):
+            sub = table[table["model"] == model]
+            ys = [best(sub[sub[setting].astype(str) == v][col], False) for v in values]
+            ax.bar(x + (j - (len(models) - 1) / 2) * width, ys, width, label=model)
+        ax.set_xticks(x, values, rotation=30 if len(values) > 3 else 0, fontsize=8)
+        ax.set_title(setting, fontsize=9)
+        ax.set_ylabel(f"best {split} throw error (m)", fontsize=8)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle("Figure 7: best throw error per hyperparameter value (missing: no release)")
+    _save(fig, path)
+
+
+def _sort_key(v: str) -> tuple[int, float | str]:
+    try:
+        return (0, float(v))
+    except ValueError:
+        return (1, v)
+
+
+def figure8(table: pd.DataFrame, path: Path) -> None:
+    """Cosine similarity and throw error against width, the other settings held at the values
+    of each architecture's best run (lowest val throw error)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    others = [c for c in varying_settings(table) if c != "hidden"]
+    for model, sub in table.groupby("model", sort=True):
+        ref = sub.loc[_best_index(sub, "val")]
+        same = np.ones(len(sub), dtype=bool)
+        for c in others:
+            same &= (sub[c].astype(str) == str(ref[c])).to_numpy()
+        line = sub[same].sort_values("hidden")
+        for ax, key in zip(axes, ("cosine", "throw_error"), strict=True):
+            for split, style in (("train", "--"), ("val", "-")):
+                y = line[f"{split}_{key}"].to_numpy(dtype=np.float64)
+                ax.plot(
+                    line["hidden"],
+                    np.where(np.isfinite(y), y, np.nan),
+                    style,
+                    marker="o",
+                    label=f"{model} {split}",
+                )
+    for ax, label in zip(axes, ("cosine similarity", "throw error (m)"), strict=True):
+        ax.set_xlabel("width (hidden units)")
+        ax.set_ylabel(label)
+        ax.set_xscale("log", base=2)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7)
+    held = ", ".join(others) if others else "nothing else varies"
+    fig.suptitle(
+        f"Figure 8: width, other settings held at each architecture's best ({held})", fontsize=9
+    )
+    _save(fig, path)
+
+
+# ------------------------------------------------------------------------------- report
+
+FIGURES = {
+    "fig6_best_per_metric.png": figure6,
+    "fig7_best_throw_per_value.png": figure7,
+    "fig8_width.png": figure8,
+}
+
+
+def make_report(source: str | os.PathLike[str], out: str | os.PathLike[str] | None = None) -> Path:
+    """Write the figures and ``index.html`` for a sweep folder or a results table file; return
+    the index path. Default output: ``SWEEP_DIR/report`` (beside a table file: ``report``)."""
+    source = Path(source)
+    table = load_table(source)
+    runs = ok_runs(table)
+    if out is None:
+        out = (source if source.is_dir() else source.parent) / "report"
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, draw in FIGURES.items():
+        draw(runs, out / name)
+    share = release_share(runs)
+    tops = best_runs(runs)
+    with atomic_path(out / "release_share.csv") as tmp:
+        share.to_csv(tmp, index=False)
+    with atomic_path(out / "best_runs.csv") as tmp:
+        tops.to_csv(tmp, index=False)
+    index = out / "index.html"
+    write_text_atomic(index, _html(table, runs, share, tops))
+    return index
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return "inf" if np.isinf(v) else ("" if np.isnan(v) else f"{v:.4g}")
+    return str(v)
+
+
+def _html_table(df: pd.DataFrame) -> str:
+    return df.to_html(
+        index=False, formatters=dict.fromkeys(df.columns, _fmt), border=0, classes="t"
+    )
+
+
+def _html(table: pd.DataFrame, runs: pd.DataFrame, share: pd.DataFrame, tops: pd.DataFrame) -> str:
+    n_failed = len(table) - len(runs)
+    figs = "\n".join(f'<p><img src="{html.escape(n)}" alt="{html.escape(n)}"></p>' for n in FIGURES)
+    return f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>mimic sweep report</title>
+<style>body{{font-family:sans-serif;margin:1.5em}} img{{max-width:100%}}
+table.t{{border-collapse:collapse;font-size:12px}} .t td,.t th{{padding:2px 6px;
+border-bottom:1px solid #ddd;text-align:right}}</style></head><body>
+<h1>Sweep report</h1>
+<p>{len(runs)} finished runs ({n_failed} failed). Throw error "inf": some rollout never
+released. Metrics: paper Section 5.5 (Eq. 19-25).</p>
+<h2>Best run per architecture (lowest val throw error)</h2>
+{_html_table(tops)}
+<h2>Models that release on every rollout</h2>
+{_html_table(share)}
+<h2>Figures</h2>
+{figs}
+<h2>All runs</h2>
+{_html_table(table)}
+</body></html>
+"""

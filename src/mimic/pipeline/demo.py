@@ -1,0 +1,293 @@
+"""``mimic demo``: the whole pipeline in one command, from a simulated session to simulated throws.
+
+Steps (each prints what it wrote where; a failure names the step and the reason):
+1. simulate a compact session (the main data set) and a small wide one;
+2. pre-process both into datasets (with per-demo figures);
+3. train one MLP and one GRU on the compact data set;
+4. evaluate both on the train and validation splits;
+5. roll the GRU out to three new targets inside the training range, plan them for the UR5e,
+   and throw them in the MuJoCo simulation;
+6. write ``index.html`` with the tables, the figures and a 3D view of the planned throws.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from rich.console import Console
+from rich.table import Table
+
+from mimic.errors import MimicError
+
+
+class DemoStepFailed(MimicError):
+    """A step of ``mimic demo`` failed; the message names the step and the reason."""
+
+
+@dataclass(frozen=True)
+class DemoSettings:
+    """Sizes of the demo run. ``quick`` is for tests and a first look (about two minutes)."""
+
+    compact_demos: int = 50
+    wide_demos: int = 16
+    mlp_hidden: int = 512
+    mlp_epochs: int = 60
+    mlp_lr: float = 1e-3
+    gru_hidden: int = 256
+    gru_epochs: int = 300
+    gru_lr: float = 1e-3
+    throw_targets: int = 3
+    seed: int = 0
+
+    @classmethod
+    def quick(cls, seed: int = 0) -> DemoSettings:
+        return cls(compact_demos=24, wide_demos=8, mlp_hidden=256, mlp_epochs=15,
+                   gru_hidden=128, gru_epochs=60, seed=seed)
+
+
+@dataclass
+class DemoResult:
+    """Everything the demo produced, for the HTML page and for tests."""
+
+    out: Path
+    datasets: dict[str, Any] = field(default_factory=dict)
+    preprocess_summaries: dict[str, pd.DataFrame] = field(default_factory=dict)
+    runs: dict[str, Path] = field(default_factory=dict)
+    metrics: pd.DataFrame | None = None
+    throws: pd.DataFrame | None = None
+    trajectories: list[Any] = field(default_factory=list)
+    figures: dict[str, list[Path]] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    index: Path | None = None
+
+
+def _step(console: Console, result: DemoResult, name: str, func: Callable[[], None]) -> None:
+    """Run one step, time it, and turn any failure into DemoStepFailed naming the step."""
+    console.rule(f"[bold]{name}")
+    t0 = time.perf_counter()
+    try:
+        func()
+    except Exception as exc:  # every failure becomes one clear line naming the step
+        raise DemoStepFailed(f"step '{name}' failed: {exc}") from exc
+    result.timings[name] = time.perf_counter() - t0
+    console.print(f"[green]done[/] in {result.timings[name]:.1f} s")
+
+
+def _table(df: pd.DataFrame, title: str) -> Table:
+    table = Table(title=title)
+    for col in df.columns:
+        table.add_column(str(col), justify="right")
+    for _, row in df.iterrows():
+        table.add_row(*[f"{v:.4g}" if isinstance(v, float) else str(v) for v in row])
+    return table
+
+
+def run_demo(
+    out: str | Path, settings: DemoSettings | None = None, console: Console | None = None
+) -> DemoResult:
+    """Run the whole pipeline into ``out`` and return what it made."""
+    settings = settings or DemoSettings()
+    console = console or Console()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    res = DemoResult(out=out)
+    _step(console, res, "1 simulate sessions", lambda: _simulate(out, settings, console))
+    _step(console, res, "2 pre-process", lambda: _preprocess(out, settings, res, console))
+    _step(console, res, "3 train policies", lambda: _train(out, settings, res, console))
+    _step(console, res, "4 evaluate", lambda: _evaluate(res, console))
+    _step(console, res, "5 plan and throw", lambda: _throw(out, settings, res, console))
+    _step(console, res, "6 write report", lambda: _report(out, settings, res, console))
+    return res
+
+
+def _session_path(out: Path, name: str) -> Path:
+    return out / "sessions" / f"{name}.bag"
+
+
+def _simulate(out: Path, s: DemoSettings, console: Console) -> None:
+    from mimic.simulate import simulate_to_file
+
+    for name, n, seed in (("compact", s.compact_demos, s.seed), ("wide", s.wide_demos, s.seed + 1)):
+        path = _session_path(out, name)
+        if path.exists():
+            console.print(f"reusing {path}")
+            continue
+        simulate_to_file(path, n_demos=n, seed=seed, style=name, fmt="ros1",
+                         aborted_fraction=0.05, occluded_fraction=0.05)
+        console.print(f"wrote {path} and {path}.truth.json ({n} demonstrations, {name})")
+
+
+def _preprocess(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
+    from mimic.dataset import load_dataset
+    from mimic.demos import preprocess
+
+    for name in ("compact", "wide"):
+        ds_dir = out / "datasets" / name
+        if (ds_dir / "dataset.json").exists():
+            ds = load_dataset(ds_dir)
+            console.print(f"reusing {ds_dir}")
+        else:
+            result = preprocess([_session_path(out, name)], out=ds_dir, seed=s.seed,
+                                overwrite=False)
+            ds = result.dataset
+        if ds is None:
+            raise MimicError(f"no demonstration of the {name} session was kept")
+        res.datasets[name] = ds
+        rows = pd.DataFrame(
+            [{"id": d.id, "status": d.status, "reason": d.reason, "split": d.split or "",
+              "steps": d.n_steps} for d in ds.demos]
+        )
+        summary = (
+            rows.assign(reason=rows["reason"].replace("", "-"))
+            .groupby(["status", "reason"], as_index=False).size()
+            .rename(columns={"size": "demos"})
+        )
+        res.preprocess_summaries[name] = summary
+        console.print(_table(summary, f"{name}: {len(ds.kept())} kept of {len(ds.demos)} found"))
+        figs = sorted((ds_dir / "figures").glob("*.png"))
+        res.figures[f"pre-processing ({name})"] = figs[:4]
+        console.print(f"dataset in {ds_dir} ({len(figs)} figures in {ds_dir / 'figures'})")
+
+
+def _train(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
+    from mimic.policies import TrainConfig, train
+
+    ds_dir = res.datasets["compact"].path
+    for model, hidden, epochs, lr, batch in (
+        ("mlp", s.mlp_hidden, s.mlp_epochs, s.mlp_lr, 64),
+        ("gru", s.gru_hidden, s.gru_epochs, s.gru_lr, 32),
+    ):
+        run_dir = out / "runs" / f"{model}-{hidden}"
+        if (run_dir / "run.json").exists():
+            console.print(f"reusing {run_dir}")
+        else:
+            cfg = TrainConfig(model=model, hidden=hidden, epochs=epochs, lr=lr,
+                              batch_size=batch, seed=s.seed)
+            r = train(ds_dir, cfg, run_dir, progress=True)
+            console.print(f"trained {model}-{hidden} in {r.train_seconds:.1f} s -> {run_dir}")
+        res.runs[model] = run_dir
+        loss_png = run_dir / "loss.png"
+        if loss_png.exists():
+            res.figures.setdefault("training", []).append(loss_png)
+
+
+def _evaluate(res: DemoResult, console: Console) -> None:
+    from mimic.evaluation import evaluate, write_result
+    from mimic.policies import load
+
+    ds = res.datasets["compact"]
+    rows = []
+    for model, run_dir in res.runs.items():
+        policy = load(run_dir)
+        for split in ("train", "val"):
+            if not ds.kept(split):
+                continue
+            ev = evaluate(policy, ds, split)
+            write_result(ev, run_dir / f"metrics-{split}.json")
+            rows.append({"model": model, "split": split, **ev.metrics})
+            console.print(f"wrote {run_dir / f'metrics-{split}.json'}")
+    keep = ["model", "split", "cosine", "position_error", "rotation_error", "release_error",
+            "release_rate", "throw_error", "throw_error_released"]
+    df = pd.DataFrame(rows)
+    res.metrics = df[[c for c in keep if c in df.columns]]
+    console.print(_table(res.metrics, "Evaluation (paper Section 5.5)"))
+
+
+def new_targets(ds: Any, n: int, seed: int) -> np.ndarray:
+    """``n`` targets (relative to motion start) inside the training range, not equal to any demo's.
+
+    Drawn uniformly inside the middle 80 % of the training targets' bounding box.
+    """
+    from mimic.features import TARGET
+
+    t = np.array([seq[0, TARGET] for seq in ds.sequences("train")])
+    lo, hi = np.percentile(t, 10, axis=0), np.percentile(t, 90, axis=0)
+    rng = np.random.default_rng(seed)
+    return lo + (hi - lo) * rng.random((n, 3))
+
+
+def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
+    from mimic.features import QUAT
+    from mimic.plan import plan_from_features, write_plan_csv
+    from mimic.policies import load
+    from mimic.robot import RobotConfig, plan_trajectory, write_trajectory_json
+    from mimic.sim import simulate_throw
+
+    ds = res.datasets["compact"]
+    policy = load(res.runs["gru"])
+    targets = new_targets(ds, s.throw_targets, s.seed)
+    starts = np.array([seq[0, QUAT] for seq in ds.sequences("train")])
+    q0 = starts.mean(axis=0)
+    q0 /= np.linalg.norm(q0)
+    steps = max(len(seq) for seq in ds.sequences("train")) - 1
+    initial = np.zeros((len(targets), 12))
+    initial[:, QUAT] = q0
+    initial[:, 9:12] = targets
+    rollouts = policy.rollout(initial, steps)
+    robot = RobotConfig()
+    rows = []
+    throw_dir = out / "throws"
+    for i, (target, feats) in enumerate(zip(targets, rollouts)):
+        plan = plan_from_features(feats)
+        plan_csv = throw_dir / f"plan-{i}.csv"
+        write_plan_csv(plan, plan_csv)
+        row: dict[str, Any] = {"throw": i, "target_x": target[0], "target_y": target[1],
+                               "target_z": target[2]}
+        try:
+            traj = plan_trajectory(plan, robot, method="retime")
+            traj_json = throw_dir / f"traj-{i}.json"
+            write_trajectory_json(traj, traj_json)
+            result = simulate_throw(traj_json)
+            with open(throw_dir / f"result-{i}.json", "w") as fh:
+                json.dump(result.to_dict(), fh, indent=2, default=float)
+            row.update(status="thrown", landed_x=result.landing[0], landed_y=result.landing[1],
+                       miss_m=result.miss, release_s=result.release_time)
+            res.trajectories.append(_trajectory_3d(f"throw {i}", traj, result))
+            console.print(f"throw {i}: plan {plan_csv}, trajectory {traj_json}, "
+                          f"landed at {np.round(result.landing, 3)}, miss {result.miss:.3f} m")
+        except MimicError as exc:
+            row.update(status=f"refused: {exc}")
+            console.print(f"[yellow]throw {i} not executed[/]: {exc}")
+        rows.append(row)
+    res.throws = pd.DataFrame(rows)
+    console.print(_table(res.throws, "Throws to new targets"))
+
+
+def _trajectory_3d(name: str, traj: Any, result: Any) -> Any:
+    from mimic.pipeline.html_report import Trajectory3D
+    from mimic.robot import ur5e
+
+    q = np.asarray(traj.positions)
+    tool = ur5e.fk(q)[..., :3, 3]
+    rel = getattr(traj, "release_waypoint", None)
+    target = getattr(traj, "target", None)
+    return Trajectory3D(name=name, positions=tool, release_index=rel,
+                        target=None if target is None else np.asarray(target),
+                        landing=np.asarray(result.landing))
+
+
+def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
+    from mimic.pipeline.html_report import ReportSection, write_report
+
+    sections = []
+    for name, summary in res.preprocess_summaries.items():
+        sections.append(ReportSection(
+            f"Pre-processing: {name} session", tables=[("Demonstrations", summary)],
+            figures=res.figures.get(f"pre-processing ({name})", []),
+        ))
+    sections.append(ReportSection("Training", figures=res.figures.get("training", [])))
+    if res.metrics is not None:
+        sections.append(ReportSection("Evaluation", tables=[("Metrics", res.metrics)]))
+    if res.throws is not None:
+        sections.append(ReportSection("Throws to new targets", tables=[("Throws", res.throws)]))
+    timings = pd.DataFrame([{"step": k, "seconds": v} for k, v in res.timings.items()])
+    sections.append(ReportSection("Timings", tables=[("", timings)]))
+    res.index = write_report(out / "index.html", "mimic demo", sections, res.trajectories)
+    console.print(f"wrote {res.index}")

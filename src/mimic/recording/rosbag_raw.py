@@ -1,0 +1,613 @@
+"""Collect the raw bytes of a bag's messages in bulk, topic by topic, without a Python step per message.
+
+Three sources give the same result, a :class:`RawMessages` (one byte buffer plus per-message
+start offsets and lengths) per topic:
+
+* :class:`Ros1Index` reads a ROS 1 bag (format 2.0) through its index: the connection and
+  chunk-info records at ``index_pos``, and after each chunk the index-data records whose
+  12-byte entries (time, offset) are read with one ``np.frombuffer``. The message records they
+  point at are then located with array arithmetic over the (decompressed) chunk bytes.
+* :class:`Ros2Storage` opens a ROS 2 bag (folder, ``.db3`` or ``.mcap``) with rosbags for its
+  metadata and reads the message blobs straight from the storage: one SQL query per sqlite3
+  file, and for MCAP the chunks' message-index records (``np.frombuffer`` again).
+* :class:`GenericReader` is rosbags' ``AnyReader``: one raw message per Python iteration. It is
+  the fallback whenever a file has anything the fast sources do not expect (a broken index,
+  unusual records, per-message compression), and the one that produces rosbags' own error text.
+
+Fast sources raise :class:`OddBag` instead of guessing; the caller then uses GenericReader.
+"""
+
+from __future__ import annotations
+
+import mmap
+import sqlite3
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mimic.recording.rosbag_layout import gather, normalize_msgtype
+
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+
+
+class OddBag(Exception):
+    """The fast path met something it does not handle; read the file with rosbags instead."""
+
+
+@dataclass
+class TopicEntry:
+    """One topic of a bag: normalized message type, message count and type digest ('' if none)."""
+
+    topic: str
+    msgtype: str
+    count: int
+    digest: str = ""
+    msgdef: str = ""
+
+
+@dataclass
+class RawMessages:
+    """Raw serialized messages of one topic: message i is ``buf[starts[i] : starts[i] + lengths[i]]``."""
+
+    buf: np.ndarray
+    starts: np.ndarray
+    lengths: np.ndarray
+    record_ns: np.ndarray  # bag (record) time of each message, int64 nanoseconds
+
+    def message(self, i: int) -> bytes:
+        """The bytes of message ``i`` (for the per-message fallback decoder)."""
+        s = int(self.starts[i])
+        return self.buf[s : s + int(self.lengths[i])].tobytes()
+
+
+@dataclass
+class _Pieces:
+    """Accumulates (segment, positions, lengths, times) from several chunks into one RawMessages."""
+
+    segments: list[np.ndarray] = field(default_factory=list)
+    starts: list[np.ndarray] = field(default_factory=list)
+    lengths: list[np.ndarray] = field(default_factory=list)
+    times: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, seg: np.ndarray, starts: np.ndarray, lengths: np.ndarray, t: np.ndarray) -> None:
+        self.segments.append(seg)
+        self.starts.append(np.asarray(starts, np.int64))
+        self.lengths.append(np.asarray(lengths, np.int64))
+        self.times.append(np.asarray(t, np.int64))
+
+    def build(self) -> RawMessages:
+        if not self.segments:
+            z = np.zeros(0, np.int64)
+            return RawMessages(np.zeros(0, np.uint8), z, z, z)
+        base = self.segments[0]
+        if all(s is base for s in self.segments):  # all positions index the same buffer
+            buf = base
+            starts = np.concatenate(self.starts)
+        else:
+            offsets = np.cumsum([0] + [len(s) for s in self.segments[:-1]])
+            buf = np.concatenate(self.segments)
+            starts = np.concatenate([s + o for s, o in zip(self.starts, offsets, strict=True)])
+        lengths = np.concatenate(self.lengths)
+        times = np.concatenate(self.times)
+        order = np.argsort(times, kind="stable")
+        return RawMessages(buf, starts[order], lengths[order], times[order])
+
+
+def _map_file(path: Path) -> tuple[mmap.mmap, np.ndarray]:
+    """Memory-map a file read-only (pages are read only where the decoder looks)."""
+    with open(path, "rb") as fh:
+        size = fh.seek(0, 2)
+        if size == 0:
+            raise OddBag("empty file")
+        mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    return mm, np.frombuffer(mm, dtype=np.uint8)
+
+
+# ----------------------------------------------------------------------------------------------
+# ROS 1
+
+
+def _ros1_header(mm: Any, pos: int, end: int) -> tuple[dict[str, bytes], int, int, int]:
+    """Parse the record at ``pos``: (header fields, data start, data length, next record)."""
+    if pos + 4 > end:
+        raise OddBag("record past end of file")
+    (hlen,) = _U32.unpack_from(mm, pos)
+    hend = pos + 4 + hlen
+    if hend + 4 > end:
+        raise OddBag("record header past end of file")
+    fields: dict[str, bytes] = {}
+    q = pos + 4
+    while q < hend:
+        (flen,) = _U32.unpack_from(mm, q)
+        item = bytes(mm[q + 4 : q + 4 + flen])
+        name, sep, value = item.partition(b"=")
+        if not sep or q + 4 + flen > hend:
+            raise OddBag("malformed record header")
+        fields[name.decode("latin-1")] = value
+        q += 4 + flen
+    (dlen,) = _U32.unpack_from(mm, hend)
+    dstart = hend + 4
+    if dstart + dlen > end:
+        raise OddBag("record data past end of file")
+    return fields, dstart, dlen, dstart + dlen
+
+
+def _op(fields: dict[str, bytes]) -> int:
+    op = fields.get("op", b"")
+    if len(op) != 1:
+        raise OddBag("record without op")
+    return op[0]
+
+
+def _u32f(fields: dict[str, bytes], name: str) -> int:
+    v = fields.get(name, b"")
+    if len(v) != 4:
+        raise OddBag(f"bad field {name}")
+    return _U32.unpack(v)[0]
+
+
+_IDX_DTYPE = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
+
+
+@dataclass
+class _Ros1Chunk:
+    pos: int
+    counts: dict[int, int]
+
+
+class Ros1Index:
+    """Fast reader of an indexed ROS 1 bag (format 2.0); raises OddBag on anything unusual."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.mm, self.data = _map_file(path)
+        try:
+            self._read_index()
+        except (OddBag, struct.error, ValueError, IndexError) as err:
+            self.close()
+            raise OddBag(str(err)) from None
+
+    def _read_index(self) -> None:
+        mm, end = self.mm, len(self.mm)
+        if mm[:13] != b"#ROSBAG V2.0\n":
+            raise OddBag("not a ROS bag 2.0")
+        fields, _, _, _ = _ros1_header(mm, 13, end)
+        if _op(fields) != 3:
+            raise OddBag("no bag header")
+        index_pos = _U64.unpack(fields["index_pos"])[0]
+        conn_count = _u32f(fields, "conn_count")
+        chunk_count = _u32f(fields, "chunk_count")
+        if fields.get("encryptor"):
+            raise OddBag("encrypted bag")
+        if index_pos == 0 or index_pos >= end:
+            raise OddBag("bag is not indexed")
+        pos = index_pos
+        self.conns: dict[int, tuple[str, str, str, str]] = {}  # id -> topic, type, md5, msgdef
+        for _ in range(conn_count):
+            fields, dstart, _, pos = _ros1_header(mm, pos, end)
+            if _op(fields) != 7:
+                raise OddBag("expected a connection record")
+            conn = _u32f(fields, "conn")
+            topic = fields["topic"].decode()
+            inner, _, _, _ = _ros1_header_fields_only(mm, dstart - 4, end)
+            self.conns[conn] = (
+                _normalize_topic(topic),
+                normalize_msgtype(inner["type"].decode()),
+                inner.get("md5sum", b"").decode(),
+                inner.get("message_definition", b"").decode(),
+            )
+        self.chunks: list[_Ros1Chunk] = []
+        for _ in range(chunk_count):
+            fields, dstart, dlen, pos = _ros1_header(mm, pos, end)
+            if _op(fields) != 6 or _u32f(fields, "ver") != 1:
+                raise OddBag("expected a chunk-info record")
+            count = _u32f(fields, "count")
+            if dlen != 8 * count:
+                raise OddBag("chunk-info size")
+            pairs = np.frombuffer(mm, dtype="<u4", count=2 * count, offset=dstart).reshape(-1, 2)
+            chunk_pos = _U64.unpack(fields["chunk_pos"])[0]
+            self.chunks.append(_Ros1Chunk(chunk_pos, {int(c): int(k) for c, k in pairs}))
+
+    def topics(self) -> list[TopicEntry]:
+        """All topics (connections of one topic merged), with message counts from the index."""
+        out: dict[str, TopicEntry] = {}
+        counts: dict[int, int] = {}
+        for ch in self.chunks:
+            for c, k in ch.counts.items():
+                counts[c] = counts.get(c, 0) + k
+        for cid, (topic, mtype, md5, msgdef) in self.conns.items():
+            e = out.setdefault(topic, TopicEntry(topic, mtype, 0, md5, msgdef))
+            if e.msgtype != mtype:
+                raise OddBag(f"topic {topic} has several message types")
+            e.count += counts.get(cid, 0)
+        return list(out.values())
+
+    def collect(self, topics: set[str]) -> dict[str, RawMessages]:
+        """Raw messages of ``topics`` (every connection on them), in record-time order."""
+        try:
+            return self._collect(topics)
+        except (OddBag, struct.error, ValueError, IndexError, KeyError) as err:
+            raise OddBag(str(err)) from None
+
+    def _collect(self, topics: set[str]) -> dict[str, RawMessages]:
+        from rosbags.rosbag1.reader import decompressors
+
+        mm, end = self.mm, len(self.mm)
+        want = {cid: t for cid, (t, *_rest) in self.conns.items() if t in topics}
+        pieces = {t: _Pieces() for t in topics}
+        for ch in self.chunks:
+            if not any(c in want for c in ch.counts):
+                continue
+            fields, dstart, dlen, pos = _ros1_header(mm, ch.pos, end)
+            if _op(fields) != 5:
+                raise OddBag("expected a chunk record")
+            compression = fields.get("compression", b"").decode()
+            if compression == "none":
+                seg, base = self.data, dstart
+                seg_end = dstart + dlen
+            else:
+                if compression not in decompressors:
+                    raise OddBag(f"compression {compression}")
+                raw = decompressors[compression](bytes(mm[dstart : dstart + dlen]))
+                seg = np.frombuffer(raw, dtype=np.uint8)
+                base, seg_end = 0, len(raw)
+                if len(raw) != _u32f(fields, "size"):
+                    raise OddBag("chunk size mismatch")
+            for _ in range(len(ch.counts)):  # index-data records follow the chunk
+                ifields, istart, ilen, pos = _ros1_header(mm, pos, end)
+                if _op(ifields) != 4 or _u32f(ifields, "ver") != 1:
+                    raise OddBag("expected an index-data record")
+                cid = _u32f(ifields, "conn")
+                count = _u32f(ifields, "count")
+                if ilen != 12 * count:
+                    raise OddBag("index-data size")
+                if cid not in want:
+                    continue
+                idx = np.frombuffer(mm, dtype=_IDX_DTYPE, count=count, offset=istart)
+                rec = base + idx["off"].astype(np.int64)
+                starts, lengths = _ros1_locate(seg, rec, cid, seg_end)
+                t = idx["sec"].astype(np.int64) * 1_000_000_000 + idx["nsec"].astype(np.int64)
+                pieces[want[cid]].add(seg, starts, lengths, t)
+        return {t: p.build() for t, p in pieces.items()}
+
+    def close(self) -> None:
+        """Release the memory map (decoded arrays are copies and stay valid)."""
+        self.data = np.zeros(0, np.uint8)
+        try:
+            self.mm.close()
+        except BufferError:  # a view is still alive somewhere; the GC closes it later
+            pass
+
+
+def _ros1_header_fields_only(mm: Any, pos: int, end: int) -> tuple[dict[str, bytes], int, int, int]:
+    """Parse a bare header (a connection record's data is a header without a data part)."""
+    (hlen,) = _U32.unpack_from(mm, pos)
+    fields: dict[str, bytes] = {}
+    q, hend = pos + 4, pos + 4 + hlen
+    if hend > end:
+        raise OddBag("connection header past end of file")
+    while q < hend:
+        (flen,) = _U32.unpack_from(mm, q)
+        name, sep, value = bytes(mm[q + 4 : q + 4 + flen]).partition(b"=")
+        if not sep:
+            raise OddBag("malformed connection header")
+        fields[name.decode("latin-1")] = value
+        q += 4 + flen
+    return fields, hend, 0, hend
+
+
+def _normalize_topic(name: str) -> str:
+    """Collapse repeated slashes as rosbags does, so topic names match AnyReader's."""
+    lead = "/" if name.startswith("/") else ""
+    return lead + "/".join(x for x in name.split("/") if x)
+
+
+def _ros1_locate(
+    seg: np.ndarray, rec: np.ndarray, cid: int, seg_end: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Data start and length of the message-data records at ``rec`` (all of connection ``cid``).
+
+    Every record header is checked to be a message-data record (op 2) of connection ``cid``:
+    headers of equal length are compared byte for byte with the first one, except the time
+    value, and the connection value is compared with ``cid``.
+    """
+    if len(rec) == 0:
+        return rec, rec
+    if (rec + 8 > seg_end).any():
+        raise OddBag("index points past the chunk")
+    hlen = gather(seg, rec, "<u4")[:, 0].astype(np.int64)
+    if (rec + 8 + hlen > seg_end).any():
+        raise OddBag("message header past the chunk")
+    for h in np.unique(hlen).tolist():
+        sel = np.flatnonzero(hlen == h)
+        first = int(rec[sel[0]])
+        fields_pos: dict[str, tuple[int, int]] = {}
+        q = 4
+        while q < 4 + h:
+            (flen,) = _U32.unpack_from(seg, first + q)
+            item = seg[first + q + 4 : first + q + 4 + flen].tobytes()
+            name, sep, _ = item.partition(b"=")
+            if not sep:
+                raise OddBag("malformed message header")
+            vstart = q + 4 + len(name) + 1
+            fields_pos[name.decode("latin-1")] = (vstart, flen - len(name) - 1)
+            q += 4 + flen
+        if fields_pos.get("op", (0, 0))[1] != 1 or fields_pos.get("conn", (0, 0))[1] != 4:
+            raise OddBag("not a message-data record")
+        op_at = fields_pos["op"][0]
+        conn_at = fields_pos["conn"][0]
+        tstart, tlen = fields_pos.get("time", (0, 0))
+        keep = np.ones(4 + h, dtype=bool)
+        keep[tstart : tstart + tlen] = False
+        keep[conn_at : conn_at + 4] = False
+        cols = np.flatnonzero(keep)
+        block = seg[rec[sel][:, None] + cols]
+        template = seg[first + cols]
+        if not (block == template).all() or seg[first + op_at] != 2:
+            raise OddBag("message records differ from the first one")
+        if (gather(seg, rec[sel] + conn_at, "<u4")[:, 0] != cid).any():
+            raise OddBag("index entry of another connection")
+    lengths = gather(seg, rec + 4 + hlen, "<u4")[:, 0].astype(np.int64)
+    starts = rec + 8 + hlen
+    if (starts + lengths > seg_end).any():
+        raise OddBag("message data past the chunk")
+    return starts, lengths
+
+
+# ----------------------------------------------------------------------------------------------
+# ROS 2
+
+
+class Ros2Storage:
+    """Fast reader of ROS 2 bags: rosbags opens the bag; the blobs come straight from storage."""
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.rosbag2 import Reader
+
+        self.reader = Reader(path)
+        self.reader.open()  # rosbags errors propagate: the caller turns them into messages
+        try:
+            if self.reader.compression_mode == "message":
+                raise OddBag("per-message compression")
+            storage = self.reader.storage
+            self.storages = list(getattr(storage, "storages", [storage]))
+        except BaseException:
+            self.close()
+            raise
+
+    def topics(self) -> list[TopicEntry]:
+        """All topics of the bag with message counts (from metadata or the storage index)."""
+        out: dict[str, TopicEntry] = {}
+        for c in self.reader.connections:
+            e = out.setdefault(
+                c.topic, TopicEntry(c.topic, c.msgtype, 0, c.digest or "", c.msgdef.data)
+            )
+            if e.msgtype != c.msgtype:
+                raise OddBag(f"topic {c.topic} has several message types")
+            e.count += c.msgcount
+        return list(out.values())
+
+    def collect(self, topics: set[str]) -> dict[str, RawMessages]:
+        """Raw messages of ``topics`` from every storage file, in record-time order."""
+        from rosbags.rosbag2.storage_mcap import McapReader
+        from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
+
+        pieces = {t: _Pieces() for t in topics}
+        for st in self.storages:
+            ids = {c.id: c.topic for c in st.connections if c.topic in topics}
+            if not ids:
+                continue
+            try:
+                if isinstance(st, Sqlite3Reader):
+                    _collect_sqlite(Path(st.path), ids, pieces)
+                elif isinstance(st, McapReader):
+                    _collect_mcap(Path(st.path), ids, pieces)
+                else:
+                    raise OddBag(f"storage {type(st).__name__}")
+            except (sqlite3.Error, struct.error, ValueError, IndexError, KeyError) as err:
+                raise OddBag(str(err)) from None
+        return {t: p.build() for t, p in pieces.items()}
+
+    def close(self) -> None:
+        """Close the rosbags reader."""
+        if self.reader.is_open:
+            self.reader.close()
+
+
+def _collect_sqlite(path: Path, ids: dict[int, str], pieces: dict[str, _Pieces]) -> None:
+    """One query per topic; blobs are joined into one buffer (C-level work only)."""
+    con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro&immutable=1", uri=True)
+    try:
+        for tid, topic in ids.items():
+            cur = con.execute(
+                "SELECT timestamp, data FROM messages WHERE topic_id = ? ORDER BY timestamp",
+                (tid,),
+            )
+            rows = cur.fetchall()
+            if not rows:
+                continue
+            times, blobs = zip(*rows, strict=True)
+            lengths = np.fromiter(map(len, blobs), dtype=np.int64, count=len(blobs))
+            buf = np.frombuffer(b"".join(blobs), dtype=np.uint8)
+            starts = np.concatenate([[0], np.cumsum(lengths[:-1])])
+            pieces[topic].add(buf, starts, lengths, np.fromiter(times, np.int64, len(times)))
+    finally:
+        con.close()
+
+
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_MIDX_DTYPE = np.dtype([("time", "<u8"), ("off", "<u8")])
+
+
+def _collect_mcap(path: Path, ids: dict[int, str], pieces: dict[str, _Pieces]) -> None:
+    """Walk the MCAP top-level records; read chunk messages through their message indexes."""
+    from rosbags.rosbag2.storage_mcap import DECOMPRESSORS
+
+    mm, data = _map_file(path)
+    try:
+        end = len(mm)
+        if mm[:8] != _MCAP_MAGIC:
+            raise OddBag("not an MCAP file")
+        pos = 8
+        chunk: tuple[np.ndarray, int, int] | None = None  # (segment, base, end) of last chunk
+        chunk_indexed = True
+        loose: dict[int, list[tuple[int, int, int]]] = {}  # un-chunked messages
+        while pos + 9 <= end:
+            op = mm[pos]
+            (size,) = _U64.unpack_from(mm, pos + 1)
+            body = pos + 9
+            nxt = body + size
+            if nxt > end:
+                raise OddBag("record past end of file")
+            if op != 0x07 and chunk is not None and not chunk_indexed:
+                _walk_mcap_chunk(chunk, ids, pieces)
+                chunk = None
+            if op == 0x06:  # Chunk
+                (usize,) = _U64.unpack_from(mm, body + 16)
+                (clen,) = _U32.unpack_from(mm, body + 28)
+                compression = bytes(mm[body + 32 : body + 32 + clen]).decode()
+                q = body + 32 + clen
+                (rlen,) = _U64.unpack_from(mm, q)
+                rstart = q + 8
+                if compression == "":
+                    chunk = (data, rstart, rstart + rlen)
+                else:
+                    if compression not in DECOMPRESSORS:
+                        raise OddBag(f"compression {compression}")
+                    raw = DECOMPRESSORS[compression](bytes(mm[rstart : rstart + rlen]), usize)
+                    if len(raw) != usize:
+                        raise OddBag("chunk size mismatch")
+                    chunk = (np.frombuffer(raw, np.uint8), 0, len(raw))
+                chunk_indexed = False
+            elif op == 0x07:  # MessageIndex of the chunk just before
+                if chunk is None:
+                    raise OddBag("message index without chunk")
+                chunk_indexed = True
+                (cid,) = struct.unpack_from("<H", mm, body)
+                (rlen,) = _U32.unpack_from(mm, body + 2)
+                if cid in ids and rlen:
+                    idx = np.frombuffer(mm, _MIDX_DTYPE, count=rlen // 16, offset=body + 6)
+                    seg, base, seg_end = chunk
+                    rec = base + idx["off"].astype(np.int64)
+                    starts, lengths = _mcap_locate(seg, rec, cid, seg_end)
+                    pieces[ids[cid]].add(seg, starts, lengths, idx["time"].astype(np.int64))
+            elif op == 0x05:  # Message outside any chunk
+                (cid,) = struct.unpack_from("<H", mm, body)
+                if cid in ids:
+                    (t,) = _U64.unpack_from(mm, body + 6)
+                    loose.setdefault(cid, []).append((t, body + 22, size - 22))
+            elif op in (0x0F, 0x02):  # DataEnd, Footer: the summary follows
+                break
+            if op != 0x07 and op != 0x06:
+                chunk = None
+            pos = nxt
+        if chunk is not None and not chunk_indexed:
+            _walk_mcap_chunk(chunk, ids, pieces)
+        for cid, items in loose.items():
+            arr = np.array(items, dtype=np.int64).reshape(-1, 3)
+            pieces[ids[cid]].add(data, arr[:, 1], arr[:, 2], arr[:, 0])
+    finally:
+        try:
+            mm.close()
+        except BufferError:  # arrays still view the map; it is unmapped when they go
+            pass
+
+
+def _mcap_locate(
+    seg: np.ndarray, rec: np.ndarray, cid: int, seg_end: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Data start and length of MCAP message records at ``rec`` (checked: op 5, channel cid)."""
+    if len(rec) == 0:
+        return rec, rec
+    if (rec + 31 > seg_end).any():
+        raise OddBag("message index points past the chunk")
+    if (seg[rec] != 0x05).any():
+        raise OddBag("message index does not point at messages")
+    if (gather(seg, rec + 9, "<u2")[:, 0] != cid).any():
+        raise OddBag("message index entry of another channel")
+    size = gather(seg, rec + 1, "<u8")[:, 0].astype(np.int64)
+    starts = rec + 9 + 22
+    lengths = size - 22
+    if (lengths < 0).any() or (starts + lengths > seg_end).any():
+        raise OddBag("message past the chunk")
+    return starts, lengths
+
+
+def _walk_mcap_chunk(
+    chunk: tuple[np.ndarray, int, int], ids: dict[int, str], pieces: dict[str, _Pieces]
+) -> None:
+    """A chunk without message indexes: walk its records one by one (rare)."""
+    seg, pos, end = chunk
+    found: dict[int, list[tuple[int, int, int]]] = {}
+    mv = memoryview(seg)
+    while pos + 9 <= end:
+        op = seg[pos]
+        (size,) = _U64.unpack_from(mv, pos + 1)
+        if op == 0x05:
+            (cid,) = struct.unpack_from("<H", mv, pos + 9)
+            if cid in ids:
+                (t,) = _U64.unpack_from(mv, pos + 15)
+                found.setdefault(cid, []).append((t, pos + 31, size - 22))
+        pos += 9 + size
+    if pos != end:
+        raise OddBag("chunk records overrun")
+    for cid, items in found.items():
+        arr = np.array(items, dtype=np.int64).reshape(-1, 3)
+        pieces[ids[cid]].add(seg, arr[:, 1], arr[:, 2], arr[:, 0])
+
+
+# ----------------------------------------------------------------------------------------------
+# rosbags' AnyReader: the reference path and fallback
+
+
+class GenericReader:
+    """rosbags' AnyReader behind the same interface (one Python iteration per message)."""
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        # ROS 2 bags may carry no message definitions: decode those with the standard ones.
+        default = None if path.suffix == ".bag" else get_typestore(Stores.ROS2_HUMBLE)
+        self.reader = AnyReader([path], default_typestore=default)
+        self.reader.open()
+
+    def topics(self) -> list[TopicEntry]:
+        """All topics with message types and counts, as rosbags reports them."""
+        out = []
+        for name, info in self.reader.topics.items():
+            digest = next((c.digest for c in info.connections if c.digest), "")
+            out.append(
+                TopicEntry(name, info.msgtype or "", info.msgcount, digest, info.msgdef.data)
+            )
+        return out
+
+    def collect(self, topics: set[str]) -> dict[str, RawMessages]:
+        """Raw messages of ``topics`` (joined into one buffer per topic), in record-time order."""
+        conns = [c for c in self.reader.connections if c.topic in topics]
+        per: dict[str, tuple[list[bytes], list[int]]] = {t: ([], []) for t in topics}
+        if conns:
+            for conn, t, raw in self.reader.messages(connections=conns):
+                blobs, times = per[conn.topic]
+                blobs.append(raw)
+                times.append(t)
+        out = {}
+        for topic, (blobs, times) in per.items():
+            lengths = np.fromiter(map(len, blobs), dtype=np.int64, count=len(blobs))
+            starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+            buf = np.frombuffer(b"".join(blobs), dtype=np.uint8)
+            out[topic] = RawMessages(buf, starts[: len(blobs)], lengths, np.array(times, np.int64))
+        return out
+
+    def deserialize(self, raw: bytes, msgtype: str) -> object:
+        """rosbags' deserializer with the bag's own message definitions."""
+        return self.reader.deserialize(raw, msgtype)
+
+    def close(self) -> None:
+        """Close the rosbags reader."""
+        if self.reader.stack:
+            self.reader.close()

@@ -1,0 +1,52 @@
+"""End to end: ``mimic demo --quick`` into a temporary folder, then the page in headless Chromium."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mimic.cli import app
+from mimic.pipeline.browser import find_chromium, render_page
+from mimic.pipeline.html_report import ReportSection, Trajectory3D, write_report
+
+
+def _errors(dom: str) -> int:
+    m = re.search(r'id="js-errors"[^>]*data-count="(\d+)"', dom)
+    assert m, "error box missing from the page"
+    return int(m.group(1))
+
+
+def test_report_page_is_self_contained(tmp_path) -> None:
+    t = np.linspace(0, 1, 30)
+    tr = Trajectory3D("a", np.c_[t, t**2, 1 + 0 * t], release_index=10,
+                      target=np.array([2.0, 0, 0]), landing=np.array([1.9, 0.1, 0]))
+    page = write_report(tmp_path / "index.html", "T",
+                        [ReportSection("S", "x", [("tab", pd.DataFrame({"a": [1.5]}))])], [tr])
+    text = page.read_text()
+    assert "<table" in text and "plotly" in text.lower()
+    assert "src=\"http" not in text and "src='http" not in text  # nothing fetched from the web
+
+
+@pytest.mark.slow
+def test_demo_quick_renders_in_chromium(tmp_path) -> None:
+    out = tmp_path / "demo"
+    res = CliRunner().invoke(app, ["demo", "--quick", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    index = out / "index.html"
+    assert index.is_file()
+    for name in ("compact", "wide"):
+        assert (out / "datasets" / name / "dataset.json").is_file()
+    assert (out / "runs").is_dir() and len(list((out / "runs").glob("*/run.json"))) == 2
+    assert len(list((out / "throws").glob("plan-*.csv"))) == 3
+    if find_chromium() is None:
+        pytest.skip("chromium is not installed (.ci/run installs it)")
+    page = render_page(index, tmp_path / "screenshot.png")
+    assert _errors(page.dom) == 0, "JavaScript errors on the page"
+    assert page.dom.count("<table") >= 4
+    assert 'id="view3d"' in page.dom and 'data-rendered="1"' in page.dom
+    assert "gl-container" in page.dom  # plotly's WebGL scene was built
+    assert page.screenshot is not None and page.screenshot.stat().st_size > 10_000

@@ -1,0 +1,248 @@
+"""Sweeps: spec parsing and expansion, dry run, both backends, resume after failure/interruption."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from test_evaluation_common import tiny_dataset
+from typer.testing import CliRunner
+
+from mimic.cli import app
+from mimic.errors import ConfigError
+from mimic.evaluation.evaluate import METRIC_KEYS
+from mimic.evaluation.spec import expand, load_spec
+from mimic.evaluation.sweep import load_table, plan_resources, plan_sweep, run_sweep
+
+REPO = Path(__file__).resolve().parents[1]
+
+SPEC = """
+name = "tiny"
+
+[datasets.tiny]
+path = "ds"
+
+[[groups]]
+name = "mlp"
+settings = {{ model = "mlp", epochs = 2, val_every = 1 }}
+grid = {{ hidden = [8, 16] }}
+
+[[groups]]
+name = "gru"
+settings = {{ model = "gru", epochs = 2, hidden = 8 }}
+runs = [ {{ lr = 1e-3 }} {extra} ]
+"""
+
+
+def write_spec(folder: Path, extra: str = "") -> Path:
+    spec = folder / "spec.toml"
+    spec.write_text(SPEC.format(extra=extra))
+    return spec
+
+
+@pytest.fixture()
+def sweep_folder(tmp_path):
+    tiny_dataset(tmp_path / "ds")
+    return tmp_path
+
+
+# ---------------------------------------------------------------- spec + dry run
+
+
+def test_expansion_counts_settings_and_stable_ids(tmp_path):
+    spec_path = tmp_path / "s.toml"
+    spec_path.write_text(
+        """
+[datasets.a]
+path = "a"
+[datasets.b]
+simulate = { demos = 10, seed = 3, style = "wide" }
+[[groups]]
+settings = { model = "mlp" }
+grid = { hidden = [128, 256], epochs = [20, 50, 100], time_signal = [true, false] }
+[[groups]]
+datasets = ["b"]
+settings = { model = "gru" }
+grid = { hidden = [128] }
+runs = [ { lr = 1e-3 }, { lr = 1e-4 } ]
+"""
+    )
+    spec = load_spec(spec_path)
+    runs = expand(spec, spec_path)
+    assert len(runs) == 2 * 12 + 2
+    assert {r.dataset for r in runs[:24]} == {"a", "b"}
+    assert runs[-1].settings["lr"] == 1e-4 and runs[-1].settings["model"] == "gru"
+    assert "seed" in runs[0].settings  # defaults of TrainConfig are filled in
+    assert len({r.run_id for r in runs}) == len(runs)
+    assert [r.run_id for r in expand(load_spec(spec_path), spec_path)] == [r.run_id for r in runs]
+
+
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        ('[datasets.a]\npath="a"\n[[groups]]\nsettings={hiden=3}\n', "hiden"),
+        ('[datasets.a]\npath="a"\n[[groups]]\ndatasets=["z"]\n', "'z'"),
+        ("[datasets.a]\n[[groups]]\n", "path"),
+        ('[datasets.a]\npath="a"\ntypo=1\n[[groups]]\n', "typo"),
+        ('[datasets.a]\npath="a"\n[[groups]]\ngrid={hidden=[]}\n', "empty"),
+    ],
+)
+def test_bad_specs_name_the_problem(tmp_path, body, match):
+    p = tmp_path / "bad.toml"
+    p.write_text(body)
+    with pytest.raises(ConfigError, match=match):
+        plan_sweep(p, tmp_path / "out")
+
+
+def test_paper_and_small_specs_expand():
+    paper = plan_sweep(REPO / "sweeps" / "paper.toml", "unused")
+    models = [r.settings["model"] for r in paper.runs]
+    assert models.count("mlp") == 48 and models.count("gru") == 36
+    assert {r.dataset for r in paper.runs} == {"compact", "wide"}
+    small = plan_sweep(REPO / "sweeps" / "small.toml", "unused")
+    assert 2 <= len(small.runs) <= 8
+
+
+def test_dry_run_prints_the_runs_and_trains_nothing(sweep_folder):
+    spec = write_spec(sweep_folder)
+    res = CliRunner().invoke(
+        app, ["sweep", str(spec), "--out", str(sweep_folder / "o"), "--dry-run"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "3 runs (3 to run, 0 complete)" in res.output
+    assert not (sweep_folder / "o").exists()
+
+
+def test_resources_never_oversubscribe():
+    cores = os.cpu_count() or 1
+    for workers in (None, 1, 2, 3, 8):
+        w, t = plan_resources(workers)
+        assert w * t <= max(cores, w)
+
+
+# ---------------------------------------------------------------- running sweeps
+
+
+def check_table(table: pd.DataFrame, n: int) -> None:
+    assert len(table) == n
+    assert (table["status"] == "ok").all()
+    for col in ("model", "hidden", "epochs", "lr", "time_signal", "train_seconds", "dataset"):
+        assert col in table.columns
+    for split in ("train", "val"):
+        for key in METRIC_KEYS:
+            assert f"{split}_{key}" in table.columns
+    assert table["train_seconds"].gt(0).all()
+    assert table["val_release_rate"].between(0, 1).all()
+    assert sorted(table["hidden"]) == [8, 8, 16]
+
+
+def test_local_pool_sweep_then_resume_after_failure(sweep_folder):
+    torch_threads_before = __import__("torch").get_num_threads()
+    spec = write_spec(sweep_folder, extra=', { lr = 1e-3, model = "no-such-model" }')
+    out = sweep_folder / "out"
+    first = run_sweep(spec, out, workers=2, progress=False)
+    assert (first.n_runs, first.n_trained, first.n_failed) == (4, 3, 1)
+    assert "no-such-model" in first.failures[0]["error"]
+    table = load_table(out)
+    assert set(table["status"]) == {"ok", "failed"}
+    check_table(table[table["status"] == "ok"], 3)
+    csv = pd.read_csv(out / "results.csv")
+    assert list(csv.columns) == list(table.columns)
+    np.testing.assert_allclose(csv["val_cosine"], table["val_cosine"])
+    # every run wrote its own metrics, and the table carries them unchanged
+    ok = table[table["status"] == "ok"].iloc[0]
+    run_dir = out / "runs" / ok["run_id"]
+    metrics = json.loads((run_dir / "metrics_val.json").read_text())
+    assert list(metrics) == list(METRIC_KEYS)
+    assert metrics["cosine"] == pytest.approx(ok["val_cosine"])
+    assert (run_dir / "policy" / "weights.safetensors").is_file()
+
+    # interruption: one run lost its result.json (crash before the last write)
+    results = sorted(out.glob("runs/*/result.json"))
+    stamps = {p: p.stat().st_mtime_ns for p in results}
+    lost = results[0]
+    lost.unlink()
+    second = run_sweep(spec, out, workers=1, progress=False)
+    assert (second.n_skipped, second.n_trained, second.n_failed) == (2, 1, 1)
+    for p in results[1:]:
+        assert p.stat().st_mtime_ns == stamps[p]  # complete runs were not retrained
+    assert lost.is_file()
+    check_table(load_table(out).query("status == 'ok'"), 3)
+    assert __import__("torch").get_num_threads() >= 1
+    __import__("torch").set_num_threads(torch_threads_before)
+
+
+def test_cli_sweep_and_report(sweep_folder):
+    spec = write_spec(sweep_folder)
+    out = sweep_folder / "out"
+    runner = CliRunner()
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "1"])
+    assert res.exit_code == 0, res.output
+    assert "3 trained" in res.output
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "1"])
+    assert "0 trained, 3 already complete" in res.output
+    res = runner.invoke(app, ["report", str(out)])
+    assert res.exit_code == 0, res.output
+    html = (out / "report" / "index.html").read_text()
+    for fig in ("fig6_best_per_metric.png", "fig7_best_throw_per_value.png", "fig8_width.png"):
+        assert (out / "report" / fig).stat().st_size > 1000
+        assert fig in html
+    # evaluate a trained run on its own through the CLI
+    run_dir = next(out.glob("runs/*gru*")) / "policy"
+    metrics = sweep_folder / "m" / "metrics.json"
+    res = runner.invoke(
+        app,
+        ["evaluate", str(run_dir), "--dataset", str(sweep_folder / "ds"), "--out", str(metrics)],
+    )
+    assert res.exit_code == 0, res.output
+    assert "throw_error" in res.output
+    assert list(json.loads(metrics.read_text())) == list(METRIC_KEYS)
+    assert len(pd.read_csv(sweep_folder / "m" / "metrics_per_demo.csv")) == 2
+
+
+@pytest.mark.slow  # starting a local Ray instance takes ~20-40 s on 2 busy cores
+def test_ray_backend(sweep_folder):
+    pytest.importorskip("ray")
+    spec = write_spec(sweep_folder)
+    out = sweep_folder / "out"
+    summary = run_sweep(spec, out, backend="ray", workers=2, threads=1, progress=False)
+    assert (summary.n_trained, summary.n_failed) == (3, 0), summary.failures
+    check_table(load_table(out), 3)
+
+
+@pytest.mark.slow
+def test_killed_sweep_resumes(sweep_folder):
+    """Kill a real `mimic sweep` process after its first result; the rerun trains only the rest."""
+    spec = write_spec(sweep_folder)
+    out = sweep_folder / "out"
+    cmd = [
+        sys.executable,
+        "-m",
+        "mimic.cli",
+        "sweep",
+        str(spec),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(out.glob("runs/*/result.json")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        proc.kill()
+        proc.wait()
+    first = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/result.json")}
+    assert 1 <= len(first) < 3
+    summary = run_sweep(spec, out, workers=1, progress=False)
+    assert summary.n_skipped == len(first) and summary.n_trained == 3 - len(first)
+    assert all(p.stat().st_mtime_ns == t for p, t in first.items())
