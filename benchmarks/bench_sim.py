@@ -73,7 +73,9 @@ def main() -> None:
             f"{best.realtime_factor:12.1f}"
         )
     print(f"bare mujoco.mj_step on the same model: {bare:.1f}x real time")
-    print(f"ratio bare / simulate_throw: {bare / np.median(factors):.2f}x (cost of the Python loop)")
+    print(
+        f"ratio bare / simulate_throw: {bare / np.median(factors):.2f}x (cost of the Python loop)"
+    )
     if args.video:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "throw.mp4"

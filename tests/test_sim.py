@@ -122,6 +122,17 @@ def test_ballistic_release_with_drag_matches_integrated_quadratic_drag():
     assert np.linalg.norm(free[:2] - point[:2]) > 0.15  # drag really acts
 
 
+def test_bottle_constants_match_the_demonstration_simulator():
+    from mimic.simulate.bottle import GRAVITY as SIM_GRAVITY
+    from mimic.simulate.bottle import BottleModel
+
+    model, spec = BottleModel(), BottleSpec()
+    assert spec.mass == model.mass and 2 * spec.radius == pytest.approx(model.diameter)
+    assert spec.length == model.length
+    assert spec.drag_k == pytest.approx(model.drag_per_mass, rel=1e-12)
+    assert GRAVITY == SIM_GRAVITY
+
+
 def test_bottle_reaches_terminal_speed():
     import mujoco  # after mimic.sim, which picks the headless GL backend (MUJOCO_GL=egl)
 
@@ -259,9 +270,7 @@ def test_video_is_written_or_refused_clearly(tmp_path: Path):
             simulate_throw(min_jerk_throw(), video=out)
         return
     try:
-        result = simulate_throw(
-            min_jerk_throw(), video=out, video_fps=10, video_size=(160, 120)
-        )
+        result = simulate_throw(min_jerk_throw(), video=out, video_fps=10, video_size=(160, 120))
     except SimulationError as exc:  # a machine without EGL: the error says so
         assert "render" in str(exc)
         pytest.skip(f"no offscreen rendering here: {exc}")
@@ -269,3 +278,16 @@ def test_video_is_written_or_refused_clearly(tmp_path: Path):
     frames = [f for f in imageio.get_reader(out, format="FFMPEG")]  # len() is inf
     assert len(frames) >= 8 and frames[0].shape == (120, 160, 3)
     assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_landing_on_the_floor_and_without_target():
+    # a floor above the target plane: the bottle touches it before its centre reaches the plane
+    hit_floor = simulate_throw(min_jerk_throw(), target=[-0.9, -0.1, 0.2], floor_z=0.3)
+    assert hit_floor.outcome == "floor"
+    assert hit_floor.landing_point[2] == pytest.approx(0.3 + 0.035, abs=0.1)
+    # no target anywhere: the plane is z = 0, the landing is reported, the miss is not
+    traj = min_jerk_throw()
+    assert traj["target"] is None
+    free = simulate_throw(traj)
+    assert free.outcome == "plane" and free.landing_point[2] == 0.0
+    assert free.miss_distance is None and free.target is None

@@ -115,7 +115,7 @@ def test_truth_target_is_the_drag_flight_crossing(compact):
 def test_release_is_human_like(compact, wide):
     for s in (compact, wide):
         for d in _thrown(s):
-            assert 2.5 <= np.linalg.norm(d["release_velocity"]) <= 6.2
+            assert 2.5 <= np.linalg.norm(d["release_velocity"]) <= 6.5
             assert 1.0 <= d["release_position"][2] <= 1.6
             assert 0.6 <= d["release_time"] - d["motion_start"] <= 1.2
             assert 1.0 <= d["motion_start"] - d["rest_start"] <= 3.2
@@ -155,7 +155,9 @@ def test_bottle_in_hand_until_release(compact):
     dist = np.linalg.norm(e.positions - b.positions, axis=1)
     grip = np.linalg.norm(GRIP_OFFSET)
     for d in compact.truth["demos"]:
-        before = (e.times >= d["rest_start"]) & (e.times < (d["release_time"] or d["motion_start"] + 2))
+        before = (e.times >= d["rest_start"]) & (
+            e.times < (d["release_time"] or d["motion_start"] + 2)
+        )
         assert np.abs(dist[before] - grip).max() < 1e-9
         if d["release_time"] is None:
             continue
@@ -317,7 +319,9 @@ def test_cli_simulate(tmp_path):
 
     out = tmp_path / "cli.csv"
     runner = CliRunner()
-    res = runner.invoke(app, ["simulate", str(out), "--demos", "2", "--seed", "4", "--aborted", "0.5"])
+    res = runner.invoke(
+        app, ["simulate", str(out), "--demos", "2", "--seed", "4", "--aborted", "0.5"]
+    )
     assert res.exit_code == 0, res.output
     assert "motive-csv" in res.output and "1 aborted" in res.output
     assert out.is_file() and truth_path(out).is_file()

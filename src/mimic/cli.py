@@ -124,7 +124,8 @@ def simulate_cmd(
     fmt: str | None = typer.Option(
         None,
         "--format",
-        help="ros1, ros2 (sqlite3), ros2-mcap or motive-csv (default: from OUT's suffix, else ros1).",
+        help="ros1, ros2 (sqlite3), ros2-mcap or motive-csv (default: from OUT's suffix, "
+        "else ros1).",
     ),
     aborted: float = typer.Option(
         0.0, "--aborted", min=0.0, max=1.0, help="Fraction of throws swung but never released."
@@ -139,9 +140,15 @@ def simulate_cmd(
     occlusions: float = typer.Option(
         0.0, "--occlusions", min=0.0, help="Extra occlusion gaps (0.05-0.4 s) per body per minute."
     ),
+    msgtype: str = typer.Option(
+        "nav_msgs/msg/Odometry",
+        "--msgtype",
+        help="Bag message type: nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped or "
+        "geometry_msgs/msg/TransformStamped.",
+    ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
 ) -> None:
-    """Simulate a throwing session as a mocap driver records it, plus OUT.truth.json (ground truth)."""
+    """Simulate a throwing session as a mocap driver records it, plus OUT.truth.json (truth)."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from mimic.simulate import simulate_to_file, truth_path
@@ -176,6 +183,7 @@ def simulate_cmd(
             camera_rate_hz=camera_rate,
             dropout_rate=dropout,
             occlusions_per_min=occlusions,
+            msgtype=msgtype,
             progress=advance,
         )
     rows = truth["demos"]
@@ -192,6 +200,71 @@ def simulate_cmd(
 
 
 # --- Pre-processing (mimic.demos) -------------------------------------------------------------
+
+
+@app.command("preprocess")
+@friendly_errors
+def preprocess_cmd(
+    files: list[Path] = typer.Argument(
+        ..., help="Recordings of one session: .bag, ROS 2 bag folder/.db3/.mcap, Motive .csv, .c3d."
+    ),
+    config: Path | None = typer.Option(
+        None, "--config", "-c", help="Session TOML (bodies, resample, split, events, target)."
+    ),
+    out: Path = typer.Option(..., "--out", "-o", help="Dataset folder to write."),
+    val_fraction: float = typer.Option(
+        0.1, "--val-fraction", min=0.0, max=0.99, help="Share of demonstrations for validation."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the train/validation split."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset at OUT."),
+    no_figures: bool = typer.Option(
+        False, "--no-figures", help="Skip the per-demonstration figures (faster)."
+    ),
+) -> None:
+    """Turn recordings into a dataset of demonstrations (events, targets, features)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.table import Table
+
+    from mimic.demos import load_session_config, preprocess
+
+    cfg = load_session_config(config)
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=err_console
+    ) as bar:
+        task = bar.add_task("preprocess", total=1.0)
+
+        def progress(desc: str, frac: float) -> None:
+            bar.update(task, description=desc, completed=frac)
+
+        result = preprocess(
+            files,
+            cfg,
+            out=out,
+            val_fraction=val_fraction,
+            seed=seed,
+            overwrite=overwrite,
+            figures=not no_figures,
+            progress=progress,
+        )
+        bar.update(task, description="done", completed=1.0)
+    s = result.summary
+    for w in s["warnings"]:
+        err_console.print(f"[yellow]warning:[/] {w}", highlight=False, soft_wrap=True)
+    for f in s["files"]:
+        if f["status"] != "ok":
+            err_console.print(f"[bold red]file skipped:[/] {f['reason']}", highlight=False)
+    table = Table(title=f"mimic preprocess -> {out}")
+    table.add_column("demonstrations")
+    table.add_column("count", justify="right")
+    table.add_row("found", str(s["found"]))
+    table.add_row("kept", f"{s['kept']} (train {s['train']}, val {s['val']})")
+    for reason, n in s["rejected"].items():
+        table.add_row(f"rejected: {reason}", str(n))
+    bad = sum(f["status"] != "ok" for f in s["files"])
+    table.add_row("files read", f"{len(s['files']) - bad} of {len(s['files'])}")
+    console.print(table)
+    if result.dataset is not None:
+        console.print(f"dataset {result.dataset.dataset_id} written to {out}")
 
 # --- Policies (mimic.policies) ----------------------------------------------------------------
 
@@ -354,7 +427,8 @@ def sweep_cmd(
             if len({repr(r.settings.get(k)) for r in plan.runs}) > 1
         ]
         table = Table(title=f"sweep {plan.spec.name}")
-        for col in ("run", "group", "dataset", *varying, "state"):
+        table.add_column("run", overflow="fold")
+        for col in ("group", "dataset", *varying, "state"):
             table.add_column(col)
         for r in plan.runs:
             state = "complete" if plan.is_complete(r) else "to run"
@@ -397,6 +471,83 @@ def report_cmd(
 # --- Robot planning and simulation (mimic.robot, mimic.sim) -----------------------------------
 
 
+@app.command("plan")
+@friendly_errors
+def plan_cmd(
+    plan_csv: Path = typer.Argument(
+        ..., help="Cartesian plan CSV (from `mimic rollout`, or a demonstration)."
+    ),
+    config: Path | None = typer.Option(
+        None, "--config", help="Robot config TOML (README 'Robot'); default: built-in defaults."
+    ),
+    method: str | None = typer.Option(
+        None,
+        "--method",
+        help="Timing: 'retime' (TOPP-RA time-optimal, stretched to the demonstrated duration) "
+        "or 'exact' (every waypoint at its own time stamp). Default: the config's timing.method.",
+    ),
+    scale_to_fit: bool = typer.Option(
+        False,
+        "--scale-to-fit",
+        help="exact: when the demonstrated timing breaks a limit, slow it down uniformly by the "
+        "smallest factor that fits instead of refusing.",
+    ),
+    out: Path = typer.Option(..., "--out", help="Write the joint trajectory here (TRAJ.json)."),
+    urscript_path: Path | None = typer.Option(
+        None, "--urscript", help="Also write a URScript program (servoj stream) here."
+    ),
+) -> None:
+    """Plan a UR5e joint trajectory for a Cartesian plan: IK, timing, release trigger, export."""
+    import numpy as np
+
+    from mimic.plan import read_plan_csv
+    from mimic.robot import (
+        load_robot_config,
+        plan_trajectory,
+        write_trajectory_json,
+        write_urscript,
+    )
+    from mimic.robot.ur5e import JOINT_NAMES
+
+    cfg = load_robot_config(config)
+    if method is not None and method not in ("retime", "exact"):
+        raise MimicError(f"--method must be 'retime' or 'exact', not {method!r}")
+    plan = read_plan_csv(plan_csv)
+    traj = plan_trajectory(plan, cfg, method=method, scale_to_fit=scale_to_fit or None)
+    write_trajectory_json(traj, out)
+    if urscript_path is not None:
+        write_urscript(traj, urscript_path)
+    s, rep = traj.summary, traj.report
+    say = functools.partial(console.print, soft_wrap=True, highlight=False)
+    opt = s["time_optimal_duration"]
+    say(
+        f"{plan_csv}: {len(plan)} waypoints -> {traj.timing} trajectory of "
+        f"{traj.duration:.3f} s (demonstrated {s['demonstrated_duration']:.3f} s"
+        + (f", time-optimal {opt:.3f} s" if opt is not None else "")
+        + (f", time scale x{s['time_scale']:.3f}" if s["time_scale"] != 1.0 else "")
+        + ")"
+    )
+    jv, ja = rep.velocity_joint, rep.acceleration_joint
+    say(
+        f"peak joint speed {rep.peak_velocity[jv]:.2f} rad/s on {JOINT_NAMES[jv]} "
+        f"(limit {cfg.limits.velocity[jv]:.2f}, {100 * rep.velocity_ratio:.0f}%); peak "
+        f"acceleration {rep.peak_acceleration[ja]:.1f} rad/s^2 on {JOINT_NAMES[ja]} "
+        f"(limit {cfg.limits.acceleration[ja]:.1f}, {100 * rep.acceleration_ratio:.0f}%)"
+    )
+    r = traj.release
+    if r is not None:
+        v = r.tool_velocity
+        say(
+            f"release: gripper opens at t = {r.time:.3f} s (waypoint {r.waypoint} reached at "
+            f"{r.waypoint_time:.3f} s), tool speed {float(np.linalg.norm(v)):.2f} m/s, velocity "
+            f"({v[0]:+.2f}, {v[1]:+.2f}, {v[2]:+.2f}) m/s at ({r.tool_position[0]:+.3f}, "
+            f"{r.tool_position[1]:+.3f}, {r.tool_position[2]:+.3f}) m"
+        )
+    for note in traj.notes:
+        say(f"note: {note}")
+    say(f"wrote {out}" + (f" and {urscript_path}" if urscript_path is not None else ""))
+
+
 @app.command("sim-throw")
 @friendly_errors
 def sim_throw(
@@ -430,6 +581,11 @@ def sim_throw(
         f"tracking error: rms {rms:.2e} rad, max {worst:.2e} rad (worst joint), "
         f"TCP max {result.tcp_tracking_max * 1000:.2f} mm"
     )
+    if result.torque_saturated_steps:
+        say(
+            f"[yellow]joint torques hit the UR5e's rated limits in "
+            f"{result.torque_saturated_steps} control steps[/]"
+        )
     if not result.released:
         say(
             "[yellow]release trigger never fired[/]: the arm never came within "

@@ -180,14 +180,16 @@ def refine_release_flight(
     fitted to ``dv`` around its smallest sample and its closest approach to zero is the time.
     None when too few samples are tracked.
     """
-    v_held = windowed_derivative(rolling_mean(attached, samples(cfg.smooth_s, dt) | 1), dt, samples(cfg.derivative_s, dt))
+    # no smoothing here: the hand's speed peaks near release, and a wide window would shave the
+    # peak (a bias of ~0.1 m/s); the line fit below averages the noise instead
+    v_held = windowed_derivative(attached, dt, 1)
     dv = v_held - flight_velocity
     ok = np.isfinite(dv).all(axis=1)
     if ok.sum() < 6:
         return None
     mag = np.where(ok, np.linalg.norm(np.where(ok[:, None], dv, 0.0), axis=1), np.inf)
     i0 = int(np.argmin(mag))
-    half = samples(0.04, dt)
+    half = samples(0.03, dt)
     sel = np.arange(max(0, i0 - half), min(len(times), i0 + half + 1))
     sel = sel[ok[sel]]
     if len(sel) < 4:
@@ -205,7 +207,12 @@ def refine_release_flight(
 
 
 def find_freefall(
-    times: np.ndarray, p_obj: np.ndarray, release_time: float, stop: int, dt: float, cfg: EventsConfig
+    times: np.ndarray,
+    p_obj: np.ndarray,
+    release_time: float,
+    stop: int,
+    dt: float,
+    cfg: EventsConfig,
 ) -> tuple[tuple[int, int], np.ndarray]:
     """Eq. 14: the first free-fall run (half-open grid indices) after the release time."""
     k = samples(cfg.derivative_s, dt)

@@ -24,7 +24,9 @@ def _save(fig: Figure, path: Path) -> None:
     fig.savefig(path)
 
 
-def demo_figure(rec: RecordingAnalysis, demo: DemoAnalysis, config: SessionConfig, path: Path) -> None:
+def demo_figure(
+    rec: RecordingAnalysis, demo: DemoAnalysis, config: SessionConfig, path: Path
+) -> None:
     """Fig. 3 for one demonstration: positions, effector speed with the motion thresholds, the
     second derivative of the effector-object distance with the release threshold, the events, and
     (Fig. 4) the free-fall samples with both fitted flights and their targets."""
@@ -42,13 +44,14 @@ def demo_figure(rec: RecordingAnalysis, demo: DemoAnalysis, config: SessionConfi
     pe = rec.grid.positions["effector"][sl]
     po = rec.grid.positions["object"][sl]
 
-    fig = Figure(figsize=(11, 8.5), dpi=80, layout="constrained")
+    fig = Figure(figsize=(11, 8.5), dpi=72)
     axs = fig.subplots(2, 2)
+    fig.subplots_adjust(left=0.07, right=0.93, bottom=0.07, top=0.92, wspace=0.28, hspace=0.3)
     title = f"{info.id}  {info.status}" + (f" ({info.reason})" if info.reason else "")
     fig.suptitle(title if len(title) < 140 else title[:137] + "...", fontsize=10)
 
     ax = axs[0, 0]
-    for j, (c, lab) in enumerate(zip("rgb", "xyz")):
+    for j, (c, lab) in enumerate(zip("rgb", "xyz", strict=True)):
         ax.plot(t, pe[:, j], c, lw=1.2, label=f"effector {lab}")
         ax.plot(t, po[:, j], c + "--", lw=1.0, label=f"object {lab}")
     ax.set(xlabel="time since motion start (s)", ylabel="position (m)", title="positions")
@@ -69,15 +72,17 @@ def demo_figure(rec: RecordingAnalysis, demo: DemoAnalysis, config: SessionConfi
         ax2 = ax.twinx()
         ax2.plot(t, e.signals["distance"][sl], "tab:blue", lw=0.8)
         ax2.set_ylabel("distance (m)", color="tab:blue")
+        ax.legend(fontsize=7, loc="upper left")
     ax.set(xlabel="time since motion start (s)", ylabel="m/s²", title="Eq. 13: release")
-    ax.legend(fontsize=7, loc="upper left")
 
     for a in (axs[0, 0], axs[0, 1], axs[1, 0]):
         a.axvline(0.0, color="tab:green", lw=1, label="motion start")
         if info.release_time is not None:
             a.axvline(info.release_time - t0, color="tab:red", lw=1)
         if e is not None:
-            a.axvspan(times[e.freefall[0]] - t0, times[e.freefall[1] - 1] - t0, color="0.85", zorder=0)
+            a.axvspan(
+                times[e.freefall[0]] - t0, times[e.freefall[1] - 1] - t0, color="0.85", zorder=0
+            )
             a.axvline(e.net_passed_time - t0, color="tab:purple", lw=1)
 
     ax = axs[1, 1]
@@ -89,19 +94,25 @@ def demo_figure(rec: RecordingAnalysis, demo: DemoAnalysis, config: SessionConfi
         for name, style in (("parabola", "tab:orange"), ("drag", "tab:red")):
             fit = demo.fits.get(name)
             if fit is not None:
-                ax.plot(fit.curve_p @ axis, fit.curve_p[:, 2], color=style, lw=1, label=f"{name} fit")
+                ax.plot(
+                    fit.curve_p @ axis, fit.curve_p[:, 2], color=style, lw=1, label=f"{name} fit"
+                )
                 ax.plot(fit.target @ axis, fit.target[2], "x", color=style, ms=8)
         net = rec.net_xyz @ axis
         ax.axvline(net, color="tab:purple", lw=1, label="net (Eq. 15)")
     ax.axhline(config.target.plane_z, color="k", lw=0.8, label="target plane")
-    ax.set(xlabel=f"along throw axis {ev.throw_axis} (m)", ylabel="z (m)", title="Fig. 4: flight and target")
+    ax.set(
+        xlabel=f"along throw axis {ev.throw_axis} (m)",
+        ylabel="z (m)",
+        title="Fig. 4: flight and target",
+    )
     ax.legend(fontsize=7)
     _save(fig, path)
 
 
 def targets_figure(recs: list[RecordingAnalysis], config: SessionConfig, path: Path) -> None:
     """Overview of all targets (world x, y) with the datum box and the net of each recording."""
-    fig = Figure(figsize=(7, 6), dpi=90, layout="constrained")
+    fig = Figure(figsize=(7, 6), dpi=90)
     ax = fig.subplots()
     for rec in recs:
         kept = [d for d in rec.demos if d.info.ok and d.info.target is not None]
@@ -114,9 +125,15 @@ def targets_figure(recs: list[RecordingAnalysis], config: SessionConfig, path: P
             ax.plot(rec.net_xyz[0], rec.net_xyz[1], "s", color="tab:purple", label="net")
     (dx, dy), (tx, ty) = config.split.datum_xy, config.split.tolerance_xy
     ax.add_patch(
-        Rectangle((dx - tx, dy - ty), 2 * tx, 2 * ty, fill=False, color="tab:green", label="datum box")
+        Rectangle(
+            (dx - tx, dy - ty), 2 * tx, 2 * ty, fill=False, color="tab:green", label="datum box"
+        )
     )
-    ax.set(xlabel="x (m)", ylabel="y (m)", title="targets (world frame, plane z = %g m)" % config.target.plane_z)
+    ax.set(
+        xlabel="x (m)",
+        ylabel="y (m)",
+        title=f"targets (world frame, plane z = {config.target.plane_z:g} m)",
+    )
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(fontsize=7)
     _save(fig, path)

@@ -37,7 +37,7 @@ from mimic.demos.events import (
 )
 from mimic.demos.resample import Grid, clean_track, resample_bodies
 from mimic.demos.signals import samples
-from mimic.demos.split import Segment, in_datum_box, split_at_datum
+from mimic.demos.split import Segment, split_at_datum
 from mimic.demos.target import FlightFit, TargetError, fit_drag_state, fit_flight, integrate_drag
 from mimic.errors import DatasetError, MimicError, RecordingError
 from mimic.recording.model import BodyTrack
@@ -154,7 +154,6 @@ def analyse_recording(
     pe, po, pn = (grid.positions[r] for r in ROLES)
     v = effector_speed(pe, dt, ev)
     segments = split_at_datum(pe, dt, sp.datum_xy, sp.tolerance_xy, sp.dwell_s)
-    in_box = in_datum_box(pe, sp.datum_xy, sp.tolerance_xy)
     net_all = _nanmedian_rows(pn)
     stem = Path(source).stem
     lap("split")
@@ -183,7 +182,7 @@ def analyse_recording(
             info.extra["net_passed_time"] = nt
             info.extra["freefall"] = [float(times[ff[0]]), float(times[ff[1] - 1])]
         except EventError as exc:
-            _reject(demo, exc.code, exc.detail, in_box, times)
+            _reject(demo, exc.code, exc.detail, times, config)
         if progress:
             progress(0.5 * len(demos) / max(1, len(segments)))
     lap("events")
@@ -221,7 +220,7 @@ def analyse_recording(
                 d.info.extra[f"target_{method}"] = None
         if tg.method in errors:
             exc = errors[tg.method]
-            _reject(d, exc.code, exc.detail, in_box, times)
+            _reject(d, exc.code, exc.detail, times, config)
             continue
         if ev.refine_release == "flight" and "drag" in d.fits:
             _refine_release(d, times, grid, config)
@@ -250,7 +249,7 @@ def analyse_recording(
                 rs.rate_hz,
             )
         except EventError as exc:
-            _reject(d, exc.code, exc.detail, in_box, times)
+            _reject(d, exc.code, exc.detail, times, config)
             continue
         d.features = feats
         d.info.origin = origin.tolist()
@@ -298,23 +297,28 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
     d.info.extra["release_method"] = "flight"
 
 
-def _flight_samples(e: Events, times: np.ndarray, po: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+def _flight_samples(
+    e: Events, times: np.ndarray, po: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Free-fall samples: times relative to the first one, positions, and release on that clock."""
     a, b = e.freefall
     return times[a:b] - times[a], po[a:b], e.release_time - float(times[a])
 
 
-def _reject(demo: DemoAnalysis, code: str, detail: str, in_box: np.ndarray, times: np.ndarray) -> None:
-    """Mark ``demo`` rejected; in the last segment of a file whose effector never came back to
-    the datum the failure is the end of the recording ("cut_off")."""
+def _reject(
+    demo: DemoAnalysis, code: str, detail: str, times: np.ndarray, cfg: SessionConfig
+) -> None:
+    """Mark ``demo`` rejected. In the last segment of a file, a failure is blamed on the end of
+    the recording ("cut_off") when the file ends less than ``events.max_throw_s`` after motion
+    start (no release seen yet) or less than 1 s after the release (flight not seen to its end)."""
     seg = demo.segment
     if seg.last and demo.motion_start is not None:
-        box = in_box[demo.motion_start : seg.end]
-        out = np.flatnonzero(~box)
-        returned = len(out) > 0 and bool(box[out[0] :].any())
-        if not returned:
-            left = times[seg.end - 1] - times[demo.motion_start]
-            detail = f"the recording ends {left:.2f} s after motion start ({code}: {detail})"
+        t_end = float(times[seg.end - 1])
+        rel = demo.info.release_time
+        left = t_end - (rel if rel is not None else float(times[demo.motion_start]))
+        if left < (1.0 if rel is not None else cfg.events.max_throw_s):
+            since = "release" if rel is not None else "motion start"
+            detail = f"the recording ends {left:.2f} s after {since} ({code}: {detail})"
             code = "cut_off"
     demo.code = code
     demo.info.status = "rejected"
@@ -372,7 +376,9 @@ def preprocess(
                 rec = analyse_recording(tracks, config, src, timings, report)
             except MimicError as exc:
                 timings["read"] += 0.0
-                files.append({"path": src, "status": "error", "reason": str(exc), "found": 0, "kept": 0})
+                files.append(
+                    {"path": src, "status": "error", "reason": str(exc), "found": 0, "kept": 0}
+                )
                 continue
             analyses.append(rec)
             warnings += rec.warnings
@@ -396,7 +402,9 @@ def preprocess(
                 timings["figures"] += time.perf_counter() - clock
         if not analyses:
             why = "; ".join(f["reason"] for f in files)
-            raise RecordingError(", ".join(str(p) for p in paths), f"no recording could be read ({why})")
+            raise RecordingError(
+                ", ".join(str(p) for p in paths), f"no recording could be read ({why})"
+            )
 
         demos = [d for rec in analyses for d in rec.demos]
         infos = [d.info for d in demos]

@@ -148,9 +148,12 @@ def resample_track(
 
 
 def resample_bodies(
-    tracks: dict[str, BodyTrack], rate_hz: float = 100.0, method: str = "linear", max_gap_s: float = 0.1
+    tracks: dict[str, BodyTrack],
+    rate_hz: float = 100.0,
+    method: str = "linear",
+    max_gap_s: float = 0.1,
 ) -> Grid:
-    """Eq. 8 for a whole recording: every (cleaned) track of ``tracks`` (role -> track) on one grid."""
+    """Eq. 8 for a whole recording: every cleaned track (role -> track) on one grid."""
     grid = make_grid(list(tracks.values()), rate_hz)
     positions, orientations = {}, {}
     for role, tr in tracks.items():

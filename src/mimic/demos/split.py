@@ -28,18 +28,22 @@ class Segment:
     last: bool
 
 
-def in_datum_box(positions: np.ndarray, datum_xy: tuple[float, float], tol_xy: tuple[float, float]) -> np.ndarray:
+def in_datum_box(
+    positions: np.ndarray, datum_xy: tuple[float, float], tol_xy: tuple[float, float]
+) -> np.ndarray:
     """Eq. 9 membership: |x - x_d| <= tol_x and |y - y_d| <= tol_y (NaN: not in the box)."""
     p = np.asarray(positions, dtype=np.float64)
     with np.errstate(invalid="ignore"):
-        return (np.abs(p[:, 0] - datum_xy[0]) <= tol_xy[0]) & (np.abs(p[:, 1] - datum_xy[1]) <= tol_xy[1])
+        return (np.abs(p[:, 0] - datum_xy[0]) <= tol_xy[0]) & (
+            np.abs(p[:, 1] - datum_xy[1]) <= tol_xy[1]
+        )
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs of True in ``mask`` as half-open index pairs ``(start, stop)``."""
     m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
     edges = np.flatnonzero(m[1:] != m[:-1])
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def split_at_datum(

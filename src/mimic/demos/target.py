@@ -44,7 +44,9 @@ class FlightFit:
     state: np.ndarray | None = None  # drag fit: (p, v) at the first free-fall sample
 
 
-def fit_parabola(tau: np.ndarray, p: np.ndarray, plane_z: float, tau_min: float = -np.inf) -> FlightFit:
+def fit_parabola(
+    tau: np.ndarray, p: np.ndarray, plane_z: float, tau_min: float = -np.inf
+) -> FlightFit:
     """Fig. 4: x, y linear and z quadratic in ``tau``; the target where z descends to ``plane_z``.
 
     ``tau_min`` (e.g. the release time on the same clock) bounds how early the crossing may be.
@@ -56,18 +58,23 @@ def fit_parabola(tau: np.ndarray, p: np.ndarray, plane_z: float, tau_min: float 
     fitted = np.column_stack([np.polyval(cx, tau), np.polyval(cy, tau), np.polyval(cz, tau)])
     rms = float(np.sqrt(np.mean(np.sum((fitted - p) ** 2, axis=1))))
     if not a < 0:
-        raise TargetError("fit_failed", f"the fitted flight is not falling (z'' = {2 * a:.2f} m/s^2)")
+        raise TargetError(
+            "fit_failed", f"the fitted flight is not falling (z'' = {2 * a:.2f} m/s^2)"
+        )
     disc = b * b - 4 * a * (c - plane_z)
     if disc < 0:
         raise TargetError(
             "no_plane_crossing",
-            f"the flight's apex ({c - b * b / (4 * a):.3f} m) is below the target plane z = {plane_z} m",
+            f"the flight's apex ({c - b * b / (4 * a):.3f} m) is below the target plane "
+            f"z = {plane_z} m",
         )
     root = (-b - np.sqrt(disc)) / (2 * a)  # a < 0: the larger root, where z descends
     if root < tau_min:
         raise TargetError("no_plane_crossing", "the flight crosses the target plane before release")
     curve_t = np.linspace(tau[0], root, 100)
-    curve_p = np.column_stack([np.polyval(cx, curve_t), np.polyval(cy, curve_t), np.polyval(cz, curve_t)])
+    curve_p = np.column_stack(
+        [np.polyval(cx, curve_t), np.polyval(cy, curve_t), np.polyval(cz, curve_t)]
+    )
     target = np.array([np.polyval(cx, root), np.polyval(cy, root), plane_z])
     return FlightFit("parabola", target, float(root), curve_t, curve_p, rms)
 
@@ -80,7 +87,9 @@ def _accel(v: np.ndarray, k: np.ndarray, g: float) -> np.ndarray:
 
 
 def integrate_drag(state: np.ndarray, k: np.ndarray, g: float, h: float, n: int) -> np.ndarray:
-    """RK4 of the drag flight for a batch: state [B, 6] (p, v), ``n`` steps of ``h`` -> [B, n+1, 6]."""
+    """RK4 of the drag flight for a batch: state [B, 6] (p, v), ``n`` steps of ``h``.
+
+    Returns [B, n+1, 6]; a negative ``h`` integrates backwards in time."""
     out = np.empty((state.shape[0], n + 1, 6))
     out[:, 0] = s = np.array(state, dtype=np.float64)
     for i in range(n):
@@ -181,7 +190,9 @@ def fit_drag(
     i = int(down[0]) if sign > 0 else int(down[-1])
     frac = (z[i] - plane_z) / (z[i] - z[i + 1])
     hit = traj[i] + frac * (traj[i + 1] - traj[i])
-    t_axis = np.arange(len(traj)) * hs if sign > 0 else (np.arange(len(traj)) - (len(traj) - 1)) * hs
+    t_axis = (
+        np.arange(len(traj)) * hs if sign > 0 else (np.arange(len(traj)) - (len(traj) - 1)) * hs
+    )
     t_hit = float(t_axis[i] + frac * hs)
     if t_hit < tau_min:
         raise TargetError("no_plane_crossing", "the flight crosses the target plane before release")

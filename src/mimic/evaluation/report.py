@@ -157,7 +157,9 @@ def figure6(table: pd.DataFrame, path: Path) -> None:
     plt = _plt()
     data = best_table(table)
     models = sorted(data["model"].unique())
-    fig, axes = plt.subplots(1, len(FIG6_METRICS), figsize=(3.2 * len(FIG6_METRICS), 3.4))
+    fig, axes = plt.subplots(
+        1, len(FIG6_METRICS), figsize=(3.2 * len(FIG6_METRICS), 3.6), layout="constrained"
+    )
     x = np.arange(len(models))
     for ax, (key, label, higher) in zip(axes, FIG6_METRICS, strict=True):
         for j, split in enumerate(SPLITS):
@@ -186,7 +188,9 @@ def figure7(table: pd.DataFrame, path: Path, split: str = "val") -> None:
     plt = _plt()
     settings = varying_settings(table) or ["model"]
     models = sorted(table["model"].unique())
-    fig, axes = plt.subplots(1, len(settings), figsize=(3.4 * len(settings), 3.4), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(settings), figsize=(3.4 * len(settings), 3.6), squeeze=False, layout="constrained"
+    )
     col = f"{split}_throw_error"
     for ax, setting in zip(axes[0], settings, strict=True):
         values = sorted(table[setting].astype(str).unique(), key=_sort_key)
@@ -215,7 +219,7 @@ def figure8(table: pd.DataFrame, path: Path) -> None:
     """Cosine similarity and throw error against width, the other settings held at the values
     of each architecture's best run (lowest val throw error)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), layout="constrained")
     others = [c for c in varying_settings(table) if c != "hidden"]
     for model, sub in table.groupby("model", sort=True):
         ref = sub.loc[_best_index(sub, "val")]
@@ -233,10 +237,13 @@ def figure8(table: pd.DataFrame, path: Path) -> None:
                     marker="o",
                     label=f"{model} {split}",
                 )
+    widths = sorted({int(h) for h in table["hidden"]})
     for ax, label in zip(axes, ("cosine similarity", "throw error (m)"), strict=True):
         ax.set_xlabel("width (hidden units)")
         ax.set_ylabel(label)
         ax.set_xscale("log", base=2)
+        ax.set_xticks(widths, [str(w) for w in widths])
+        ax.minorticks_off()
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=7)
     held = ", ".join(others) if others else "nothing else varies"

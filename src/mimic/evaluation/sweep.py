@@ -202,6 +202,7 @@ def prepare_dataset(
 
         cfg = Path(ds.session_config)
         config = load_toml_model(cfg if cfg.is_absolute() else spec_dir / cfg, SessionConfig)
+    path.parent.mkdir(parents=True, exist_ok=True)
     kwargs: dict[str, Any] = {}
     if "figures" in inspect.signature(preprocess).parameters:
         kwargs["figures"] = False  # per-demo figures are not needed for a sweep

@@ -101,7 +101,7 @@ def register(
 
 #: Modules of this package that are infrastructure, not architectures.
 _INFRASTRUCTURE = frozenset(
-    {"registry", "normalization", "data", "training", "checkpoint", "rollout", "fastgru"}
+    {"registry", "normalization", "data", "training", "checkpoint", "rollout", "fastpath"}
 )
 
 

@@ -30,6 +30,9 @@ from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet, State
 
 N_FEATURES = len(FEATURES)
+#: Largest batch that ``Policy.rollout(engine="auto")`` runs through the NumPy kernel on CPU
+#: (above it the per-call overhead no longer matters and PyTorch's threaded kernels win).
+NUMPY_MAX_BATCH = 64
 
 
 class Policy:
@@ -84,14 +87,28 @@ class Policy:
         out = nxt.to("cpu", torch.float64).numpy()
         return (out[0] if np.ndim(features) == 1 else out), state
 
-    def rollout(self, initial: np.ndarray, steps: int) -> np.ndarray:
+    def rollout(self, initial: np.ndarray, steps: int, *, engine: str = "auto") -> np.ndarray:
         """Generate ``steps`` steps from initial vectors ``[B, 12]`` -> ``[B, steps + 1, 12]``.
 
         Row 0 is the initial vector (time signal 0, start pose, g = 0, target). The state is
-        carried step to step (linear cost); nothing leaves the device until the end.
+        carried step to step (linear cost). ``engine``: "torch" runs the network step by step
+        on its device (nothing leaves it until the end); "numpy" uses the folded NumPy kernel of
+        ``fastpath`` (MLP and GRU on CPU; fastest for small batches); "auto" picks NumPy for
+        batches up to ``NUMPY_MAX_BATCH`` when a kernel exists, else torch.
         """
         x = self._as_tensor(initial)
         steps = _check_steps(steps)
+        if engine not in ("auto", "torch", "numpy"):
+            raise ValueError(f"engine must be auto, torch or numpy, not {engine!r}")
+        use_numpy = engine == "numpy" or (
+            engine == "auto" and x.shape[0] <= NUMPY_MAX_BATCH and self.device.type == "cpu"
+        )
+        kernel = self._numpy_kernel() if use_numpy else None
+        if engine == "numpy" and kernel is None:
+            raise ValueError(f"no NumPy kernel for a {self.architecture} policy on {self.device}")
+        if kernel is not None:
+            out = kernel.rollout(x.cpu().numpy(), steps).astype(np.float64)
+            return out[0] if np.ndim(initial) == 1 else out
         with torch.inference_mode():
             traj = torch.empty(x.shape[0], steps + 1, N_FEATURES, device=self.device)
             traj[:, 0] = x
@@ -163,6 +180,16 @@ class Policy:
         return plan_from_features(traj[0])
 
     # --- internals ----------------------------------------------------------------------------
+    def _numpy_kernel(self) -> Any:
+        """The folded NumPy kernel (built once, on first use); None if there is none."""
+        if self.device.type != "cpu":
+            return None
+        if not hasattr(self, "_kernel"):
+            from mimic.policies.fastpath import numpy_kernel
+
+            self._kernel = numpy_kernel(self.net, self.normalization)
+        return self._kernel
+
     def _advance(self, x: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
         y, state = self.net.step(self._norm.inputs(x), state)
         return self._next_features(x, y), state

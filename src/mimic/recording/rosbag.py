@@ -38,6 +38,7 @@ from mimic.recording.rosbag_raw import (
     Ros2Storage,
     TopicEntry,
     _normalize_topic,
+    sqlite_counts,
 )
 
 __all__ = ["SUPPORTED_TYPES", "bag_format", "bag_topics", "read_bag"]
@@ -66,6 +67,8 @@ def bag_format(path: str | Path) -> str:
             raise RecordingError(p, f"ROS 2 storage {m.group(1)!r} is not supported")
         raise RecordingError(meta, "not a ROS 2 bag metadata file (no storage_identifier)")
     suffix = p.suffix.lower()
+    if suffix in (".bag", ".db3", ".mcap") and p.stat().st_size == 0:
+        raise RecordingError(p, "file is empty (0 bytes)")
     if suffix == ".bag":
         return "ros1"
     if suffix == ".db3":
@@ -85,8 +88,22 @@ def bag_topics(path: str | Path) -> list[tuple[str, str, int]]:
     """
     p = Path(path)
     fmt = bag_format(p)
-    entries = _with_source(p, fmt, lambda src: src.topics(), engine="auto")
+    entries = _with_source(p, fmt, _topics_with_counts, engine="auto")
     return sorted((e.topic, e.msgtype, int(e.count)) for e in entries)
+
+
+def _topics_with_counts(src: Source) -> list[TopicEntry]:
+    entries = src.topics()
+    if any(e.count < 0 for e in entries):  # bare sqlite3 file: count on demand
+        assert isinstance(src, Ros2Storage)
+        counts: dict[str, int] = {}
+        for path, _ in src.files:
+            for topic, k in sqlite_counts(path).items():
+                counts[topic] = counts.get(topic, 0) + k
+        entries = [
+            TopicEntry(e.topic, e.msgtype, counts.get(e.topic, 0), e.digest) for e in entries
+        ]
+    return entries
 
 
 def read_bag(
@@ -151,8 +168,10 @@ def _with_source(p: Path, fmt: str, work: Callable[[Source], T], engine: str) ->
 
 
 def _describe(err: BaseException) -> str:
+    """rosbags' error text on one line (its nested errors show up as tuple reprs)."""
     text = " ".join(str(a) for a in err.args) or type(err).__name__
-    return text.strip().rstrip(".")
+    text = re.sub(r"\(['\"](.*?)['\"],\)", r"\1", text)
+    return " ".join(text.split()).strip().rstrip(".")
 
 
 def _listing(entries: list[TopicEntry]) -> str:
@@ -169,19 +188,21 @@ def _unsupported(topic: str, msgtype: str) -> str:
 def _read_tracks(
     p: Path, fmt: str, src: Source, wanted: list[str] | None, reference: bool = False
 ) -> list[BodyTrack]:
-    entries = src.topics()
+    entries = src.topics()  # counts may be -1 (unknown) for a bare sqlite3 file
     by_topic = {e.topic: e for e in entries}
-    if sum(e.count for e in entries) == 0:
+    if not entries or all(e.count == 0 for e in entries):
         raise RecordingError(p, "bag has no messages")
     if wanted is None:
-        chosen = [e for e in entries if e.msgtype in POSE_LAYOUTS and e.count > 0]
+        chosen = sorted(
+            (e for e in entries if e.msgtype in POSE_LAYOUTS and e.count != 0),
+            key=lambda e: e.topic,
+        )
         if not chosen:
             raise RecordingError(
                 p,
                 f"no pose topics with messages (supported types: {', '.join(SUPPORTED_TYPES)}); "
                 f"topics in the bag: {_listing(entries)}",
             )
-        chosen.sort(key=lambda e: e.topic)
     else:
         chosen = []
         for t in dict.fromkeys(wanted):
@@ -203,6 +224,8 @@ def _read_tracks(
         else:
             ns, poses = _decode_topic(p, fmt, src, e, raw[e.topic])
         if len(ns) == 0:
+            if wanted is None:  # count was unknown before reading: skip it like an empty topic
+                continue
             raise RecordingError(p, f"topic {e.topic!r} has no messages")
         order = np.argsort(ns, kind="stable")
         ns, poses = ns[order], poses[order]
@@ -219,6 +242,10 @@ def _read_tracks(
                 topic=e.topic,
                 msgtype=e.msgtype,
             )
+        )
+    if not tracks:
+        raise RecordingError(
+            p, f"bag has no messages on its pose topics (topics: {_listing(entries)})"
         )
     return tracks
 

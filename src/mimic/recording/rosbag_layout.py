@@ -4,9 +4,9 @@ The four supported message types are fixed-layout records except for their ``fra
 ``child_frame_id``) strings, so the position of every float64 field follows from the string
 lengths alone. The decoder reads the string lengths of all messages at once, computes each
 message's field offsets with array arithmetic, and gathers the stamp and the seven pose numbers
-(position x y z, orientation x y z w) through aligned views of the byte buffer: positions that
-share the same remainder modulo the item size are read from one ``view(dtype)`` of the buffer
-shifted by that remainder, so there is no Python work per message.
+(position x y z, orientation x y z w) with one fancy index over a byte-strided view of the
+buffer (see :func:`gather`), so there is no Python work per message. Messages of different
+lengths (different frame ids) need no grouping: every message carries its own offsets.
 
 Serializations:
 
@@ -77,29 +77,23 @@ class DecodedPoses:
 def gather(buf: np.ndarray, pos: np.ndarray, dtype: str, count: int = 1) -> np.ndarray:
     """Read ``count`` consecutive values of ``dtype`` at each byte position of ``pos``.
 
-    ``buf`` is a 1-D uint8 array; returns an (N, count) array. Positions are grouped by their
-    remainder modulo the item size, and each group is read by fancy indexing into one aligned
-    ``view(dtype)`` of ``buf`` (at most 8 groups, no per-message Python). The caller guarantees
-    every ``pos + count * itemsize`` lies inside ``buf``.
+    ``buf`` is a 1-D uint8 array; returns an (N, count) array. The buffer is viewed as
+    overlapping records of ``count * itemsize`` bytes with a stride of one byte, so one fancy
+    index copies the bytes of every message at once (no alignment needed, no Python per
+    message). The caller guarantees every ``pos + count * itemsize`` lies inside ``buf``.
     """
     dt = np.dtype(dtype)
-    size = dt.itemsize
+    width = dt.itemsize * count
     pos = np.asarray(pos, dtype=np.int64)
-    out = np.empty((len(pos), count), dtype=dt.newbyteorder("="))
-    if len(pos) == 0:
-        return out
-    rem = pos % size
-    steps = np.arange(count, dtype=np.int64)
-    groups = np.unique(rem)
-    for r in groups.tolist():
-        n_items = (len(buf) - r) // size
-        view = buf[r : r + n_items * size].view(dt)
-        if len(groups) == 1:
-            out[:] = view[((pos - r) // size)[:, None] + steps]
-        else:
-            sel = rem == r
-            out[sel] = view[((pos[sel] - r) // size)[:, None] + steps]
-    return out
+    if len(pos) == 0 or len(buf) < width:
+        return np.zeros((len(pos), count), dtype=dt)
+    records = np.ndarray(
+        shape=(len(buf) - width + 1,),
+        dtype=np.dtype((np.void, width)),
+        buffer=buf,
+        strides=(1,),
+    )
+    return records[pos].view(dt).reshape(len(pos), count)
 
 
 def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:

@@ -344,9 +344,8 @@ def _ros1_locate(
         keep = np.ones(4 + h, dtype=bool)
         keep[tstart : tstart + tlen] = False
         keep[conn_at : conn_at + 4] = False
-        cols = np.flatnonzero(keep)
-        block = seg[rec[sel][:, None] + cols]
-        template = seg[first + cols]
+        block = gather(seg, rec[sel], "u1", 4 + h)[:, keep]
+        template = seg[first : first + 4 + h][keep]
         if not (block == template).all() or seg[first + op_at] != 2:
             raise OddBag("message records differ from the first one")
         if (gather(seg, rec[sel] + conn_at, "<u4")[:, 0] != cid).any():
@@ -363,80 +362,178 @@ def _ros1_locate(
 
 
 class Ros2Storage:
-    """Fast reader of ROS 2 bags: rosbags opens the bag; the blobs come straight from storage."""
+    """Fast reader of ROS 2 bags (folder, ``.db3`` or ``.mcap``).
+
+    Metadata: ``metadata.yaml`` of a bag folder, the ``topics`` table of a bare sqlite3 file,
+    or rosbags' MCAP reader (summary section only) for a bare ``.mcap``. Blobs come straight
+    from the storage files: one SQL query per sqlite3 file, the message indexes for MCAP.
+    """
 
     def __init__(self, path: Path) -> None:
-        from rosbags.rosbag2 import Reader
+        self.path = path
+        self._mcap_reader: Any = None
+        self.entries: list[TopicEntry] = []
+        # Storage files as (path, kind); kind "sqlite3" or "mcap".
+        self.files: list[tuple[Path, str]] = []
+        if path.is_dir():
+            self._read_metadata_yaml(path)
+        elif path.suffix.lower() == ".db3":
+            self.files = [(path, "sqlite3")]
+            self.entries = list(_sqlite_topics(path).values())
+        else:
+            self.files = [(path, "mcap")]
+            self.entries = self._mcap_topics(path)
 
-        self.reader = Reader(path)
-        self.reader.open()  # rosbags errors propagate: the caller turns them into messages
+    def _read_metadata_yaml(self, path: Path) -> None:
+        from ruamel.yaml import YAML
+
+        info = YAML(typ="safe").load((path / "metadata.yaml").read_text())
+        info = info["rosbag2_bagfile_information"]
+        if int(info["version"]) > 9:
+            raise OddBag("rosbag2 metadata version newer than 9")
+        if (info.get("compression_mode") or "").lower() not in ("", "none"):
+            raise OddBag("compressed bag")
+        kind = info["storage_identifier"]
+        if kind not in ("sqlite3", "mcap"):
+            raise OddBag(f"storage {kind}")
+        self.files = [(path / Path(x).name, kind) for x in info["relative_file_paths"]]
+        if missing := [str(f) for f, _ in self.files if not f.is_file()]:
+            raise OddBag(f"missing storage files {missing}")
+        merged: dict[str, TopicEntry] = {}
+        for item in info["topics_with_message_count"]:
+            meta = item["topic_metadata"]
+            if meta.get("serialization_format", "cdr") != "cdr":
+                raise OddBag("serialization format is not cdr")
+            topic, mtype = meta["name"], meta["type"]
+            e = merged.setdefault(
+                topic, TopicEntry(topic, mtype, 0, meta.get("type_description_hash", "") or "")
+            )
+            if e.msgtype != mtype:
+                raise OddBag(f"topic {topic} has several message types")
+            e.count += int(item["message_count"])
+        self.entries = list(merged.values())
+
+    def _mcap_topics(self, path: Path) -> list[TopicEntry]:
+        from rosbags.rosbag2.storage_mcap import McapReader
+
+        reader = McapReader(path)
+        reader.open()
         try:
-            if self.reader.compression_mode == "message":
-                raise OddBag("per-message compression")
-            storage = self.reader.storage
-            self.storages = list(getattr(storage, "storages", [storage]))
-        except BaseException:
-            self.close()
-            raise
+            merged: dict[str, TopicEntry] = {}
+            for c in reader.connections:
+                if c.ext.serialization_format != "cdr":
+                    raise OddBag("serialization format is not cdr")
+                e = merged.setdefault(c.topic, TopicEntry(c.topic, c.msgtype, 0, c.digest or ""))
+                if e.msgtype != c.msgtype:
+                    raise OddBag(f"topic {c.topic} has several message types")
+                e.count += c.msgcount
+            return list(merged.values())
+        finally:
+            reader.close()
 
     def topics(self) -> list[TopicEntry]:
-        """All topics of the bag with message counts (from metadata or the storage index)."""
-        out: dict[str, TopicEntry] = {}
-        for c in self.reader.connections:
-            e = out.setdefault(
-                c.topic, TopicEntry(c.topic, c.msgtype, 0, c.digest or "", c.msgdef.data)
-            )
-            if e.msgtype != c.msgtype:
-                raise OddBag(f"topic {c.topic} has several message types")
-            e.count += c.msgcount
-        return list(out.values())
+        """All topics of the bag with message counts."""
+        return self.entries
 
     def collect(self, topics: set[str]) -> dict[str, RawMessages]:
         """Raw messages of ``topics`` from every storage file, in record-time order."""
-        from rosbags.rosbag2.storage_mcap import McapReader
-        from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
-
         pieces = {t: _Pieces() for t in topics}
-        for st in self.storages:
-            ids = {c.id: c.topic for c in st.connections if c.topic in topics}
-            if not ids:
-                continue
+        for path, kind in self.files:
             try:
-                if isinstance(st, Sqlite3Reader):
-                    _collect_sqlite(Path(st.path), ids, pieces)
-                elif isinstance(st, McapReader):
-                    _collect_mcap(Path(st.path), ids, pieces)
+                if kind == "sqlite3":
+                    ids = {tid: e.topic for tid, e in _sqlite_topics(path).items() if e.topic in topics}
+                    if ids:
+                        _collect_sqlite(path, ids, pieces)
                 else:
-                    raise OddBag(f"storage {type(st).__name__}")
+                    ids = _mcap_channels(path, topics)
+                    if ids:
+                        _collect_mcap(path, ids, pieces)
             except (sqlite3.Error, struct.error, ValueError, IndexError, KeyError) as err:
                 raise OddBag(str(err)) from None
         return {t: p.build() for t, p in pieces.items()}
 
     def close(self) -> None:
-        """Close the rosbags reader."""
-        if self.reader.is_open:
-            self.reader.close()
+        """Nothing stays open between calls."""
+
+
+def _sqlite_connect(path: Path) -> sqlite3.Connection:
+    con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro&immutable=1", uri=True)
+    con.execute("PRAGMA mmap_size = 4294967296")  # read pages in place instead of copying them
+    return con
+
+
+def _sqlite_topics(path: Path) -> dict[int, TopicEntry]:
+    """Topics table of a rosbag2 sqlite3 file (any schema version); counts are unknown (-1)."""
+    con = _sqlite_connect(path)
+    try:
+        cur = con.execute("SELECT * FROM topics")
+        cols = [d[0] for d in cur.description]
+        out: dict[int, TopicEntry] = {}
+        for row in cur.fetchall():
+            r = dict(zip(cols, row, strict=True))
+            if r.get("serialization_format", "cdr") != "cdr":
+                raise OddBag("serialization format is not cdr")
+            out[int(r["id"])] = TopicEntry(
+                r["name"], r["type"], -1, r.get("type_description_hash", "") or ""
+            )
+        return out
+    except sqlite3.Error as err:
+        raise OddBag(str(err)) from None
+    finally:
+        con.close()
+
+
+def sqlite_counts(path: Path) -> dict[str, int]:
+    """Messages per topic of a sqlite3 storage file (a full table scan: only when asked)."""
+    con = _sqlite_connect(path)
+    try:
+        names = {int(i): n for i, n in con.execute("SELECT id, name FROM topics")}
+        counts = dict.fromkeys(names.values(), 0)
+        for tid, k in con.execute("SELECT topic_id, count(*) FROM messages GROUP BY topic_id"):
+            if tid in names:
+                counts[names[tid]] += int(k)
+        return counts
+    finally:
+        con.close()
 
 
 def _collect_sqlite(path: Path, ids: dict[int, str], pieces: dict[str, _Pieces]) -> None:
-    """One query per topic; blobs are joined into one buffer (C-level work only)."""
-    con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro&immutable=1", uri=True)
+    """One query (one table scan) for all wanted topics; blobs joined into one buffer."""
+    con = _sqlite_connect(path)
     try:
-        for tid, topic in ids.items():
-            cur = con.execute(
-                "SELECT timestamp, data FROM messages WHERE topic_id = ? ORDER BY timestamp",
-                (tid,),
-            )
-            rows = cur.fetchall()
-            if not rows:
-                continue
-            times, blobs = zip(*rows, strict=True)
-            lengths = np.fromiter(map(len, blobs), dtype=np.int64, count=len(blobs))
-            buf = np.frombuffer(b"".join(blobs), dtype=np.uint8)
-            starts = np.concatenate([[0], np.cumsum(lengths[:-1])])
-            pieces[topic].add(buf, starts, lengths, np.fromiter(times, np.int64, len(times)))
+        marks = ",".join("?" * len(ids))
+        rows = con.execute(
+            f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({marks})",
+            tuple(ids),
+        ).fetchall()
     finally:
         con.close()
+    if not rows:
+        return
+    tids, times, blobs = zip(*rows, strict=True)
+    n = len(blobs)
+    lengths = np.fromiter(map(len, blobs), dtype=np.int64, count=n)
+    buf = np.frombuffer(b"".join(blobs), dtype=np.uint8)
+    starts = np.zeros(n, np.int64)
+    np.cumsum(lengths[:-1], out=starts[1:])
+    tid = np.fromiter(tids, np.int64, n)
+    t = np.fromiter(times, np.int64, n)
+    for k, topic in ids.items():
+        sel = np.flatnonzero(tid == k)
+        if len(sel):
+            pieces[topic].add(buf, starts[sel], lengths[sel], t[sel])
+
+
+def _mcap_channels(path: Path, topics: set[str]) -> dict[int, str]:
+    """Channel ids of ``topics`` in one MCAP file (from rosbags' summary reader)."""
+    from rosbags.rosbag2.storage_mcap import McapReader
+
+    reader = McapReader(path)
+    reader.open()
+    try:
+        return {c.id: c.topic for c in reader.connections if c.topic in topics}
+    finally:
+        reader.close()
 
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"

@@ -23,9 +23,12 @@ from mimic.robot import ur5e
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
 
-#: Joint configuration (deg) of the default start: arm in front of the base facing +x, elbow up,
-#: tool pointing forward-up, away from every singularity (the default start pose is its FK).
-DEFAULT_START_JOINTS_DEG: Vec6 = (0.0, -100.0, -100.0, -70.0, 90.0, 0.0)
+#: Joint configuration (deg) of the default start, like a human's cocked arm before an overhand
+#: throw: TCP raised behind the shoulder (base x = -0.70 m, z = 0.67 m; the robot throws along
+#: +x, over its base), gripper pointing up, away from every singularity (|sin q5| = 1, |sin q3| =
+#: 0.98). Of the start configurations tried (a grid over joints 2-5) it lets the reference throw
+#: of ``mimic.robot.reference`` run fastest within the UR5e limits.
+DEFAULT_START_JOINTS_DEG: Vec6 = (0.0, -60.0, 80.0, -105.0, 90.0, 0.0)
 
 
 class ToolConfig(StrictModel):
@@ -86,7 +89,10 @@ class LimitsConfig(StrictModel):
 
     @model_validator(mode="after")
     def _ordered(self) -> LimitsConfig:
-        if any(lo >= hi for lo, hi in zip(self.position_lower_deg, self.position_upper_deg)):
+        if any(
+            lo >= hi
+            for lo, hi in zip(self.position_lower_deg, self.position_upper_deg, strict=True)
+        ):
             raise ValueError("every position_lower_deg must be below position_upper_deg")
         if min(self.velocity_deg_s) <= 0 or min(self.acceleration_deg_s2) <= 0:
             raise ValueError("velocity and acceleration limits must be positive")
@@ -127,7 +133,7 @@ class WorkspaceConfig(StrictModel):
 
     @model_validator(mode="after")
     def _box(self) -> WorkspaceConfig:
-        if any(lo >= hi for lo, hi in zip(self.min_xyz, self.max_xyz)):
+        if any(lo >= hi for lo, hi in zip(self.min_xyz, self.max_xyz, strict=True)):
             raise ValueError("every min_xyz must be below max_xyz")
         return self
 

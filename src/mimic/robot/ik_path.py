@@ -75,7 +75,7 @@ def check_workspace(placed: PlacedPlan, config: RobotConfig) -> None:
 def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
     """IK of every waypoint on the start branch, continuous, checked (see module docstring)."""
     check_workspace(placed, config)
-    ws, lim = config.workspace, config.limits
+    ws = config.workspace
     flange = placed.poses @ np.linalg.inv(config.tool.matrix())
     sols, valid = ur5e.ik_all(flange)  # [N, 8, 6], [N, 8]
     start = config.start_joints()

@@ -80,7 +80,8 @@ class ThrowResult:
     bottle: dict[str, float] = field(default_factory=dict)
     control: dict[str, float] = field(default_factory=dict)
     video: str | None = None
-    #: Per-step arrays (``simulate_throw(record=True)``): t, q, q_ref, tcp, bottle, held. Not in JSON.
+    #: Per-step arrays (``simulate_throw(record=True)``): t, q, q_ref, tcp, bottle, held.
+    #: Left out of the JSON.
     history: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     @property
@@ -216,11 +217,7 @@ def _run(
             qr, vr, ar = q_ref[k], qd_ref[k], qdd_ref[k]
             errors[k] = q - qr
             tcp[k] = d.site_xpos[scene.tcp_site]
-            if (
-                not released
-                and trigger is not None
-                and np.all(np.abs(q - trigger) <= tr.tolerance)
-            ):
+            if not released and trigger is not None and np.all(np.abs(q - trigger) <= tr.tolerance):
                 released = True
                 release = {
                     "time": float(t),

@@ -7,11 +7,13 @@ flange frame equals ``mimic.robot.ur5e.fk(q)`` exactly (tested to 1e-9 m).
 
 Dynamics. Link masses and centres of mass are Universal Robots' published values
 (``ur5e.LINK_MASSES``, ``ur5e.LINK_COMS``). UR does not publish inertia tensors; each link's is
-approximated by a solid cylinder of the link's size about its centre of mass (:data:`LINK_CYLINDERS`,
-the same kind of approximation as the ``ur_description`` URDF). A gripper (default 0.925 kg, a
-Robotiq 2F-85) is fixed to the flange; the tool centre point (TCP) is the trajectory's tool offset.
-Joints are torque driven with the UR5e's rated torques (150 N m on base, shoulder and elbow,
-28 N m on the wrists); :mod:`mimic.sim.execute` closes a computed-torque position loop on them.
+approximated by a solid cylinder of the link's size about its centre of mass
+(:data:`LINK_CYLINDERS`, the same kind of approximation as the ``ur_description`` URDF). A
+gripper (default 0.925 kg, a Robotiq 2F-85) is fixed to the flange; the tool centre point (TCP)
+is the trajectory's tool offset. Joints are torque driven with the UR5e's rated torques
+(150 N m on base, shoulder and elbow, 28 N m on the wrists); :mod:`mimic.sim.execute` closes a
+computed-torque position loop on them. Joint friction and the gears' reflected rotor inertia
+(armature) are not published and not modelled.
 
 Bottle. A free body: an empty PET bottle (25 g, 0.07 m diameter, 0.25 m long, inertia of a thin
 cylindrical shell) whose centre sits at the TCP, held by a weld equality constraint (``grip``) that
@@ -56,28 +58,38 @@ class BottleSpec:
     """An empty PET bottle with quadratic air drag.
 
     Drag is the force ``F = -1/2 rho Cd A |v| v`` applied at the bottle's centre of mass
-    (``xfrc_applied``) every physics step. It is orientation independent: a thrown bottle tumbles,
-    and this averaged model is the one the demonstration simulator and the target estimation use, so
-    simulated landings are comparable with the targets the plans were made for. MuJoCo's ellipsoid
-    fluid model was not used because it makes drag (and lift) depend on the bottle's attitude with
-    coefficients nobody has measured for a tumbling bottle, and it cannot be checked against a
-    closed-form model. Defaults give a terminal speed of about 8 m/s (see :attr:`terminal_speed`).
+    (``xfrc_applied``) every physics step, with ``A`` the mean projected area of a tumbling
+    cylinder (a quarter of its surface, Cauchy's formula). It is orientation independent: a thrown
+    bottle tumbles, and this averaged model is the one the demonstration simulator
+    (``mimic.simulate.bottle.BottleModel``, same constants, checked by a test) and the target
+    estimation use, so simulated landings are comparable with the targets the plans were made for.
+    MuJoCo's ellipsoid fluid model was not used: it makes drag (and lift) depend on the bottle's
+    attitude with coefficients nobody has measured for a tumbling bottle, and it cannot be checked
+    against a closed-form model. Defaults give a terminal speed of 7.6 m/s.
     """
 
     mass: float = 0.025  # kg, empty 0.5 l PET bottle
     radius: float = 0.035  # m
     length: float = 0.25  # m
-    drag_coefficient: float = 0.37  # side-on cylinder, tumbling average
-    area: float = 0.0175  # m^2, reference area (side-on: diameter x length)
+    drag_coefficient: float = 0.45
+    area: float | None = None  # m^2 drag reference area; None: surface / 4
     air_density: float = 1.204  # kg/m^3, 20 degC
     drag: bool = True
+
+    @property
+    def reference_area(self) -> float:
+        """Area ``Cd`` refers to (m^2): given, else the mean projected area (surface / 4)."""
+        if self.area is not None:
+            return float(self.area)
+        r = self.radius
+        return (2 * np.pi * r * r + 2 * np.pi * r * self.length) / 4
 
     @property
     def drag_k(self) -> float:
         """Drag per unit mass per speed^2 (1/m): ``a_drag = -k |v| v``."""
         if not self.drag:
             return 0.0
-        return 0.5 * self.air_density * self.drag_coefficient * self.area / self.mass
+        return 0.5 * self.air_density * self.drag_coefficient * self.reference_area / self.mass
 
     @property
     def terminal_speed(self) -> float:
@@ -168,9 +180,7 @@ def build_mjcf(spec: SceneSpec) -> str:
         depth += 1
     ind = "  " * (depth + 2)
     tool = np.asarray(spec.tool, dtype=np.float64)
-    lines.append(
-        f'{ind}<body name="flange" pos="{_vec(pos)}" quat="{_vec(_quat_wxyz(rot))}">'
-    )
+    lines.append(f'{ind}<body name="flange" pos="{_vec(pos)}" quat="{_vec(_quat_wxyz(rot))}">')
     lines.append(f'{ind}  <site name="flange" size="0.01" rgba="0 0 1 1"/>')
     lines.append(
         f'{ind}  <body name="gripper" pos="{_vec(tool[:3, 3])}" '
@@ -321,10 +331,12 @@ class Scene:
 
     def bottle_on_floor(self) -> bool:
         """Whether the bottle touches the floor now."""
-        for c in self.data.contact[: self.data.ncon]:
-            if {int(c.geom1), int(c.geom2)} == {self.bottle_geom, self.floor_geom}:
-                return True
-        return False
+        n = self.data.ncon
+        if n == 0:
+            return False
+        pairs = np.sort(self.data.contact.geom[:n], axis=1)
+        want = sorted((self.bottle_geom, self.floor_geom))
+        return bool(np.any((pairs[:, 0] == want[0]) & (pairs[:, 1] == want[1])))
 
 
 def build_scene(spec: SceneSpec | None = None) -> Scene:

@@ -21,7 +21,7 @@ TRAJ_FORMAT = "mimic-joint-trajectory"
 
 
 class SimulationError(MimicError):
-    """A trajectory cannot be simulated (bad TRAJ.json, missing renderer, ...); names file and reason."""
+    """A trajectory cannot be simulated (bad TRAJ.json, no renderer, ...): names file and reason."""
 
 
 @dataclass
@@ -138,9 +138,7 @@ def _parse(data: dict[str, Any], source: str) -> ThrowTrajectory:
             raise ValueError(f"point {i}: needs 6 positions and 6 velocities")
     times = np.array([_stamp(p["time_from_start"]) for p in points])
     pos = np.array([p["positions"] for p in points], dtype=np.float64)
-    vel = np.array(
-        [p.get("velocities") or [0.0] * 6 for p in points], dtype=np.float64
-    )
+    vel = np.array([p.get("velocities") or [0.0] * 6 for p in points], dtype=np.float64)
     if pos.shape != (len(points), 6) or vel.shape != (len(points), 6):
         raise ValueError("every point needs 6 positions (and 6 velocities)")
     if not (np.isfinite(pos).all() and np.isfinite(vel).all() and np.isfinite(times).all()):

@@ -5,8 +5,8 @@ area of a tumbling cylinder, i.e. a quarter of its surface area, Cauchy's formul
 acceleration is ``a = -g e_z - k |v| v`` with ``k = rho Cd A / (2 m)`` and terminal speed
 ``v_t = sqrt(g / k)``. Drag acts along the velocity and gravity is vertical, so a flight stays in
 the vertical plane of its launch velocity: the release velocity that reaches a target is found
-by shooting on the speed alone (``scipy.optimize.brentq`` on the drag ODE integrated by
-``scipy.integrate.solve_ivp``), the azimuth being the target's direction.
+by shooting on the speed alone (``scipy.optimize.root_scalar`` secant, brentq as fallback) on
+the drag ODE integrated by ``scipy.integrate.solve_ivp``, the azimuth being the target's.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
+from scipy.optimize import brentq, root_scalar
 from scipy.spatial.transform import Rotation
 
 from mimic.errors import MimicError
@@ -32,13 +32,13 @@ class BottleModel:
 
     ``drag_coefficient`` is Cd referred to ``reference_area`` (m^2); by default that area is the
     mean projected area of the tumbling cylinder (surface / 4), which gives a terminal speed of
-    about 6.6 m/s, within the 6-10 m/s measured for empty bottles.
+    about 7.6 m/s, within the 6-10 m/s measured for empty bottles.
     """
 
     mass: float = 0.025  # kg
     diameter: float = 0.07  # m
     length: float = 0.25  # m
-    drag_coefficient: float = 0.6
+    drag_coefficient: float = 0.45
     air_density: float = 1.204  # kg/m^3 at 20 degC
     area: float | None = None  # m^2; None -> mean projected area of the cylinder
 
@@ -63,15 +63,18 @@ class BottleModel:
         return math.inf if k <= 0 else math.sqrt(GRAVITY / k)
 
     def to_dict(self) -> dict[str, float]:
-        """The constants written into the truth file."""
+        """The constants written into the truth file. ``drag_coefficient`` is k (1/m) of
+        a = -g e_z - k |v| v, as pre-processing's ``[target] drag_coefficient``; ``cd`` is the
+        dimensionless Cd on ``reference_area``."""
         return {
             "mass": self.mass,
             "diameter": self.diameter,
             "length": self.length,
-            "drag_coefficient": self.drag_coefficient,
-            "air_density": self.air_density,
-            "reference_area": self.reference_area,
+            "drag_coefficient": self.drag_per_mass,
             "drag_per_mass": self.drag_per_mass,
+            "cd": self.drag_coefficient,
+            "reference_area": self.reference_area,
+            "air_density": self.air_density,
             "terminal_speed": self.terminal_speed,
             "gravity": GRAVITY,
         }
@@ -227,12 +230,26 @@ def solve_release_velocity(
         def miss(s: float) -> float:
             return _range_2d(s, elevation, drop, k) - distance
 
-        lo, hi = s_free, s_free * 1.6
-        while miss(hi) < 0:
-            lo, hi = hi, hi * 1.6
-            if hi > 200:
-                raise MimicError("no release speed reaches the target")
-        speed = float(brentq(miss, lo, hi, xtol=1e-12, rtol=1e-13))
+        # secant shooting from the drag-free speed (a few flights); brentq on a bracket if the
+        # secant does not converge
+        res = root_scalar(
+            miss,
+            method="secant",
+            x0=s_free * 1.05,
+            x1=s_free * 1.15,
+            xtol=1e-11,
+            rtol=1e-13,
+            maxiter=30,
+        )
+        if res.converged and res.root > s_free:
+            speed = float(res.root)
+        else:
+            lo, hi = s_free, s_free * 1.6
+            while miss(hi) < 0:
+                lo, hi = hi, hi * 1.6
+                if hi > 200:
+                    raise MimicError("no release speed reaches the target")
+            speed = float(brentq(miss, lo, hi, xtol=1e-12, rtol=1e-13))
     u = d / distance
     return np.array(
         [

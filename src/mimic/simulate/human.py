@@ -130,9 +130,12 @@ class ToolPath:
         starts = np.array([s.t0 for s in self.segments])
         idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(self.segments) - 1)
         out = np.empty((len(t), STATE_DIM))
-        for i in np.unique(idx):
-            m = idx == i
-            out[m] = self.segments[i].evaluate(t[m], order)
+        order_ = np.argsort(idx, kind="stable")
+        sorted_idx = idx[order_]
+        bounds = np.flatnonzero(np.diff(sorted_idx)) + 1
+        for chunk in np.split(order_, bounds):
+            if len(chunk):
+                out[chunk] = self.segments[idx[chunk[0]]].evaluate(t[chunk], order)
         return out
 
 
@@ -150,14 +153,15 @@ class ThrowStyle:
     yaw: float  # |start yaw| bound (rad)
     lateral: float  # |target y - start y| bound (m)
     elevation: tuple[float, float]  # launch elevation (rad)
+    release_ahead: float  # release up to this far ahead of the start along the throw axis (m)
 
 
 STYLES: dict[str, ThrowStyle] = {
     "compact": ThrowStyle(
-        "compact", (1.5, 1.8), math.radians(30), 0.25, (math.radians(18), math.radians(40))
+        "compact", (1.5, 1.8), math.radians(30), 0.25, (math.radians(18), math.radians(40)), 0.3
     ),
     "wide": ThrowStyle(
-        "wide", (1.6, 3.6), math.radians(90), 0.6, (math.radians(22), math.radians(45))
+        "wide", (1.6, 3.6), math.radians(90), 0.6, (math.radians(22), math.radians(45)), 0.45
     ),
 }
 

@@ -112,8 +112,14 @@ class SimulatedSession:
             quat[idx] = tr.orientations
             name = names[topic]
             out.append(
-                BodyTrack(name=name, times=self.frame_times.copy(), positions=pos,
-                          orientations=quat, topic=name, msgtype="motive/RigidBody")
+                BodyTrack(
+                    name=name,
+                    times=self.frame_times.copy(),
+                    positions=pos,
+                    orientations=quat,
+                    topic=name,
+                    msgtype="motive/RigidBody",
+                )
             )
         return out
 
@@ -176,7 +182,7 @@ def _sample_throw(
 ) -> tuple[np.ndarray, np.ndarray, Flight, NetCatch]:
     """Target first, then a human release point and elevation, then the release velocity whose
     drag flight crosses the target plane at the target; resample until the flight passes the
-    net's front edge, lands on the net and the speed is human-like (2.5-6.2 m/s)."""
+    net's front edge, lands on the net and the speed is human-like (2.5-6.5 m/s)."""
     net = np.asarray(geo.net_position)
     d = float(rng.uniform(*style.distance))
     lateral = float(rng.uniform(-style.lateral, style.lateral))
@@ -184,7 +190,7 @@ def _sample_throw(
     for _ in range(200):
         p_rel = np.array(
             [
-                start[0] - rng.uniform(0.05, 0.3),
+                start[0] - rng.uniform(0.05, style.release_ahead),
                 start[1] + lateral * rng.uniform(0.0, 0.15) + rng.uniform(-0.05, 0.05),
                 rng.uniform(1.05, 1.5),
             ]
@@ -192,11 +198,16 @@ def _sample_throw(
         elevation = float(rng.uniform(*style.elevation))
         v = solve_release_velocity(p_rel, target, elevation, bottle, geo.plane_z)
         speed = float(np.linalg.norm(v))
-        if not 2.5 <= speed <= 6.2:
+        if not 2.5 <= speed <= 6.5:
             continue
         flight = simulate_flight(p_rel, v, bottle, geo.plane_z)
         catch = catch_on_net(
-            flight, net[0], net[2], geo.net_length, geo.net_half_width, net[1],
+            flight,
+            net[0],
+            net[2],
+            geo.net_length,
+            geo.net_half_width,
+            net[1],
             bottle.diameter / 2,
         )
         if catch is not None and catch.caught_time < flight.crossing_time:
@@ -230,8 +241,11 @@ def simulate_session(
         raise ConfigError(f"unknown style {style!r} (choose from {', '.join(STYLES)})")
     if n_demos < 1:
         raise ConfigError("n_demos must be at least 1")
-    for name, f in (("aborted_fraction", aborted_fraction), ("occluded_fraction", occluded_fraction),
-                    ("dropout_rate", dropout_rate)):
+    for name, f in (
+        ("aborted_fraction", aborted_fraction),
+        ("occluded_fraction", occluded_fraction),
+        ("dropout_rate", dropout_rate),
+    ):
         if not 0.0 <= f <= 1.0:
             raise ConfigError(f"{name} must lie in [0, 1], got {f}")
     if aborted_fraction + occluded_fraction > 1.0:
@@ -295,8 +309,9 @@ def simulate_session(
             demo.rest_rotation = Rotation.from_euler("z", rng.uniform(-math.pi, math.pi)) * LYING
             # watch, walk to the bottle (not before it has settled), pick it up, walk back
             rest_b = catch.rest_position
-            above = np.concatenate([rest_b + [0.0, 0.0, 0.08],
-                                    [rng.uniform(-0.3, 0.3), rng.uniform(0.2, 0.5), 0.0]])
+            above = np.concatenate(
+                [rest_b + [0.0, 0.0, 0.08], [rng.uniform(-0.3, 0.3), rng.uniform(0.2, 0.5), 0.0]]
+            )
             dist = float(np.linalg.norm(above[:3] - path.end_state()[:3]))
             walk = walk_duration(rng, dist)
             watch = float(rng.uniform(0.2, 0.6))
@@ -344,8 +359,13 @@ def simulate_session(
         stamps = frames + rng.normal(0.0, transport.stamp_jitter_s, len(frames))
         keep = np.nonzero(~lost)[0]
         tracks[topic] = BodyTrack(
-            topic, stamps[keep], npos[keep], nquat[keep], topic=topic,
-            msgtype="nav_msgs/msg/Odometry", format="simulated",
+            topic,
+            stamps[keep],
+            npos[keep],
+            nquat[keep],
+            topic=topic,
+            msgtype="nav_msgs/msg/Odometry",
+            format="simulated",
         )
         rec[topic] = arrival[keep] + j * transport.burst_spacing_s
         index[topic] = keep
@@ -355,7 +375,7 @@ def simulate_session(
 def _true_poses(
     path: ToolPath, demos: list[_Demo], t: np.ndarray, geo: SessionGeometry
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Noise-free poses of effector, bottle and net at the frame times."""
+    """Noise-free poses of effector, bottle and net at the (sorted) frame times."""
     state = path.evaluate(t)
     r_eff = euler_to_rotation(state[:, 3:])
     eff_pos = state[:, :3] - r_eff.apply(GRIP_OFFSET)
@@ -363,26 +383,30 @@ def _true_poses(
     b_pos = state[:, :3].copy()  # in the gripper: bottle centre = grip point
     r_hand = r_eff * GRIP_ROTATION
     b_q = r_hand.as_quat()
+
+    def window(a: float, b: float) -> slice:
+        return slice(int(np.searchsorted(t, a, "left")), int(np.searchsorted(t, b, "left")))
+
     for d in demos:
         if d.flight is None:
             continue
         f, c = d.flight, d.catch
         r0 = euler_to_rotation(path.evaluate(np.array([f.t0]))[0, 3:]) * GRIP_ROTATION
-        m = (t >= f.t0) & (t < c.caught_time)
+        m = window(f.t0, c.caught_time)
         b_pos[m], _ = f.state(t[m])
         b_q[m] = tumble(r0, d.omega, t[m] - f.t0).as_quat()
         r_catch = tumble(r0, d.omega, np.array([c.caught_time - f.t0]))
         settle_end = c.caught_time + c.settle_time
-        m = (t >= c.caught_time) & (t < settle_end)
+        m = window(c.caught_time, settle_end)
         b_pos[m] = c.position(t[m])
         s = _smoothstep((t[m] - c.caught_time) / c.settle_time)
         b_q[m] = _slerp_towards(r_catch, d.rest_rotation, s).as_quat()
-        m = (t >= settle_end) & (t < d.grasp_time)
+        m = window(settle_end, d.grasp_time)
         b_pos[m] = c.rest_position
         b_q[m] = d.rest_rotation.as_quat()
-        m = (t >= d.grasp_time) & (t < d.lift_time)
+        m = window(d.grasp_time, d.lift_time)
         s = _smoothstep((t[m] - d.grasp_time) / (d.lift_time - d.grasp_time))
-        b_q[m] = _slerp_towards(d.rest_rotation, r_hand[np.nonzero(m)[0]], s).as_quat()
+        b_q[m] = _slerp_towards(d.rest_rotation, r_hand[m], s).as_quat()
     net = np.broadcast_to(np.asarray(geo.net_position, dtype=np.float64), (len(t), 3)).copy()
     net_q = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
     return {"effector": (eff_pos, eff_q), "object": (b_pos, b_q), "net": (net, net_q)}
@@ -472,6 +496,7 @@ def simulate_to_file(
     seed: int,
     style: str = "compact",
     fmt: str = "ros1",
+    msgtype: str = "nav_msgs/msg/Odometry",
     **options: Any,
 ) -> dict[str, Any]:
     """Simulate a session and write it as ``fmt`` ("ros1", "ros2", "ros2-mcap", "motive-csv")
@@ -479,7 +504,9 @@ def simulate_to_file(
 
     Bags get one nav_msgs/Odometry message per delivered sample (lost frames are not
     published) with the transport's record times; a Motive CSV export has every body on the
-    shared frame grid with empty cells where tracking was lost.
+    shared frame grid with empty cells where tracking was lost. ``msgtype`` picks the bag message
+    type (nav_msgs/msg/Odometry as mocap_optitrack, geometry_msgs/msg/PoseStamped, ...);
+    ``options`` go to :func:`simulate_session`.
     """
     from mimic.io_utils import write_json_atomic
 
@@ -498,7 +525,15 @@ def simulate_to_file(
     else:
         from mimic.recording.rosbag_write import write_bag
 
-        write_bag(out, list(session.tracks.values()), fmt=fmt, record_times=session.record_times)
+        write_bag(
+            out,
+            list(session.tracks.values()),
+            fmt=fmt,
+            msgtype=msgtype,
+            record_times=session.record_times,
+        )
     truth["recording"] = {"path": out.name, "format": fmt}
+    if fmt != "motive-csv":
+        truth["recording"]["msgtype"] = msgtype
     write_json_atomic(truth_path(out), truth)
     return truth

@@ -84,9 +84,7 @@ def hemisphere_continuous(q: np.ndarray, reference: np.ndarray | None = None) ->
     return q * sign[:, None]
 
 
-def lost_frames(
-    rng: np.random.Generator, times: np.ndarray, cfg: TransportConfig
-) -> np.ndarray:
+def lost_frames(rng: np.random.Generator, times: np.ndarray, cfg: TransportConfig) -> np.ndarray:
     """Boolean mask of frames of one body that are lost: random dropouts plus occlusions."""
     lost = rng.random(len(times)) < cfg.dropout_rate
     if cfg.occlusions_per_min > 0 and len(times) > 1:
@@ -94,6 +92,6 @@ def lost_frames(
         n = int(rng.poisson(cfg.occlusions_per_min * minutes))
         starts = rng.uniform(times[0], times[-1], n)
         lengths = rng.uniform(*cfg.occlusion_s, n)
-        for s, d in zip(starts, lengths):
+        for s, d in zip(starts, lengths, strict=True):
             lost |= (times >= s) & (times < s + d)
     return lost

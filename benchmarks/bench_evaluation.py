@@ -1,0 +1,185 @@
+"""Where the time of the paper's training regimen (sweeps/paper.toml) goes, and its wall time.
+
+Measures on this machine, on a simulated 50-demo compact session (the paper spec's dataset):
+
+1. seconds per training epoch of every architecture/width of the regimen, with 1 and 2 torch
+   threads in one process;
+2. the same with two processes training side by side, 1 thread each (what the local pool does);
+3. evaluation (batched rollout of both splits) per run and the fixed cost of one run;
+
+then extrapolates the wall time of the 84-run regimen for three schedules, using longest-first
+(LPT) scheduling of the measured run costs on the workers:
+
+  A  one worker, 2 threads          B  two workers, 1 thread each (the default)
+  C  B + epoch-prefix sharing (the 20/50/100 and 300/600/1200 epoch runs of one setting are
+     prefixes of the longest: training it once with snapshots would skip the shorter ones)
+
+    .venv/bin/python benchmarks/bench_evaluation.py [--epochs-mlp 2] [--epochs-gru 4] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def per_epoch(ds_path: str, model: str, hidden: int, epochs: int, threads: int) -> float:
+    """Seconds per epoch of one training (torch limited to ``threads``)."""
+    from mimic.evaluation.sweep import set_threads
+    from mimic.policies import TrainConfig, train
+
+    set_threads(threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        res = train(
+            ds_path,
+            TrainConfig(model=model, hidden=hidden, epochs=epochs),
+            Path(tmp) / "r",
+            progress=False,
+        )
+    return res.train_seconds / epochs
+
+
+def _pair_worker(args: tuple[str, str, int, int]) -> float:
+    return per_epoch(*args, threads=1)
+
+
+def lpt(costs: list[float], workers: int) -> float:
+    """Makespan of longest-processing-time-first scheduling on ``workers`` machines."""
+    loads = [0.0] * workers
+    for c in sorted(costs, reverse=True):
+        i = loads.index(min(loads))
+        loads[i] += c
+    return max(loads)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--epochs-mlp", type=int, default=2, help="epochs timed per MLP width")
+    ap.add_argument("--epochs-gru", type=int, default=4, help="epochs timed per GRU width")
+    ap.add_argument("--data", type=Path, default=Path(tempfile.gettempdir()) / "mimic-bench-eval")
+    ap.add_argument("--quick", action="store_true", help="only widths 128 and 256")
+    args = ap.parse_args()
+
+    from mimic.evaluation.spec import expand, load_spec
+    from mimic.evaluation.sweep import prepare_dataset
+
+    spec_path = REPO / "sweeps" / "paper.toml"
+    spec = load_spec(spec_path)
+    t0 = time.perf_counter()
+    ds_path = str(prepare_dataset(spec, "compact", spec_path.parent, args.data))
+    print(f"dataset {ds_path} ready in {time.perf_counter() - t0:.1f} s")
+    from mimic.dataset import load_dataset
+
+    ds = load_dataset(ds_path)
+    lengths = [len(s) for s in ds.sequences("train")]
+    print(
+        f"  {len(lengths)} train demos, {sum(lengths)} steps "
+        f"(mean {sum(lengths) / len(lengths):.0f})"
+    )
+
+    wide = load_dataset(prepare_dataset(spec, "wide", spec_path.parent, args.data))
+    wide_steps = sum(len(s) for s in wide.sequences("train"))
+    scale = {"compact": 1.0, "wide": wide_steps / sum(lengths)}
+    print(f"  wide session: {wide_steps} train steps ({scale['wide']:.2f}x compact; cost scaled)")
+
+    widths = {"mlp": [128, 256, 512, 1024], "gru": [128, 256, 512]}
+    if args.quick:
+        widths = {k: v[:2] for k, v in widths.items()}
+    epochs = {"mlp": args.epochs_mlp, "gru": args.epochs_gru}
+    per_epoch(ds_path, "mlp", 16, 1, 1)  # warm-up: first-use imports are not training time
+
+    table: dict[tuple[str, int], dict[str, float]] = {}
+    print("\nseconds per epoch        1 thread   2 threads  ratio   2 procs x 1 thread (each)")
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        pool.map(_pair_worker, [(ds_path, "mlp", 16, 1)] * 2)  # warm both workers
+        for model, ws in widths.items():
+            for h in ws:
+                e = epochs[model]
+                one = per_epoch(ds_path, model, h, e, 1)
+                two = per_epoch(ds_path, model, h, e, 2)
+                pair = pool.map(_pair_worker, [(ds_path, model, h, e)] * 2)
+                par = sum(pair) / 2
+                table[(model, h)] = {"t1": one, "t2": two, "par": par}
+                print(
+                    f"  {model}-{h:<5}            {one:8.3f}   {two:8.3f}   {one / two:5.2f}x"
+                    f"  {par:8.3f}  (throughput {2 * one / par:4.2f}x one process)"
+                )
+
+    # fixed cost of one run besides the epochs: evaluation of both splits + run-folder writing
+    from mimic.evaluation import evaluate
+    from mimic.policies import TrainConfig, load, train
+
+    fixed = {}
+    for model, h in (("mlp", 512), ("gru", 256)):
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            res = train(
+                ds_path,
+                TrainConfig(model=model, hidden=h, epochs=1),
+                Path(tmp) / "r",
+                progress=False,
+            )
+            overhead = time.perf_counter() - t - res.train_seconds
+            t = time.perf_counter()
+            pol = load(res.run_dir)
+            for split in ("train", "val"):
+                evaluate(pol, ds, split)
+            ev = time.perf_counter() - t
+        fixed[model] = overhead + ev
+        print(
+            f"\n{model}-{h}: evaluation of both splits {ev:.2f} s, run write/setup {overhead:.2f} s"
+        )
+
+    runs = expand(spec, spec_path)
+
+    def cost(run, key: str, epochs_override: int | None = None) -> float:
+        s = run.settings
+        w = s["hidden"]
+        m = s["model"]
+        ref = table.get((m, w))
+        if ref is None:  # --quick: scale from the largest measured width (cost ~ width^2)
+            wm = max(x for (mm, x) in table if mm == m)
+            ref = {k: v * (w / wm) ** 2 for k, v in table[(m, wm)].items()}
+        return (epochs_override or s["epochs"]) * ref[key] * scale[run.dataset] + fixed[m]
+
+    a = lpt([cost(r, "t2") for r in runs], 1)
+    b = lpt([cost(r, "par") for r in runs], 2)
+    # C: per (dataset, model, settings except epochs) train only the longest, with snapshots
+    longest: dict[str, object] = {}
+    for r in runs:
+        key = json.dumps({k: v for k, v in r.settings.items() if k != "epochs"}, sort_keys=True)
+        key += r.dataset
+        if key not in longest or r.settings["epochs"] > longest[key].settings["epochs"]:
+            longest[key] = r
+    n_snap = {
+        k: sum(
+            1
+            for r in runs
+            if json.dumps({q: v for q, v in r.settings.items() if q != "epochs"}, sort_keys=True)
+            + r.dataset
+            == k
+        )
+        for k in longest
+    }
+    c = lpt(
+        [cost(r, "par") + (n_snap[k] - 1) * fixed[r.settings["model"]] for k, r in longest.items()],
+        2,
+    )
+    gru = sum(cost(r, "par") for r in runs if r.settings["model"] == "gru")
+    mlp = sum(cost(r, "par") for r in runs if r.settings["model"] == "mlp")
+    print(f"\npaper regimen, {len(runs)} runs ({sum(r.settings['epochs'] for r in runs)} epochs):")
+    print(f"  compute share: GRU {gru / (gru + mlp):.0%}, MLP {mlp / (gru + mlp):.0%}")
+    print(f"  A  1 worker x 2 threads     {a / 3600:6.2f} h")
+    print(f"  B  2 workers x 1 thread     {b / 3600:6.2f} h   ({a / b:.2f}x faster than A)")
+    print(f"  C  B + epoch-prefix sharing {c / 3600:6.2f} h   ({a / c:.2f}x faster than A)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,168 @@
+"""Fast CPU rollout kernels for the paper's two architectures (MLP and GRU), in NumPy.
+
+At small batches a rollout step is a few tiny matrix-vector products, so its cost is the per-call
+overhead of the array library, not arithmetic. PyTorch spends ~4 us dispatching each operator on
+this kind of machine; a GRU step through ``nn.GRU`` plus the feature bookkeeping is ~15 operators,
+i.e. ~10 ms for a 150-step rollout. These kernels do the same arithmetic in NumPy (~0.5-1 us per
+call) with everything that is linear folded into the weights once, at load time:
+
+* input standardization ``(f - mean) / std`` folded into the first layer (W' = W / std,
+  b' = b - W @ (mean / std)); without a time signal the t column gets zero weights;
+* output de-standardization, the residual add and the carried columns (t + 1/100, target) folded
+  into one output map ``next = h @ A + f @ P + c`` over all 12 feature columns.
+
+What remains per step is the nonlinear part: the GRU gates (or the MLP's ReLUs), quaternion
+renormalization with the hemisphere flip, and the release sigmoid. The kernels compute in
+float32 like the networks, and match the generic PyTorch path to float tolerance (tested).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.special import expit
+
+from mimic.features import DT
+from mimic.policies.normalization import Normalization
+from mimic.policies.registry import PolicyNet
+
+N = 12
+
+
+def _np(t: torch.Tensor) -> np.ndarray:
+    return t.detach().to("cpu", torch.float64).numpy()
+
+
+def _fold_inputs(w: np.ndarray, b: np.ndarray, norm: Normalization) -> tuple[np.ndarray, np.ndarray]:
+    """First layer acting on raw 12-column features: returns (W [12, out], b [out])."""
+    w_std = w / norm.in_std  # [out, F_in]
+    b_f = b - w_std @ norm.in_mean
+    if not norm.time_signal:
+        w_std = np.concatenate([np.zeros((w_std.shape[0], 1)), w_std], axis=1)
+    return w_std.T, b_f
+
+
+def _fold_outputs(w: np.ndarray, b: np.ndarray, norm: Normalization) -> tuple:
+    """Output map over 12 columns from the head (W [8, H], b [8]): returns (A [H, 12], P, c)."""
+    h = w.shape[1]
+    a = np.zeros((h, N))
+    a[:, 1:8] = (w[:7] * norm.out_std[:, None]).T
+    a[:, 8] = w[7]
+    p = np.zeros((N, N))
+    p[0, 0] = 1.0  # time signal carried (+ DT in c)
+    p[9:12, 9:12] = np.eye(3)  # target carried
+    if norm.residual:
+        p[1:8, 1:8] = np.eye(7)  # next pose = current pose + change
+    c = np.zeros(N)
+    c[0] = DT
+    c[1:8] = b[:7] * norm.out_std + norm.out_mean
+    c[8] = b[7]
+    return a, p, c
+
+
+class _Kernel:
+    """Shared feature bookkeeping of a NumPy rollout kernel."""
+
+    def __init__(self, a: np.ndarray, p: np.ndarray, c: np.ndarray) -> None:
+        f32 = np.float32
+        self.a, self.p, self.c = a.astype(f32), p.astype(f32), c.astype(f32)
+
+    def hidden(self, x: np.ndarray, state: object) -> tuple[np.ndarray, object]:
+        raise NotImplementedError
+
+    def initial(self, batch: int) -> object:
+        return None
+
+    def rollout(self, x0: np.ndarray, steps: int) -> np.ndarray:
+        """Trajectories ``[B, steps + 1, 12]`` (float32) from initial features ``[B, 12]``."""
+        b = x0.shape[0]
+        traj = np.empty((steps + 1, b, N), dtype=np.float32)
+        traj[0] = x0
+        x = traj[0]
+        state = self.initial(b)
+        a, p, c = self.a, self.p, self.c
+        for i in range(1, steps + 1):
+            h, state = self.hidden(x, state)
+            z = traj[i]
+            np.matmul(x, p, out=z)
+            z += c
+            z += h @ a
+            q = z[:, 4:8]
+            dots = np.einsum("ij,ij->i", q, x[:, 4:8])
+            scale = np.sqrt(np.einsum("ij,ij->i", q, q))
+            q /= np.copysign(scale, dots)[:, None]
+            g = z[:, 8]
+            expit(g, out=g)
+            x = z
+        return traj.transpose(1, 0, 2)
+
+
+class GRUKernel(_Kernel):
+    """Carried-state GRU step: gates as in ``torch.nn.GRU`` (r, z, n order)."""
+
+    def __init__(self, gru: torch.nn.GRU, head: torch.nn.Linear, norm: Normalization) -> None:
+        super().__init__(*_fold_outputs(_np(head.weight), _np(head.bias), norm))
+        hsz = gru.hidden_size
+        wx, bx = _fold_inputs(_np(gru.weight_ih_l0), _np(gru.bias_ih_l0), norm)
+        b_hh = _np(gru.bias_hh_l0)
+        bx[: 2 * hsz] += b_hh[: 2 * hsz]  # r and z biases of both halves add up
+        self.hsz = hsz
+        self.wx = wx.astype(np.float32)  # [12, 3H]
+        self.bx = bx.astype(np.float32)
+        self.wh = _np(gru.weight_hh_l0).T.astype(np.float32).copy()  # [H, 3H]
+        self.bhn = b_hh[2 * hsz :].astype(np.float32)  # inside r * (W_hn h + b_hn)
+
+    def initial(self, batch: int) -> np.ndarray:
+        return np.zeros((batch, self.hsz), dtype=np.float32)
+
+    def hidden(self, x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n2 = 2 * self.hsz
+        gx = x @ self.wx
+        gx += self.bx
+        gh = h @ self.wh
+        rz = gx[:, :n2]
+        rz += gh[:, :n2]
+        expit(rz, out=rz)
+        n = gh[:, n2:]
+        n += self.bhn
+        n *= rz[:, : self.hsz]
+        n += gx[:, n2:]
+        np.tanh(n, out=n)
+        h = h - n
+        h *= rz[:, self.hsz :]
+        h += n  # (1 - z) * n + z * h
+        return h, h
+
+
+class MLPKernel(_Kernel):
+    """Two ReLU layers; no state."""
+
+    def __init__(self, layers: list[torch.nn.Linear], norm: Normalization) -> None:
+        l1, l2, l3 = layers
+        super().__init__(*_fold_outputs(_np(l3.weight), _np(l3.bias), norm))
+        w1, b1 = _fold_inputs(_np(l1.weight), _np(l1.bias), norm)
+        self.w1, self.b1 = w1.astype(np.float32), b1.astype(np.float32)
+        self.w2 = _np(l2.weight).T.astype(np.float32).copy()
+        self.b2 = _np(l2.bias).astype(np.float32)
+
+    def hidden(self, x: np.ndarray, state: object) -> tuple[np.ndarray, object]:
+        h = x @ self.w1
+        h += self.b1
+        np.maximum(h, 0.0, out=h)
+        h2 = h @ self.w2
+        h2 += self.b2
+        np.maximum(h2, 0.0, out=h2)
+        return h2, None
+
+
+def numpy_kernel(net: PolicyNet, norm: Normalization) -> _Kernel | None:
+    """A NumPy kernel for ``net`` when its architecture has one (GRU, MLP), else None."""
+    from mimic.policies.gru import GRUPolicy
+    from mimic.policies.mlp import MLPPolicy
+
+    if type(net) is GRUPolicy and net.gru.num_layers == 1 and net.gru.bias:
+        return GRUKernel(net.gru, net.head, norm)
+    if type(net) is MLPPolicy:
+        linears = [m for m in net.net if isinstance(m, torch.nn.Linear)]
+        return MLPKernel(linears, norm)
+    return None

@@ -1,0 +1,162 @@
+"""Cartesian plan -> timed UR5e joint trajectory: placement, IK on one branch, timing, trigger."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mimic.errors import PlanningError
+from mimic.plan import CartesianPlan
+from mimic.robot import ur5e
+from mimic.robot.config import RobotConfig
+from mimic.robot.ik_path import JointPath, solve_path
+from mimic.robot.placement import PlacedPlan, place_plan
+from mimic.robot.timing import Evaluator, LimitReport, TimedTrajectory, exact, retime
+from mimic.robot.trigger import ReleaseTrigger, find_release
+
+TRAJ_FORMAT = "mimic-joint-trajectory"
+TRAJ_VERSION = 1
+#: Rate of the points a ``retime`` trajectory is exported with (``exact`` exports its waypoints).
+POINT_RATE_HZ = 100.0
+
+
+@dataclass
+class JointTrajectory:
+    """A timed joint trajectory ready to export (ROS ``trajectory_msgs/JointTrajectory`` points)."""
+
+    joint_names: tuple[str, ...]
+    times: np.ndarray  # [M] s, time_from_start of the points
+    positions: np.ndarray  # [M, 6] rad
+    velocities: np.ndarray  # [M, 6] rad/s
+    accelerations: np.ndarray  # [M, 6] rad/s^2
+    duration: float  # s
+    timing: str  # "retime" | "exact"
+    release: ReleaseTrigger | None
+    target: np.ndarray | None  # [3] robot base frame
+    config: RobotConfig
+    waypoint_times: np.ndarray  # [N] when each plan waypoint is reached
+    waypoint_positions: np.ndarray  # [N, 6] joint state of each plan waypoint
+    report: LimitReport
+    notes: list[str] = field(default_factory=list)
+    summary: dict[str, Any] = field(default_factory=dict)
+    evaluate: Evaluator | None = field(default=None, repr=False)
+
+    def sample(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        """Positions (order 0), velocities (1) or accelerations (2) at times ``t``: [M, 6]."""
+        if self.evaluate is None:
+            raise PlanningError("this trajectory has no continuous-time representation")
+        return self.evaluate(np.atleast_1d(np.asarray(t, dtype=np.float64)), order)
+
+    def to_json(self) -> dict[str, Any]:
+        """TRAJ.json content (see notes/contracts.md)."""
+        points = []
+        for t, q, v, a in zip(
+            self.times, self.positions, self.velocities, self.accelerations, strict=True
+        ):
+            sec = int(np.floor(t))
+            nsec = int(round((t - sec) * 1e9))
+            if nsec >= 1_000_000_000:
+                sec, nsec = sec + 1, nsec - 1_000_000_000
+            points.append(
+                {
+                    "positions": q.tolist(),
+                    "velocities": v.tolist(),
+                    "accelerations": a.tolist(),
+                    "time_from_start": {"sec": sec, "nanosec": nsec},
+                }
+            )
+        return {
+            "format": TRAJ_FORMAT,
+            "version": TRAJ_VERSION,
+            "joint_names": list(self.joint_names),
+            "points": points,
+            "release": None if self.release is None else self.release.to_json(),
+            "target": None if self.target is None else self.target.tolist(),
+            "timing": self.timing,
+            "duration": self.duration,
+            "summary": self.summary,
+            "notes": list(self.notes),
+            "robot_config": self.config.model_dump(mode="json"),
+        }
+
+
+def _summary(
+    timed: TimedTrajectory, path: JointPath, release: ReleaseTrigger | None, config: RobotConfig
+) -> dict[str, Any]:
+    rep = timed.report
+    assert rep is not None
+    out: dict[str, Any] = {
+        "duration": timed.duration,
+        "demonstrated_duration": timed.demonstrated_duration,
+        "time_optimal_duration": timed.time_optimal_duration,
+        "time_scale": timed.scale,
+        "peak_velocity": rep.peak_velocity.tolist(),
+        "velocity_limit": config.limits.velocity.tolist(),
+        "peak_velocity_ratio": rep.velocity_ratio,
+        "peak_acceleration": rep.peak_acceleration.tolist(),
+        "acceleration_limit": config.limits.acceleration.tolist(),
+        "peak_acceleration_ratio": rep.acceleration_ratio,
+        "ik_branch": path.branch,
+        "min_singularity": path.singularity,
+        "waypoints": int(len(path.q)),
+    }
+    if release is not None:
+        out["release_time"] = release.time
+        out["release_speed"] = float(np.linalg.norm(release.tool_velocity))
+    return out
+
+
+def plan_trajectory(
+    plan: CartesianPlan,
+    config: RobotConfig | None = None,
+    method: str | None = None,
+    scale_to_fit: bool | None = None,
+) -> JointTrajectory:
+    """Turn a Cartesian plan into a checked, timed UR5e joint trajectory.
+
+    ``method`` ("retime" | "exact") and ``scale_to_fit`` default to ``config.timing``. Raises
+    :class:`~mimic.errors.PlanningError` (naming waypoint and reason) for a plan the arm cannot
+    execute safely; :class:`~mimic.robot.timing.LimitExceeded` carries the slow-down that fits.
+    """
+    config = config or RobotConfig()
+    method = method or config.timing.method
+    placed: PlacedPlan = place_plan(plan, config)
+    path = solve_path(placed, config)
+    if method == "retime":
+        timed = retime(path, config)
+    elif method == "exact":
+        timed = exact(path, config, scale_to_fit=scale_to_fit)
+    else:
+        raise PlanningError(f"unknown timing method {method!r} (use 'retime' or 'exact')")
+    release = find_release(placed.release, path, timed, config)
+    notes = list(timed.notes)
+    if release is None:
+        notes.append(
+            f"the release output never reaches {config.release.threshold}: the gripper stays closed"
+        )
+    if method == "exact":
+        times = timed.waypoint_times.copy()
+    else:
+        n = max(int(np.ceil(timed.duration * POINT_RATE_HZ - 1e-9)), 1)
+        times = np.linspace(0.0, timed.duration, n + 1)
+    traj = JointTrajectory(
+        joint_names=ur5e.JOINT_NAMES,
+        times=times,
+        positions=timed.evaluate(times, 0),
+        velocities=timed.evaluate(times, 1),
+        accelerations=timed.evaluate(times, 2),
+        duration=timed.duration,
+        timing=method,
+        release=release,
+        target=placed.target,
+        config=config,
+        waypoint_times=timed.waypoint_times.copy(),
+        waypoint_positions=path.q.copy(),
+        report=timed.report,  # type: ignore[arg-type]
+        notes=notes,
+        summary=_summary(timed, path, release, config),
+        evaluate=timed.evaluate,
+    )
+    return traj

@@ -1,0 +1,292 @@
+"""Time parametrization of a joint path, and the dense limit check of the result.
+
+Two methods (issue 6):
+
+``retime`` (the paper's): TOPP-RA (toppra, seidel solver) finds the time-optimal parametrization of
+the geometric path under the joint velocity and acceleration limits, starting and ending at rest.
+TOPP-RA enforces the limits only at its grid points, so it plans with the limits scaled by
+``limits.margin`` and the result is checked densely; when that check fails the margin is tightened
+and TOPP-RA rerun. The time-optimal trajectory is then stretched uniformly to the demonstrated
+duration when that is slower; when the demonstration is faster than the arm can follow, the
+time-optimal trajectory is kept and a note says so.
+
+``exact`` (the paper's future work): waypoint i is reached at its own time stamp t_i (i / 100 s);
+positions, velocities and accelerations come from a C2 cubic spline through the waypoints with zero
+velocity at both ends. If that breaks a limit, the report says by how much, and the smallest
+uniform slow-down that fits is k = max(1, max|qd|/v_max, sqrt(max|qdd|/a_max)) (velocity scales
+with 1/k, acceleration with 1/k^2); with ``scale_to_fit`` it is applied (waypoint i at k t_i).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from mimic.errors import PlanningError
+from mimic.robot import ur5e
+from mimic.robot.config import RobotConfig
+from mimic.robot.ik_path import JointPath, check_joint_limits
+
+Evaluator = Callable[[np.ndarray, int], np.ndarray]
+
+
+class LimitExceeded(PlanningError):
+    """A timed trajectory breaks a joint velocity/acceleration limit; ``scale`` is the smallest
+    uniform slow-down (>= 1) that would make it fit."""
+
+    def __init__(self, message: str, scale: float, report: LimitReport) -> None:
+        super().__init__(message)
+        self.scale = scale
+        self.report = report
+
+
+@dataclass
+class LimitReport:
+    """Peaks of a trajectory relative to its limits (dense check)."""
+
+    peak_velocity: np.ndarray  # [6] rad/s, max |qd| per joint
+    peak_acceleration: np.ndarray  # [6] rad/s^2
+    velocity_ratio: float  # max over joints of peak / limit
+    acceleration_ratio: float
+    velocity_joint: int
+    acceleration_joint: int
+    velocity_time: float
+    acceleration_time: float
+
+    @property
+    def fits(self) -> bool:
+        return self.velocity_ratio <= 1.0 + 1e-9 and self.acceleration_ratio <= 1.0 + 1e-9
+
+    @property
+    def scale_to_fit(self) -> float:
+        """Smallest uniform time scaling (>= 1) after which both limits hold."""
+        return max(1.0, self.velocity_ratio, float(np.sqrt(self.acceleration_ratio)))
+
+    def describe(self) -> str:
+        v, a = self.velocity_joint, self.acceleration_joint
+        return (
+            f"peak speed {self.peak_velocity[v]:.2f} rad/s on {ur5e.JOINT_NAMES[v]} at "
+            f"t = {self.velocity_time:.3f} s ({100 * self.velocity_ratio:.0f}% of its limit), "
+            f"peak acceleration {self.peak_acceleration[a]:.1f} rad/s^2 on "
+            f"{ur5e.JOINT_NAMES[a]} at t = {self.acceleration_time:.3f} s "
+            f"({100 * self.acceleration_ratio:.0f}% of its limit)"
+        )
+
+
+@dataclass
+class TimedTrajectory:
+    """A joint trajectory as a function of time, with how it was obtained."""
+
+    method: str
+    duration: float
+    evaluate: Evaluator  # (times [M], order 0/1/2) -> [M, 6]
+    waypoint_times: np.ndarray  # [N] time each waypoint of the path is reached
+    demonstrated_duration: float
+    time_optimal_duration: float | None  # retime only
+    scale: float  # uniform time scaling applied (1 = none)
+    notes: list[str] = field(default_factory=list)
+    report: LimitReport | None = None
+
+
+def dense_times(duration: float, rate_hz: float) -> np.ndarray:
+    """Times 0..duration at ``rate_hz`` (end included)."""
+    n = max(int(np.ceil(duration * rate_hz)), 1)
+    return np.linspace(0.0, duration, n + 1)
+
+
+def limit_report(
+    evaluate: Evaluator, duration: float, config: RobotConfig, knots: np.ndarray | None = None
+) -> LimitReport:
+    """Peak joint speeds / accelerations sampled at ``limits.check_rate_hz`` (not grid points),
+    plus the spline ``knots`` (where a cubic spline's piecewise-linear acceleration peaks)."""
+    t = dense_times(duration, config.limits.check_rate_hz)
+    if knots is not None:
+        t = np.union1d(t, np.clip(knots, 0.0, duration))
+    qd = np.abs(evaluate(t, 1))
+    qdd = np.abs(evaluate(t, 2))
+    rv = qd / config.limits.velocity
+    ra = qdd / config.limits.acceleration
+    iv, ia = np.unravel_index(np.argmax(rv), rv.shape), np.unravel_index(np.argmax(ra), ra.shape)
+    return LimitReport(
+        peak_velocity=qd.max(axis=0),
+        peak_acceleration=qdd.max(axis=0),
+        velocity_ratio=float(rv[iv]),
+        acceleration_ratio=float(ra[ia]),
+        velocity_joint=int(iv[1]),
+        acceleration_joint=int(ia[1]),
+        velocity_time=float(t[iv[0]]),
+        acceleration_time=float(t[ia[0]]),
+    )
+
+
+def check_trajectory(
+    evaluate: Evaluator, duration: float, config: RobotConfig, knots: np.ndarray | None = None
+) -> LimitReport:
+    """Dense check of positions, velocities and accelerations; raises when a limit is broken."""
+    t = dense_times(duration, config.limits.check_rate_hz)
+    check_joint_limits(evaluate(t, 0), config, lambda i: f"t = {t[i]:.3f} s")
+    report = limit_report(evaluate, duration, config, knots)
+    if not report.fits:
+        k = report.scale_to_fit
+        raise LimitExceeded(
+            f"trajectory breaks the joint limits: {report.describe()}; the smallest uniform "
+            f"slow-down that fits is x{k:.3f} (duration {duration:.3f} s -> {k * duration:.3f} s)",
+            k,
+            report,
+        )
+    return report
+
+
+def _scaled(base: Evaluator, k: float, t_end: float) -> Evaluator:
+    """q(t) = base(t / k): derivatives of order n scale with k^-n; times clipped to the ends."""
+
+    def evaluate(t: np.ndarray, order: int = 0) -> np.ndarray:
+        s = np.clip(np.asarray(t, dtype=np.float64) / k, 0.0, t_end)
+        return base(s, order) / k**order
+
+    return evaluate
+
+
+def _moving_span(q: np.ndarray, tol: float = 1e-5) -> tuple[int, int]:
+    """First and last waypoint of the part of a joint path that moves (steps above ``tol`` rad)."""
+    moving = np.flatnonzero(np.abs(np.diff(q, axis=0)).max(axis=1) > tol)
+    if len(moving) == 0:
+        raise PlanningError("the plan does not move the robot (every waypoint is the same pose)")
+    return int(moving[0]), int(moving[-1]) + 1
+
+
+def retime(path: JointPath, config: RobotConfig) -> TimedTrajectory:
+    """TOPP-RA time-optimal parametrization, then uniform scaling to the demonstrated duration."""
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    ta.setup_logging("ERROR")
+    # The path parameter is the demonstration's own time (so the path derivative is the
+    # demonstrated joint velocity). Stationary waypoints at the start and end (the arm at rest)
+    # are trimmed: there q'(s) = 0 and TOPP-RA's problem is degenerate (uncontrollable).
+    first, last = _moving_span(path.q)
+    ss = path.times[first : last + 1] - path.times[first]
+    geo = ta.SplineInterpolator(ss, path.q[first : last + 1], bc_type="clamped")
+    grid = np.linspace(ss[0], ss[-1], 2 * len(ss) - 1)
+    vmax, amax = config.limits.velocity, config.limits.acceleration
+    demo = float(ss[-1])
+    margin = config.limits.margin
+    last_error: LimitExceeded | None = None
+    for _attempt in range(4):
+        cons = [
+            constraint.JointVelocityConstraint(np.column_stack([-margin * vmax, margin * vmax])),
+            constraint.JointAccelerationConstraint(
+                np.column_stack([-margin * amax, margin * amax]),
+                discretization_scheme=constraint.DiscretizationType.Interpolation,
+            ),
+        ]
+        inst = algo.TOPPRA(
+            cons, geo, gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeSpline"
+        )
+        traj = inst.compute_trajectory(0.0, 0.0)
+        if traj is None:
+            raise PlanningError(
+                "TOPP-RA found no feasible time parametrization of the path under the joint "
+                f"limits (return code {inst.problem_data.return_code})"
+            )
+        t_opt = float(traj.duration)
+
+        def base(t: np.ndarray, order: int = 0, _traj=traj, _t=t_opt) -> np.ndarray:
+            return np.asarray(_traj(np.clip(t, 0.0, _t), order)).reshape(len(t), 6)
+
+        # Time of each waypoint: t(s) integrated from the path velocity profile, as toppra does.
+        sd = np.asarray(inst.problem_data.sd_vec, dtype=np.float64)
+        avg = 0.5 * (sd[1:] + sd[:-1])
+        dt = np.where(avg > 1e-12, np.diff(grid) / np.maximum(avg, 1e-12), 0.0)
+        t_grid = np.concatenate([[0.0], np.cumsum(dt)])
+        t_grid *= t_opt / t_grid[-1] if t_grid[-1] > 0 else 1.0
+        wp_opt = np.interp(path.times - path.times[first], grid, t_grid)  # clipped at the ends
+
+        notes: list[str] = []
+        k = 1.0
+        if config.timing.match_duration and demo > t_opt:
+            k = demo / t_opt
+            notes.append(
+                f"time-optimal duration {t_opt:.3f} s stretched x{k:.3f} to the demonstrated "
+                f"{demo:.3f} s"
+            )
+        elif demo < t_opt:
+            notes.append(
+                f"the demonstration ({demo:.3f} s) is faster than the arm can follow its path "
+                f"within the limits: kept the time-optimal {t_opt:.3f} s (x{t_opt / demo:.3f} "
+                "slower than demonstrated)"
+            )
+        evaluate = _scaled(base, k, t_opt)
+        knots = k * np.asarray(traj.ss_waypoints, dtype=np.float64)
+        try:
+            report = check_trajectory(evaluate, k * t_opt, config, knots)
+        except LimitExceeded as exc:  # limits broken between TOPP-RA grid points: tighten
+            last_error = exc
+            margin *= 0.9
+            continue
+        if margin < config.limits.margin:
+            notes.append(f"TOPP-RA margin tightened to {margin:.3f} to hold the limits densely")
+        return TimedTrajectory(
+            method="retime",
+            duration=k * t_opt,
+            evaluate=evaluate,
+            waypoint_times=k * wp_opt,
+            demonstrated_duration=demo,
+            time_optimal_duration=t_opt,
+            scale=k,
+            notes=notes,
+            report=report,
+        )
+    assert last_error is not None
+    raise last_error
+
+
+def exact(
+    path: JointPath, config: RobotConfig, scale_to_fit: bool | None = None
+) -> TimedTrajectory:
+    """Every waypoint at its own time stamp; spline velocities/accelerations checked densely."""
+    if scale_to_fit is None:
+        scale_to_fit = config.timing.scale_to_fit
+    ts = path.times - path.times[0]
+    spline = CubicSpline(ts, path.q, axis=0, bc_type="clamped")
+    t_end = float(ts[-1])
+
+    def base(t: np.ndarray, order: int = 0) -> np.ndarray:
+        return spline(np.clip(t, 0.0, t_end), order)
+
+    report = limit_report(base, t_end, config, ts)
+    notes: list[str] = []
+    k = 1.0
+    if not report.fits:
+        # 0.1% on top: the velocity peak of a cubic may fall between the dense samples.
+        k_fit = report.scale_to_fit * 1.001
+        if not scale_to_fit:
+            raise LimitExceeded(
+                f"exact timing breaks the joint limits: {report.describe()}; the smallest "
+                f"uniform slow-down that fits is x{k_fit:.3f} (duration {t_end:.3f} s -> "
+                f"{k_fit * t_end:.3f} s): rerun with --scale-to-fit to apply it",
+                k_fit,
+                report,
+            )
+        k = k_fit
+        notes.append(
+            f"exact timing broke the limits ({report.describe()}); slowed down uniformly "
+            f"x{k:.3f} (waypoint i at {k:.3f} i/100 s)"
+        )
+    evaluate = _scaled(base, k, t_end)
+    report = check_trajectory(evaluate, k * t_end, config, k * ts)
+    return TimedTrajectory(
+        method="exact",
+        duration=k * t_end,
+        evaluate=evaluate,
+        waypoint_times=k * ts,
+        demonstrated_duration=t_end,
+        time_optimal_duration=None,
+        scale=k,
+        notes=notes,
+        report=report,
+    )
