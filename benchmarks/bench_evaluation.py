@@ -7,10 +7,10 @@ Measures on this machine, on a simulated 50-demo compact session (the paper spec
 2. the same with two processes training side by side, 1 thread each (what the local pool does);
 3. evaluation (batched rollout of both splits) per run and the fixed cost of one run;
 
-then extrapolates the wall time of the 84-run regimen for three schedules, using longest-first
+then extrapolates the wall time of the 84-run regimen for these schedules, using longest-first
 (LPT) scheduling of the measured run costs on the workers:
 
-  A  one worker, 2 threads          B  two workers, 1 thread each (the default)
+  A  one worker (1 or 2 threads)    B  two workers, 1 thread each (the default)
   C  B + epoch-prefix sharing (the 20/50/100 and 300/600/1200 epoch runs of one setting are
      prefixes of the longest: training it once with snapshots would skip the shorter ones)
 
@@ -149,36 +149,35 @@ def main() -> None:
             ref = {k: v * (w / wm) ** 2 for k, v in table[(m, wm)].items()}
         return (epochs_override or s["epochs"]) * ref[key] * scale[run.dataset] + fixed[m]
 
-    a = lpt([cost(r, "t2") for r in runs], 1)
-    b = lpt([cost(r, "par") for r in runs], 2)
-    # C: per (dataset, model, settings except epochs) train only the longest, with snapshots
-    longest: dict[str, object] = {}
+    # C: per (dataset, settings except epochs) only the longest run is trained, with snapshots
+    groups: dict[str, list] = {}
     for r in runs:
-        key = json.dumps({k: v for k, v in r.settings.items() if k != "epochs"}, sort_keys=True)
-        key += r.dataset
-        if key not in longest or r.settings["epochs"] > longest[key].settings["epochs"]:
-            longest[key] = r
-    n_snap = {
-        k: sum(
-            1
-            for r in runs
-            if json.dumps({q: v for q, v in r.settings.items() if q != "epochs"}, sort_keys=True)
-            + r.dataset
-            == k
+        key = r.dataset + json.dumps(
+            {k: v for k, v in r.settings.items() if k != "epochs"}, sort_keys=True
         )
-        for k in longest
-    }
-    c = lpt(
-        [cost(r, "par") + (n_snap[k] - 1) * fixed[r.settings["model"]] for k, r in longest.items()],
-        2,
-    )
-    gru = sum(cost(r, "par") for r in runs if r.settings["model"] == "gru")
-    mlp = sum(cost(r, "par") for r in runs if r.settings["model"] == "mlp")
+        groups.setdefault(key, []).append(r)
+
+    def shared(key: str) -> list[float]:
+        out = []
+        for rs in groups.values():
+            top = max(rs, key=lambda r: r.settings["epochs"])
+            out.append(cost(top, key) + (len(rs) - 1) * fixed[top.settings["model"]])
+        return out
+
+    gru = sum(cost(r, "t1") for r in runs if r.settings["model"] == "gru")
+    mlp = sum(cost(r, "t1") for r in runs if r.settings["model"] == "mlp")
     print(f"\npaper regimen, {len(runs)} runs ({sum(r.settings['epochs'] for r in runs)} epochs):")
     print(f"  compute share: GRU {gru / (gru + mlp):.0%}, MLP {mlp / (gru + mlp):.0%}")
-    print(f"  A  1 worker x 2 threads     {a / 3600:6.2f} h")
-    print(f"  B  2 workers x 1 thread     {b / 3600:6.2f} h   ({a / b:.2f}x faster than A)")
-    print(f"  C  B + epoch-prefix sharing {c / 3600:6.2f} h   ({a / c:.2f}x faster than A)")
+    rows = [
+        ("A1 1 worker x 1 thread", lpt([cost(r, "t1") for r in runs], 1)),
+        ("A2 1 worker x 2 threads (measured)", lpt([cost(r, "t2") for r in runs], 1)),
+        ("B  2 workers x 1 thread (measured pairs)", lpt([cost(r, "par") for r in runs], 2)),
+        ("B' 2 workers x 1 thread (2 free cores)", lpt([cost(r, "t1") for r in runs], 2)),
+        ("C  B' + epoch-prefix sharing", lpt(shared("t1"), 2)),
+    ]
+    base = rows[0][1]
+    for name, secs in rows:
+        print(f"  {name:<42} {secs / 3600:6.2f} h  ({base / secs:5.2f}x A1)")
 
 
 if __name__ == "__main__":

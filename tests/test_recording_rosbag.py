@@ -4,6 +4,7 @@ rosbags' own deserializer, the real Vicon/T265 bag, and the errors a user can me
 from __future__ import annotations
 
 import shutil
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from mimic.errors import RecordingError
 from mimic.recording.model import BodyTrack
 from mimic.recording.rosbag import SUPPORTED_TYPES, bag_topics, read_bag
 from mimic.recording.rosbag_layout import decode_poses, encode_poses
+from mimic.recording.rosbag_raw import Ros2Storage
 from mimic.recording.rosbag_write import seconds_to_stamp, write_bag
 
 REAL_BAG = "ros1_vicon_transformstamped_t265_odometry_1s.bag"
@@ -98,8 +100,10 @@ def test_round_trip_exact(tmp_path: Path, fmt: str, name: str, msgtype: str) -> 
     for tr, ns in zip(tracks, stamps, strict=True):
         got = rec[tr.topic]
         assert got.msgtype == msgtype and got.format == expected_fmt and got.source == str(path)
-        # rosbags sees the exact nanosecond stamps we meant to write ...
-        np.testing.assert_array_equal(ref[tr.topic]["ns"], ns)
+        # rosbags sees each float stamp rounded to the nearest nanosecond (exact arithmetic) ...
+        exact = [round(Fraction(float(t)) * 10**9) for t in tr.times]
+        np.testing.assert_array_equal(ref[tr.topic]["ns"], exact)
+        assert np.abs(ref[tr.topic]["ns"] - ns).max() < 250  # float64 resolution at 1.7e9 s
         assert set(ref[tr.topic]["frame"]) == {"world"}
         # ... and we read back exactly the same floats and poses.
         np.testing.assert_array_equal(got.times, tr.times)
@@ -143,7 +147,9 @@ def test_record_times_and_stamp_order(tmp_path: Path, fmt: str, name: str) -> No
     stamps = 1.7e9 + np.arange(n) / 100.0
     stamps[[10, 11]] = stamps[[11, 10]]  # a burst delivered out of stamp order
     record = 1.7e9 + 0.02 + np.arange(n) / 100.0
-    tr = BodyTrack("/b", stamps, np.arange(3 * n, dtype=float).reshape(n, 3), np.tile([0, 0, 0, 1.0], (n, 1)))
+    tr = BodyTrack(
+        "/b", stamps, np.arange(3 * n, dtype=float).reshape(n, 3), np.tile([0, 0, 0, 1.0], (n, 1))
+    )
     path = tmp_path / name
     write_bag(path, [tr], fmt=fmt, record_times={"/b": record})
     ref = rosbags_reference(path)["/b"]
@@ -219,7 +225,9 @@ def test_bulk_decoder_equals_rosbags_on_mixed_string_lengths(msgtype: str, cdr: 
         sec, nsec = int(rng.integers(0, 2**31 - 1)), int(rng.integers(0, 10**9))
         pose = rng.normal(size=7)
         frame, child = "f" * (i % 9), "c" * ((i * 5) % 11)
-        blobs.append(bytes(ser(_standard_message(store, msgtype, sec, nsec, pose, frame, child), msgtype)))
+        blobs.append(
+            bytes(ser(_standard_message(store, msgtype, sec, nsec, pose, frame, child), msgtype))
+        )
         truth.append((sec, nsec, pose))
     lengths = np.array([len(b) for b in blobs])
     starts = np.concatenate([[3], 3 + np.cumsum(lengths)[:-1]])  # odd offset: unaligned
@@ -247,7 +255,9 @@ def test_bulk_encoder_equals_rosbags_serializer(msgtype: str, cdr: bool) -> None
     poses = rng.normal(size=(6, 7))
     rows = encode_poses(msgtype, cdr, sec, nsec, poses, "map", "TrashPickup", seq_start=7)
     for i in range(6):
-        msg = _standard_message(store, msgtype, int(sec[i]), int(nsec[i]), poses[i], "map", "TrashPickup")
+        msg = _standard_message(
+            store, msgtype, int(sec[i]), int(nsec[i]), poses[i], "map", "TrashPickup"
+        )
         if not cdr:
             msg.header.seq = 7 + i
         if msgtype.endswith(("Odometry", "PoseWithCovarianceStamped")):
@@ -275,6 +285,9 @@ def test_fallback_decodes_what_the_bulk_decoder_refuses(tmp_path: Path) -> None:
             data = store.serialize_cdr(msg, mt, little_endian=i % 4 != 0)
             writer.write(conn, (1_700_000_000 + i) * 10**9, bytes(data))
             truth.append(pose)
+    raw = Ros2Storage(path).collect({"/p"})["/p"]
+    dec = decode_poses(raw.buf, raw.starts, raw.lengths, mt, cdr=True)
+    np.testing.assert_array_equal(np.flatnonzero(~dec.ok), [0, 4, 8, 12, 16])  # big-endian ones
     rec = read_bag(path)["/p"]
     np.testing.assert_array_equal(np.hstack([rec.positions, rec.orientations]), truth)
     np.testing.assert_array_equal(rec.times, 1_700_000_000 + np.arange(20) + 500e-9)
@@ -316,7 +329,9 @@ def test_real_bag_equals_rosbags(real_dir: Path, engine: str) -> None:
 def test_real_bag_topic_selection_and_errors(real_dir: Path) -> None:
     path = real_dir / REAL_BAG
     assert read_bag(path, [VICON]).names() == [VICON]
-    with pytest.raises(RecordingError, match=r"sensor_msgs/msg/Imu.*supported: nav_msgs/msg/Odometry"):
+    with pytest.raises(
+        RecordingError, match=r"sensor_msgs/msg/Imu.*supported: nav_msgs/msg/Odometry"
+    ):
         read_bag(path, ["/camera/gyro/sample"])
     with pytest.raises(RecordingError) as err:
         read_bag(path, ["/vicon/other"])
@@ -345,7 +360,9 @@ def test_missing_and_not_a_bag(tmp_path: Path) -> None:
         read_bag(tmp_path / "junk.bag")
 
 
-@pytest.mark.parametrize(("fmt", "name"), [("ros1", "t.bag"), ("ros2", "t.db3"), ("ros2-mcap", "t.mcap")])
+@pytest.mark.parametrize(
+    ("fmt", "name"), [("ros1", "t.bag"), ("ros2", "t.db3"), ("ros2-mcap", "t.mcap")]
+)
 def test_truncated_bag(tmp_path: Path, fmt: str, name: str) -> None:
     tracks, _ = stamped_tracks(n=(300,))
     path = tmp_path / name
@@ -359,7 +376,9 @@ def test_truncated_bag(tmp_path: Path, fmt: str, name: str) -> None:
         bag_topics(cut)
 
 
-@pytest.mark.parametrize(("fmt", "name"), [("ros1", "e.bag"), ("ros2", "e_db3"), ("ros2-mcap", "e.mcap")])
+@pytest.mark.parametrize(
+    ("fmt", "name"), [("ros1", "e.bag"), ("ros2", "e_db3"), ("ros2-mcap", "e.mcap")]
+)
 def test_empty_bag(tmp_path: Path, fmt: str, name: str) -> None:
     empty = BodyTrack("/mocap_node/Bottle/Odom", [], np.zeros((0, 3)), np.zeros((0, 4)))
     path = tmp_path / name
@@ -373,3 +392,64 @@ def test_empty_bag(tmp_path: Path, fmt: str, name: str) -> None:
     write_bag(path, [], fmt=fmt)  # no topics at all
     with pytest.raises(RecordingError, match="bag has no messages"):
         read_bag(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# bags written by other tools' options: compression, several connections per topic
+
+
+def _rows(cdr: bool, n: int, seed: int, frame: str = "world") -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    sec = 1_700_000_000 + np.arange(n) // 100
+    nsec = (np.arange(n) % 100) * 10_000_000 + seed
+    return encode_poses(
+        "nav_msgs/msg/Odometry", cdr, sec, nsec, rng.normal(size=(n, 7)), frame, "b"
+    )
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4", "bz2"])
+def test_ros1_compressed_chunks_and_two_connections_per_topic(
+    tmp_path: Path, compression: str
+) -> None:
+    from rosbags.rosbag1 import Writer
+
+    path = tmp_path / f"{compression}.bag"
+    mt = "nav_msgs/msg/Odometry"
+    writer = Writer(path)
+    if compression != "none":
+        writer.set_compression(getattr(Writer.CompressionFormat, compression.upper()))
+    a, b, c = _rows(False, 900, 1, "w"), _rows(False, 900, 2, "world_frame"), _rows(False, 300, 3)
+    with writer:
+        c1 = writer.add_connection("/odom", mt, typestore=STORES[False], callerid="/node_a")
+        c2 = writer.add_connection("/odom", mt, typestore=STORES[False], callerid="/node_b")
+        c3 = writer.add_connection("/other", mt, typestore=STORES[False])
+        for i in range(900):
+            t = 1_700_000_000 * 10**9 + i * 10_000_000
+            writer.write(c1, t, a[i].tobytes())
+            writer.write(c2, t + 1, b[i].tobytes())
+            if i % 3 == 0:
+                writer.write(c3, t + 2, c[i // 3].tobytes())
+    rec = read_bag(path, engine="fast")
+    assert len(rec["/odom"]) == 1800 and len(rec["/other"]) == 300
+    assert_same_as_rosbags(rec, rosbags_reference(path))
+
+
+@pytest.mark.parametrize(
+    ("storage", "mode"), [("mcap", "STORAGE"), ("sqlite3", "MESSAGE"), ("sqlite3", "FILE")]
+)
+def test_ros2_compressed(tmp_path: Path, storage: str, mode: str) -> None:
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+
+    path = tmp_path / f"{storage}_{mode}"
+    writer = Writer(path, version=9, storage_plugin=getattr(StoragePlugin, storage.upper()))
+    writer.set_compression(getattr(CompressionMode, mode), CompressionFormat.ZSTD)
+    rows = _rows(True, 600, 4)
+    with writer:
+        conn = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=STORES[True])
+        for i in range(600):
+            writer.write(conn, 1_700_000_000 * 10**9 + i * 10_000_000, rows[i].tobytes())
+    rec = read_bag(path)  # zstd chunks in the fast path; compressed sqlite via rosbags
+    assert len(rec["/odom"]) == 600
+    assert_same_as_rosbags(rec, rosbags_reference(path))
+    if storage == "mcap":
+        read_bag(path, engine="fast")

@@ -180,8 +180,10 @@ def test_weld_holds_the_bottle_until_the_trigger_fires():
     # released at the first step the simulated joint state is within tolerance on every joint
     assert result.release_time == pytest.approx(h["t"][first], abs=1e-9)
     assert h["held"][: first + 1].all() and not h["held"][first + 1 :].any()
-    # the trigger fires a little before the planned waypoint (tolerance reached early)
-    assert 0.0 < result.planned_release_time - result.release_time < 0.05
+    # the trigger fires before the arm reaches the release waypoint (tolerance reached early),
+    # when the plan predicted it (to the 1 ms control step: tracking errors are tiny)
+    assert 0.0 < traj["release"]["waypoint_time"] - result.release_time < 0.05
+    assert result.release_time == pytest.approx(result.planned_release_time, abs=1.5e-3)
     # while held, the bottle sits in the gripper (a soft weld: measured ~0.03 mm here)
     gap = np.linalg.norm(h["bottle"] - h["tcp"], axis=1)
     assert gap[: first + 1].max() < 5e-4
@@ -291,3 +293,36 @@ def test_landing_on_the_floor_and_without_target():
     free = simulate_throw(traj)
     assert free.outcome == "plane" and free.landing_point[2] == 0.0
     assert free.miss_distance is None and free.target is None
+
+
+@pytest.mark.parametrize("method", ["retime", "exact"])
+def test_plan_csv_to_traj_json_to_simulated_landing(tmp_path: Path, method: str):
+    """`mimic plan` -> TRAJ.json -> `mimic sim-throw`: the simulated throw does what it says."""
+    from mimic.plan import write_plan_csv
+    from mimic.robot import reference_throw
+
+    plan_csv, traj_json, out = tmp_path / "plan.csv", tmp_path / "TRAJ.json", tmp_path / "r.json"
+    write_plan_csv(reference_throw(), plan_csv)
+    args = ["plan", str(plan_csv), "--method", method, "--out", str(traj_json)]
+    res = CliRunner().invoke(app, args + (["--scale-to-fit"] if method == "exact" else []))
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(app, ["sim-throw", str(traj_json), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    traj, result = json.loads(traj_json.read_text()), json.loads(out.read_text())
+    planned = traj["release"]
+    assert result["released"] and result["outcome"] == "plane"
+    assert result["torque_saturated_steps"] == 0
+    assert max(result["tracking_max"]) < 5e-3 and result["tcp_tracking_max"] < 3e-3
+    # the gripper opens when the plan predicted, with the predicted tool velocity
+    assert result["release_time"] == pytest.approx(planned["time"], abs=2e-3)
+    v_sim, v_plan = (
+        np.asarray(result["release_tool_velocity"]),
+        np.asarray(planned["tool_velocity"]),
+    )
+    assert np.linalg.norm(v_sim - v_plan) < 0.02 * np.linalg.norm(v_plan) + 0.01
+    # and the bottle lands where the drag model flown from the planned release state predicts
+    ref, _ = drag_landing(
+        np.asarray(planned["tool_position"]), v_plan, traj["target"][2], BottleSpec().drag_k
+    )
+    assert np.linalg.norm(np.asarray(result["landing_point"]) - ref) < 0.02
+    assert result["target"] == traj["target"] and result["miss_distance"] is not None

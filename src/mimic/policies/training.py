@@ -14,7 +14,8 @@ demonstration (padding masked out), so long and short demonstrations weigh per s
 
 Feed-forward models train on shuffled transitions; recurrent models on whole demonstrations,
 shuffled each epoch, each batch padded to its longest member. Same seed -> same weights on CPU
-(seeded init, seeded shuffling generator, deterministic algorithms).
+(seeded init, seeded shuffling generator; CPU kernels are deterministic for a fixed thread
+count).
 """
 
 from __future__ import annotations
@@ -154,17 +155,16 @@ def train(
     val_data = build(val_seqs, norm).to(device) if val_seqs else None
 
     prev_threads = torch.get_num_threads()
-    prev_det = torch.are_deterministic_algorithms_enabled()
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    if device.type == "cpu":
-        torch.use_deterministic_algorithms(True)
     try:
+        # CPU kernels are deterministic for a fixed thread count; the seeded init and shuffling
+        # generator make the run reproducible. (torch.use_deterministic_algorithms is not used:
+        # on CPU it changes nothing we need but makes GRU training 2-4x slower.)
         torch.manual_seed(cfg.seed)
         net = arch.build(norm.n_inputs, cfg.hidden).to(device)
         history, seconds = _fit(net, train_data, val_data, cfg, device, progress)
     finally:
-        torch.use_deterministic_algorithms(prev_det)
         torch.set_num_threads(prev_threads)
 
     final_train = history[-1]["train_loss"]

@@ -48,7 +48,7 @@ T = TypeVar("T")
 
 
 def bag_format(path: str | Path) -> str:
-    """``"ros1"``, ``"ros2-sqlite3"`` or ``"ros2-mcap"`` for a bag path; RecordingError otherwise."""
+    """``"ros1"``, ``"ros2-sqlite3"`` or ``"ros2-mcap"`` for a bag path, else RecordingError."""
     p = Path(path)
     if not p.exists():
         raise RecordingError(p, "no such file or folder")
@@ -115,7 +115,7 @@ def read_bag(
     topic whose type is supported and skips the others (e.g. ``sensor_msgs/Imu``).
     ``engine``: ``"auto"`` (bulk decoder, falling back to rosbags for anything unusual),
     ``"fast"`` (bulk decoder only: a file it cannot take is an error) or ``"rosbags"``
-    (AnyReader and rosbags' per-message deserializer; the reference, about 20-100x slower).
+    (AnyReader and rosbags' per-message deserializer: the reference, 7-50x slower).
 
     Raises RecordingError naming the file and the reason: missing file, not a bag, corrupt or
     truncated bag, topic not there (the message lists the topics that are), unsupported

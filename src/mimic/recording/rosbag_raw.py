@@ -1,4 +1,4 @@
-"""Collect the raw bytes of a bag's messages in bulk, topic by topic, without a Python step per message.
+"""Collect the raw bytes of a bag's messages in bulk, per topic, with no Python step per message.
 
 Three sources give the same result, a :class:`RawMessages` (one byte buffer plus per-message
 start offsets and lengths) per topic:
@@ -51,7 +51,7 @@ class TopicEntry:
 
 @dataclass
 class RawMessages:
-    """Raw serialized messages of one topic: message i is ``buf[starts[i] : starts[i] + lengths[i]]``."""
+    """Serialized messages of one topic; message i is ``buf[starts[i]:][: lengths[i]]``."""
 
     buf: np.ndarray
     starts: np.ndarray
@@ -167,7 +167,7 @@ class Ros1Index:
         self.mm, self.data = _map_file(path)
         try:
             self._read_index()
-        except (OddBag, struct.error, ValueError, IndexError) as err:
+        except (OddBag, struct.error, ValueError, IndexError, KeyError) as err:
             self.close()
             raise OddBag(str(err)) from None
 
@@ -441,7 +441,9 @@ class Ros2Storage:
         for path, kind in self.files:
             try:
                 if kind == "sqlite3":
-                    ids = {tid: e.topic for tid, e in _sqlite_topics(path).items() if e.topic in topics}
+                    ids = {
+                        tid: e.topic for tid, e in _sqlite_topics(path).items() if e.topic in topics
+                    }
                     if ids:
                         _collect_sqlite(path, ids, pieces)
                 else:

@@ -73,9 +73,7 @@ def write_bag(
         raise RecordingError(p, f"unknown bag format {fmt!r} (use one of {', '.join(BAG_FORMATS)})")
     mtype = normalize_msgtype(msgtype)
     if mtype not in POSE_LAYOUTS:
-        raise RecordingError(
-            p, f"cannot write {msgtype} (supported: {', '.join(SUPPORTED_TYPES)})"
-        )
+        raise RecordingError(p, f"cannot write {msgtype} (supported: {', '.join(SUPPORTED_TYPES)})")
     cdr = fmt != "ros1"
     batches = _encode_tracks(p, tracks, mtype, cdr, frame_id, record_times or {})
     if fmt == "ros1":

@@ -118,11 +118,11 @@ class LimitsConfig(StrictModel):
 class WorkspaceConfig(StrictModel):
     """Where the TCP may go (base frame, m) and how close to a singularity the arm may come."""
 
-    min_xyz: Vec3 = (-0.95, -0.95, 0.05)
-    max_xyz: Vec3 = (0.95, 0.95, 1.2)
+    min_xyz: Vec3 = (-1.1, -1.1, 0.05)
+    max_xyz: Vec3 = (1.1, 1.1, 1.3)
     #: Largest distance of the wrist centre from the shoulder (m); the arm's geometric reach is
     #: |a2| + |a3| = 0.817 m, kept off the stretched (elbow-singular) limit.
-    max_reach: float = Field(0.80, gt=0)
+    max_reach: float = Field(0.81, gt=0)
     #: Singularities (factors of det J, see mimic.robot.ur5e): refuse a waypoint where
     #: |sin q5| (wrist), |sin q3| (elbow) or the shoulder distance (m) falls below these.
     wrist_min: float = Field(0.05, ge=0)

@@ -43,54 +43,75 @@ def _unwrap_near(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return q + _TWO_PI * np.round((ref - q) / _TWO_PI)
 
 
-def check_workspace(placed: PlacedPlan, config: RobotConfig) -> None:
-    """Refuse a plan whose TCP leaves the box or whose wrist centre is out of reach."""
+def workspace_problems(placed: PlacedPlan, config: RobotConfig) -> list[tuple[int, str]]:
+    """(first waypoint, reason) of the TCP leaving the box and of the wrist centre out of reach."""
     ws = config.workspace
+    out: list[tuple[int, str]] = []
     p = placed.poses[:, :3, 3]
     lo, hi = np.asarray(ws.min_xyz), np.asarray(ws.max_xyz)
-    out = (p < lo) | (p > hi)
-    if out.any():
-        i = int(np.flatnonzero(out.any(axis=1))[0])
-        axis = int(np.flatnonzero(out[i])[0])
-        name = "xyz"[axis]
+    box = (p < lo) | (p > hi)
+    if box.any():
+        i = int(np.flatnonzero(box.any(axis=1))[0])
+        axis = int(np.flatnonzero(box[i])[0])
         side = "below" if p[i, axis] < lo[axis] else "above"
         bound = lo[axis] if side == "below" else hi[axis]
-        raise PlanningError(
-            f"{_where(placed, i)}: leaves the workspace: tool {name} = {p[i, axis]:.3f} m is "
-            f"{side} the limit {bound:.3f} m (tool at {np.round(p[i], 3).tolist()})"
+        out.append(
+            (
+                i,
+                f"leaves the workspace: tool {'xyz'[axis]} = {p[i, axis]:.3f} m is {side} the "
+                f"limit {bound:.3f} m (tool at {np.round(p[i], 3).tolist()})",
+            )
         )
     flange = placed.poses @ np.linalg.inv(config.tool.matrix())
     wrist = flange[:, :3, 3] - ur5e.DH_D[5] * flange[:, :3, 2]
-    shoulder = np.array([0.0, 0.0, ur5e.DH_D[0]])
-    reach = np.linalg.norm(wrist - shoulder, axis=1)
+    reach = np.linalg.norm(wrist - np.array([0.0, 0.0, ur5e.DH_D[0]]), axis=1)
     far = reach > ws.max_reach
     if far.any():
         i = int(np.flatnonzero(far)[0])
-        raise PlanningError(
-            f"{_where(placed, i)}: out of reach: wrist centre {reach[i]:.3f} m from the shoulder "
-            f"(limit {ws.max_reach:.3f} m; tool at {np.round(placed.poses[i, :3, 3], 3).tolist()})"
+        out.append(
+            (
+                i,
+                f"out of reach: wrist centre {reach[i]:.3f} m from the shoulder (limit "
+                f"{ws.max_reach:.3f} m; tool at {np.round(p[i], 3).tolist()})",
+            )
         )
+    return out
 
 
 def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
-    """IK of every waypoint on the start branch, continuous, checked (see module docstring)."""
-    check_workspace(placed, config)
+    """IK of every waypoint on the start branch, continuous, checked (see module docstring).
+
+    Every check runs over the whole path; the refusal names the EARLIEST offending waypoint.
+    """
     ws = config.workspace
+    problems = workspace_problems(placed, config)
+
+    def refuse(extra: list[tuple[int, str]] = ()) -> None:
+        found = sorted(problems + list(extra), key=lambda p: p[0])
+        if found:
+            i, reason = found[0]
+            raise PlanningError(f"{_where(placed, i)}: {reason}")
+
     flange = placed.poses @ np.linalg.inv(config.tool.matrix())
     sols, valid = ur5e.ik_all(flange)  # [N, 8, 6], [N, 8]
     start = config.start_joints()
     if not valid[0].any():
-        raise PlanningError(f"{_where(placed, 0)}: no IK solution for the start pose")
+        refuse([(0, "no IK solution for the start pose")])
     d0 = np.abs(ur5e.wrap(sols[0] - start)).max(axis=1)
     d0[~valid[0]] = np.inf
     branch = int(np.argmin(d0))
-    if not valid[:, branch].all():
-        i = int(np.flatnonzero(~valid[:, branch])[0])
+    ok = valid[:, branch]
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
         other = " (other branches exist: the path would have to jump)" if valid[i].any() else ""
-        raise PlanningError(f"{_where(placed, i)}: no IK solution on the start branch{other}")
+        problems.append((i, f"no IK solution on the start branch{other}"))
+        ok[i:] = False  # nothing after the first gap is usable
     q = sols[:, branch].copy()
+    n_ok = int(np.argmin(ok)) if not ok.all() else len(q)
+    q = q[:n_ok]
 
     meas = ur5e.singularity_measures(q)
+    labels = {"wrist": "|sin q5|", "elbow": "|sin q3|", "shoulder": "shoulder distance"}
     for name, thr in (
         ("wrist", ws.wrist_min),
         ("elbow", ws.elbow_min),
@@ -99,25 +120,33 @@ def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
         bad = meas[name] < thr
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            what = {"wrist": "|sin q5|", "elbow": "|sin q3|", "shoulder": "shoulder distance"}[name]
-            raise PlanningError(
-                f"{_where(placed, i)}: passes a {name} singularity ({what} = "
-                f"{meas[name][i]:.3f} < {thr:.3f})"
+            problems.append(
+                (
+                    i,
+                    f"passes a {name} singularity ({labels[name]} = {meas[name][i]:.3f} < "
+                    f"{thr:.3f})",
+                )
             )
 
     # Continuity: unwrap every waypoint near the previous one, the first near the start joints.
     q[0] = _unwrap_near(q[0], start)
     steps = ur5e.wrap(np.diff(q, axis=0))
     q[1:] = q[0] + np.cumsum(steps, axis=0)
-    jump = np.abs(steps).max(axis=1)
+    jump = np.abs(steps).max(axis=1) if len(steps) else np.zeros(0)
     if (jump > ws.max_joint_step).any():
         i = int(np.flatnonzero(jump > ws.max_joint_step)[0]) + 1
         j = int(np.argmax(np.abs(steps[i - 1])))
-        raise PlanningError(
-            f"{_where(placed, i)}: joint {ur5e.JOINT_NAMES[j]} jumps {np.degrees(jump[i - 1]):.1f} "
-            f"deg from the previous waypoint (limit {np.degrees(ws.max_joint_step):.1f} deg)"
+        problems.append(
+            (
+                i,
+                f"joint {ur5e.JOINT_NAMES[j]} jumps {np.degrees(jump[i - 1]):.1f} deg from the "
+                f"previous waypoint (limit {np.degrees(ws.max_joint_step):.1f} deg)",
+            )
         )
-    check_joint_limits(q, config, lambda i: _where(placed, i))
+    lim = joint_limit_problem(q, config)
+    if lim is not None:
+        problems.append(lim)
+    refuse()
     return JointPath(
         times=placed.times.copy(),
         q=q,
@@ -126,16 +155,25 @@ def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
     )
 
 
-def check_joint_limits(q: np.ndarray, config: RobotConfig, where=None) -> None:
-    """Refuse joint positions outside the configured limits; names sample and joint."""
+def joint_limit_problem(q: np.ndarray, config: RobotConfig) -> tuple[int, str] | None:
+    """(first sample, reason) of a joint outside the configured position limits, or None."""
     lo, hi = config.limits.lower, config.limits.upper
     bad = (q < lo - 1e-12) | (q > hi + 1e-12)
-    if bad.any():
-        i = int(np.flatnonzero(bad.any(axis=1))[0])
-        j = int(np.flatnonzero(bad[i])[0])
-        bound = lo[j] if q[i, j] < lo[j] else hi[j]
-        label = where(i) if where else f"sample {i}"
-        raise PlanningError(
-            f"{label}: breaks a joint limit: {ur5e.JOINT_NAMES[j]} at "
-            f"{np.degrees(q[i, j]):.1f} deg beyond {np.degrees(bound):.1f} deg"
-        )
+    if not bad.any():
+        return None
+    i = int(np.flatnonzero(bad.any(axis=1))[0])
+    j = int(np.flatnonzero(bad[i])[0])
+    bound = lo[j] if q[i, j] < lo[j] else hi[j]
+    return (
+        i,
+        f"breaks a joint limit: {ur5e.JOINT_NAMES[j]} at {np.degrees(q[i, j]):.1f} deg beyond "
+        f"{np.degrees(bound):.1f} deg",
+    )
+
+
+def check_joint_limits(q: np.ndarray, config: RobotConfig, where=None) -> None:
+    """Refuse joint positions outside the configured limits; names sample and joint."""
+    found = joint_limit_problem(q, config)
+    if found is not None:
+        i, reason = found
+        raise PlanningError(f"{where(i) if where else f'sample {i}'}: {reason}")

@@ -152,7 +152,10 @@ def simulate_throw(
     if video is not None:
         from mimic.sim.video import VideoRecorder
 
-        recorder = VideoRecorder(video, scene, fps=video_fps, size=video_size, target=tgt)
+        path = ur5e.fk(tr.positions, tr.tool)[:, :3, 3]
+        recorder = VideoRecorder(
+            video, scene, fps=video_fps, size=video_size, target=tgt, points=path
+        )
     try:
         return _run(scene, tr, tgt, control, max_flight, recorder, record)
     except BaseException:

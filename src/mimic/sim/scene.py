@@ -224,6 +224,8 @@ def build_mjcf(spec: SceneSpec) -> str:
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1=".25 .3 .35" rgb2=".35 .4 .45"
              width="300" height="300"/>
+    <texture type="skybox" builtin="gradient" rgb1="0.55 0.7 0.85" rgb2="0.1 0.12 0.15"
+             width="256" height="256"/>
     <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
   </asset>
   <worldbody>
@@ -240,7 +242,7 @@ def build_mjcf(spec: SceneSpec) -> str:
       <freejoint name="bottle"/>
       <inertial pos="0 0 0" mass="{bottle.mass}" diaginertia="{_vec(bottle.inertia())}"/>
       <geom name="bottle" type="cylinder" size="{bottle.radius} {bottle.length / 2}"
-            zaxis="1 0 0" contype="1" conaffinity="1" rgba="0.7 0.9 1 0.8" mass="0"/>
+            zaxis="1 0 0" contype="1" conaffinity="1" rgba="0.35 0.8 1 1" mass="0"/>
     </body>
   </worldbody>
   <equality>

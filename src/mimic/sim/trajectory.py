@@ -182,8 +182,9 @@ def trajectory_dict(
 ) -> dict[str, Any]:
     """A TRAJ.json dict in the contract layout from a sampled joint trajectory.
 
-    The release trigger is the joint state at ``release_index``, with the tool position and
-    velocity there from ``ur5e.fk`` / ``ur5e.jacobian`` (used by tests and by hand-made throws).
+    The release trigger is the joint state at ``release_index``; ``time`` is when every joint is
+    first within ``tolerance`` of it, with the tool position and velocity there (``ur5e.fk`` /
+    ``ur5e.jacobian``), as ``mimic plan`` writes it (used by tests and hand-made throws).
     """
     times = np.asarray(times, dtype=np.float64)
     positions = np.asarray(positions, dtype=np.float64)
@@ -203,16 +204,22 @@ def trajectory_dict(
     release = None
     tool_m = np.eye(4) if tool is None else np.asarray(tool, dtype=np.float64)
     if release_index is not None:
-        q = positions[release_index]
-        pose = ur5e.fk(q, tool_m)
-        tool_vel = ur5e.jacobian(q, tool_m)[:3] @ velocities[release_index]
+        q_rel = positions[release_index]
+        # trigger time as `mimic plan` defines it: the first instant (1 kHz grid on the Hermite
+        # interpolant) at which every joint is within tolerance of the release waypoint
+        spline = CubicHermiteSpline(times, positions, velocities, axis=0)
+        grid = np.linspace(0.0, times[-1], int(np.ceil(times[-1] * 1000)) + 1)
+        inside = np.all(np.abs(spline(grid) - q_rel) <= tolerance, axis=1)
+        t_trig = float(grid[np.argmax(inside)]) if inside.any() else float(times[release_index])
+        q, qd = spline(t_trig), spline(t_trig, 1)
         release = {
-            "positions": q.tolist(),
+            "positions": q_rel.tolist(),
             "tolerance": tolerance,
-            "time": float(times[release_index]),
+            "time": t_trig,
             "waypoint": int(release_index),
-            "tool_position": pose[:3, 3].tolist(),
-            "tool_velocity": tool_vel.tolist(),
+            "waypoint_time": float(times[release_index]),
+            "tool_position": ur5e.fk(q, tool_m)[:3, 3].tolist(),
+            "tool_velocity": (ur5e.jacobian(q, tool_m)[:3] @ qd).tolist(),
         }
     rpy = Rotation.from_matrix(tool_m[:3, :3]).as_euler("xyz", degrees=True)
     return {

@@ -32,7 +32,10 @@ def _writer_module() -> Any:
 
 
 class VideoRecorder:
-    """Renders frames at ``fps`` of simulated time and streams them into an mp4."""
+    """Renders frames at ``fps`` of simulated time and streams them into an mp4.
+
+    ``points`` (e.g. the tool path) and ``target`` are framed by the camera.
+    """
 
     def __init__(
         self,
@@ -41,6 +44,7 @@ class VideoRecorder:
         fps: int = 30,
         size: tuple[int, int] = (640, 480),
         target: np.ndarray | None = None,
+        points: np.ndarray | None = None,
     ) -> None:
         self.path = Path(path)
         if self.path.suffix.lower() != ".mp4":
@@ -56,7 +60,7 @@ class VideoRecorder:
                 f"cannot render offscreen with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} "
                 f"({exc}); install EGL (libegl1) or set MUJOCO_GL=osmesa"
             ) from None
-        self.camera = _camera(target)
+        self.camera = _camera(target, points)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._tmp = self.path.with_name(f".{self.path.stem}.partial.mp4")
         try:
@@ -113,17 +117,22 @@ def _check_backend() -> None:
         )
 
 
-def _camera(target: np.ndarray | None) -> mujoco.MjvCamera:
-    """A free camera looking at the throw from the side, framing robot and target."""
+def _camera(target: np.ndarray | None, points: np.ndarray | None = None) -> mujoco.MjvCamera:
+    """A free camera looking at the throw from the side, framing base, ``points`` and target."""
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    goal = np.zeros(3) if target is None else np.asarray(target, dtype=np.float64)
-    mid = 0.5 * goal
-    mid[2] = 0.5 * max(goal[2], -0.5) + 0.3
-    cam.lookat[:] = mid
-    horizontal = float(np.hypot(goal[0], goal[1]))
-    cam.distance = max(2.5, 1.6 * horizontal + 1.0)
+    pts = [np.zeros(3)]
+    if points is not None:
+        pts.extend(np.atleast_2d(points))
+    if target is not None:
+        pts.append(np.asarray(target, dtype=np.float64))
+    pts_arr = np.asarray(pts)
+    lo, hi = pts_arr.min(axis=0), pts_arr.max(axis=0)
+    cam.lookat[:] = 0.5 * (lo + hi)
+    cam.distance = max(2.0, 1.4 * float(np.linalg.norm(hi - lo)) + 0.8)
+    goal = np.zeros(2) if target is None else np.asarray(target, dtype=np.float64)[:2]
+    horizontal = float(np.hypot(*goal))
     heading = np.degrees(np.arctan2(goal[1], goal[0])) if horizontal > 1e-6 else 0.0
-    cam.azimuth = heading + 90.0
-    cam.elevation = -15.0
+    cam.azimuth = heading + 90.0  # side view of the throw direction
+    cam.elevation = -12.0
     return cam
