@@ -6,7 +6,13 @@ and bare ``mujoco.mj_step`` on the same model (no Python control), and prints si
 wall second for both and their ratio (what the Python control loop costs). Optionally also the
 offscreen rendering rate (``--video``).
 
-Run: ``.venv/bin/python benchmarks/bench_sim.py [--repeat 3] [--video]``.
+``--session N`` also runs the issue's experiment: a simulated compact session of N demonstrations
+(``mimic.simulate``) is pre-processed (``mimic.demos.preprocess``), each kept demonstration's own
+features are taken as the plan (``plan_from_features``), planned with both timing methods
+(``exact`` with scale-to-fit), thrown in the simulator, and the median and worst landing miss to
+each demonstration's target are printed, with the plans the planner refused.
+
+Run: ``.venv/bin/python benchmarks/bench_sim.py [--repeat 3] [--video] [--session 20 --seed 0]``.
 """
 
 from __future__ import annotations
@@ -50,10 +56,56 @@ def bare_mujoco(seconds: float) -> float:
     return seconds / (time.perf_counter() - t0)
 
 
+def session_misses(n_demos: int, seed: int) -> None:
+    """Landing misses of the demonstrations of a simulated compact session, both timing methods."""
+    from mimic.dataset import load_dataset
+    from mimic.demos import preprocess
+    from mimic.errors import MimicError
+    from mimic.plan import plan_from_features
+    from mimic.robot import RobotConfig, plan_trajectory
+    from mimic.simulate import simulate_to_file
+
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "session.bag"
+        simulate_to_file(bag, n_demos, seed=seed, style="compact")
+        preprocess([bag], out=Path(tmp) / "dataset", figures=False)
+        ds = load_dataset(Path(tmp) / "dataset")
+        kept = ds.kept()
+        print(
+            f"\nsimulated compact session: {n_demos} demonstrations, {len(kept)} kept (seed {seed})"
+        )
+        for method in ("retime", "exact"):
+            misses, refused = [], []
+            t0 = time.perf_counter()
+            for demo in kept:
+                plan = plan_from_features(ds.sequence(demo.id))
+                try:
+                    traj = plan_trajectory(plan, RobotConfig(), method=method, scale_to_fit=True)
+                except MimicError as exc:
+                    refused.append(f"{demo.id}: {exc}")
+                    continue
+                r = simulate_throw(traj.to_json())
+                misses.append(np.nan if r.miss_distance is None else r.miss_distance)
+            wall = time.perf_counter() - t0
+            m = np.asarray(misses)
+            if len(m) and np.isfinite(m).any():
+                print(
+                    f"{method:>6}: {len(m)} thrown, miss median {np.nanmedian(m):.3f} m, "
+                    f"worst {np.nanmax(m):.3f} m, {int(np.isnan(m).sum())} without landing "
+                    f"({wall:.1f} s)"
+                )
+            else:
+                print(f"{method:>6}: nothing thrown")
+            for line in refused:
+                print(f"        refused {line}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="Runs per case (best is kept).")
     parser.add_argument("--video", action="store_true", help="Also time mp4 rendering.")
+    parser.add_argument("--session", type=int, default=0, help="Also throw N simulated demos.")
+    parser.add_argument("--seed", type=int, default=0, help="Seed of the simulated session.")
     args = parser.parse_args()
 
     bare = max(bare_mujoco(2.0) for _ in range(args.repeat))
@@ -86,6 +138,8 @@ def main() -> None:
                 f"with --video (640x480, 30 fps): {r.sim_seconds:.2f} s simulated in "
                 f"{wall:.2f} s wall ({r.sim_seconds / wall:.2f}x real time)"
             )
+    if args.session:
+        session_misses(args.session, args.seed)
 
 
 if __name__ == "__main__":

@@ -209,11 +209,12 @@ def test_corrupt_and_foreign_checkpoints(gru_run, tmp_path) -> None:
         load(bad)
 
 
+@pytest.mark.parametrize("engine", ["torch", "numpy"])
 @pytest.mark.parametrize("which", ["gru_run", "mlp_run"])
-def test_rollout_equals_repeated_step(which, request) -> None:
+def test_rollout_equals_repeated_step(which, engine, request) -> None:
     policy = load(request.getfixturevalue(which).run_dir)
     init = initial_features(policy, np.array([[2.0, 0.3, -0.5], [1.7, -0.6, -0.5]]))
-    traj = policy.rollout(init, 40)
+    traj = policy.rollout(init, 40, engine=engine)
     assert traj.shape == (2, 41, 12)
     np.testing.assert_array_equal(traj[:, 0], init.astype(np.float32))
     x, state = init, policy.initial_state(2)
@@ -226,14 +227,30 @@ def test_rollout_equals_repeated_step(which, request) -> None:
     assert ((traj[:, 1:, G] > 0) & (traj[:, 1:, G] < 1)).all()
 
 
-def test_carried_state_equals_full_history_rerun(gru_run) -> None:
+@pytest.mark.parametrize("engine", ["torch", "numpy"])
+def test_carried_state_equals_full_history_rerun(gru_run, engine) -> None:
     policy = load(gru_run.run_dir)
     init = initial_features(
         policy, np.array([[2.2, 0.0, -0.5], [1.6, 0.7, -0.5], [2.4, -0.7, -0.5]])
     )
-    fast = policy.rollout(init, 45)
+    fast = policy.rollout(init, 45, engine=engine)
     slow = policy.rollout_full_history(init, 45)
     np.testing.assert_allclose(fast, slow, rtol=1e-4, atol=2e-5)
+    # batching does not change a trajectory
+    single = policy.rollout(init[1], 45, engine=engine)
+    np.testing.assert_allclose(single, fast[1], rtol=1e-5, atol=2e-6)
+
+
+@pytest.mark.parametrize("model", ["gru", "mlp"])
+def test_absolute_pose_variant(dataset, tmp_path, model) -> None:
+    """residual=False (the network predicts the next pose itself) rolls out consistently."""
+    cfg = TrainConfig(model=model, hidden=8, epochs=2, residual=False, lr=3e-3)
+    policy = load(train(dataset, cfg, tmp_path / "abs", progress=False).run_dir)
+    assert policy.info["normalization"]["residual"] is False
+    init = initial_features(policy, np.array([[2.0, 0.1, -0.5], [1.8, -0.4, -0.5]]))
+    ref = policy.rollout_full_history(init, 20)
+    for engine in ("torch", "numpy"):
+        np.testing.assert_allclose(policy.rollout(init, 20, engine=engine), ref, atol=2e-5)
 
 
 def test_quaternions_unit_and_hemisphere_continuous(gru_run, mlp_run) -> None:
@@ -271,6 +288,7 @@ def test_no_time_signal_variant(dataset, tmp_path) -> None:
     init = initial_features(policy, np.array([[2.0, 0.0, -0.5]]))
     traj = policy.rollout(init, 10)
     assert traj.shape == (1, 11, 12)
+    np.testing.assert_allclose(policy.rollout(init, 10, engine="torch"), traj, atol=2e-6)
     np.testing.assert_allclose(traj[0, :, 0], np.arange(11) / 100, atol=1e-6)
     # the model ignores column t: changing it changes nothing
     shifted = init.copy()
@@ -287,6 +305,8 @@ def test_lstm_trains_and_rolls_out(dataset, tmp_path) -> None:
     np.testing.assert_allclose(
         policy.rollout(init, 12), policy.rollout_full_history(init, 12), rtol=1e-4, atol=2e-5
     )
+    with pytest.raises(ValueError, match="no NumPy kernel"):
+        policy.rollout(init, 12, engine="numpy")
 
 
 def test_bad_settings_and_outputs(dataset, tmp_path) -> None:

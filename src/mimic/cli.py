@@ -216,7 +216,9 @@ def preprocess_cmd(
         0.1, "--val-fraction", min=0.0, max=0.99, help="Share of demonstrations for validation."
     ),
     seed: int = typer.Option(0, "--seed", help="Seed of the train/validation split."),
-    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset at OUT."),
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="Replace an existing dataset at OUT."
+    ),
     no_figures: bool = typer.Option(
         False, "--no-figures", help="Skip the per-demonstration figures (faster)."
     ),
@@ -265,6 +267,7 @@ def preprocess_cmd(
     console.print(table)
     if result.dataset is not None:
         console.print(f"dataset {result.dataset.dataset_id} written to {out}")
+
 
 # --- Policies (mimic.policies) ----------------------------------------------------------------
 
@@ -401,13 +404,13 @@ def sweep_cmd(
     out: Path = typer.Option(..., "--out", help="Sweep folder (runs, results.parquet/.csv)."),
     backend: str = typer.Option("local", "--backend", help="local (process pool) or ray."),
     workers: int | None = typer.Option(
-        None, "--workers", help="Parallel runs [default: one per CPU core]."
+        None, "--workers", help="Parallel runs (default: one per CPU core)."
     ),
     threads: int | None = typer.Option(
-        None, "--threads", help="Torch threads per run [default: cores / workers]."
+        None, "--threads", help="Torch threads per run (default: cores / workers)."
     ),
     address: str | None = typer.Option(
-        None, "--address", help="Ray cluster address [default: RAY_ADDRESS, else a local Ray]."
+        None, "--address", help="Ray cluster address (default: RAY_ADDRESS, else a local Ray)."
     ),
     dry_run: bool = typer.Option(
         False, "--dry-run", help="Print the runs and their count; train nothing."
@@ -427,14 +430,13 @@ def sweep_cmd(
             if len({repr(r.settings.get(k)) for r in plan.runs}) > 1
         ]
         table = Table(title=f"sweep {plan.spec.name}")
-        table.add_column("run", overflow="fold")
-        for col in ("group", "dataset", *varying, "state"):
-            table.add_column(col)
+        table.add_column("run", no_wrap=True)
+        table.add_column("settings that vary", overflow="fold")
+        table.add_column("state", no_wrap=True)
         for r in plan.runs:
             state = "complete" if plan.is_complete(r) else "to run"
-            table.add_row(
-                r.run_id, r.group, r.dataset, *(str(r.settings[k]) for k in varying), state
-            )
+            varied = " ".join(f"{k}={r.settings[k]}" for k in varying)
+            table.add_row(r.run_id, varied, state)
         console.print(table)
         n_done = sum(plan.is_complete(r) for r in plan.runs)
         console.print(
@@ -458,7 +460,7 @@ def sweep_cmd(
 @friendly_errors
 def report_cmd(
     sweep_dir: Path = typer.Argument(..., help="Sweep folder (or a results .parquet/.csv)."),
-    out: Path | None = typer.Option(None, "--out", help="Report folder [default: DIR/report]."),
+    out: Path | None = typer.Option(None, "--out", help="Report folder (default: DIR/report)."),
 ) -> None:
     """Comparison figures (paper Figures 6, 7, 8), the share of always-releasing models per
     architecture, and an index.html with the figures and the results table."""

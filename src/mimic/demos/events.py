@@ -54,6 +54,7 @@ class Events:
     net_passed: int  # grid index of the first sample past the net
     net_passed_time: float
     signals: dict[str, np.ndarray] = field(default_factory=dict)  # for the figures
+    signal_offset: int = 0  # grid index of the signals' first sample
 
 
 def effector_speed(p_eff: np.ndarray, dt: float, cfg: EventsConfig) -> np.ndarray:
@@ -134,7 +135,9 @@ def find_release(
         while i_r - 1 > start and dd[i_r - 1] > cfg.release_accel:
             i_r -= 1
     t_r = float(times[i_r])
-    if cfg.refine_release in ("hinge", "flight"):
+    # "flight" refines later (pipeline), from this conservative estimate: the growth was seen, so
+    # the release lies before it and the free-fall search that starts here sees no held samples
+    if cfg.refine_release == "hinge":
         # candidates from well before the growth was seen (the separation starts slowly: the
         # object leaves with the hand's velocity) up to where it was seen
         c0 = max(start, min(i_r, i_c - samples(0.25, dt)))
@@ -176,8 +179,8 @@ def refine_release_flight(
     of the fitted drag flight extrapolated back over the same grid times. The object leaves the
     hand with the hand's velocity, so ``dv = v_held - v_flight`` crosses zero at release, with
     slope (hand acceleration + g + drag) that gravity keeps away from zero: a first-order
-    crossing, located far better than the second-order onset of the distance growth. A line is
-    fitted to ``dv`` around its smallest sample and its closest approach to zero is the time.
+    crossing, located far better than the second-order onset of the distance growth. A quadratic
+    is fitted to ``dv`` around its smallest sample and its closest approach to zero is the time.
     None when too few samples are tracked.
     """
     # no smoothing here: the hand's speed peaks near release, and a wide window would shave the
@@ -189,20 +192,19 @@ def refine_release_flight(
         return None
     mag = np.where(ok, np.linalg.norm(np.where(ok[:, None], dv, 0.0), axis=1), np.inf)
     i0 = int(np.argmin(mag))
-    half = samples(0.03, dt)
+    half = samples(0.04, dt)
     sel = np.arange(max(0, i0 - half), min(len(times), i0 + half + 1))
     sel = sel[ok[sel]]
     if len(sel) < 4:
         return None
     tau = times[sel] - times[i0]
-    coef = np.polyfit(tau, dv[sel], 1)  # dv ~ B tau + A per component
-    slope, icept = coef[0], coef[1]
-    denom = float(slope @ slope)
-    if denom <= 0:
-        return None
-    t_star = -float(icept @ slope) / denom
-    if abs(t_star) > half * dt:
-        return None
+    # a quadratic per component: the hand's jerk curves dv, and a line would shift the crossing
+    coef = np.polyfit(tau, dv[sel], 2 if len(sel) >= 6 else 1)
+    fine = np.linspace(tau[0], tau[-1], 1 + int(round((tau[-1] - tau[0]) / 1e-4)))
+    model = np.stack([np.polyval(coef[:, j], fine) for j in range(3)], axis=1)
+    t_star = float(fine[int(np.argmin(np.einsum("ij,ij->i", model, model)))])
+    if t_star in (fine[0], fine[-1]):
+        return None  # no minimum inside the window
     return float(times[i0] + t_star)
 
 

@@ -66,11 +66,12 @@ def demo_figure(
 
     ax = axs[1, 0]
     if e is not None and "distance_dd" in e.signals:
-        ax.plot(t, e.signals["distance_dd"][sl], "k", lw=1.0, label="d''(effector, object)")
+        loc = slice(sl.start - e.signal_offset, sl.stop - e.signal_offset)
+        ax.plot(t, e.signals["distance_dd"][loc], "k", lw=1.0, label="d''(effector, object)")
         ax.axhline(ev.release_accel, color="tab:red", ls=":", label=f"{ev.release_accel} m/s²")
         ax.set_ylim(-4 * ev.release_accel, 8 * ev.release_accel)
         ax2 = ax.twinx()
-        ax2.plot(t, e.signals["distance"][sl], "tab:blue", lw=0.8)
+        ax2.plot(t, e.signals["distance"][loc], "tab:blue", lw=0.8)
         ax2.set_ylabel("distance (m)", color="tab:blue")
         ax.legend(fontsize=7, loc="upper left")
     ax.set(xlabel="time since motion start (s)", ylabel="m/s²", title="Eq. 13: release")

@@ -168,17 +168,21 @@ def analyse_recording(
         info.extra["rest_start"] = float(times[seg.rest_start])
         demo = DemoAnalysis(info=info, segment=seg, motion_start=ms)
         demos.append(demo)
+        # the event signals are computed on this segment only (local indices, offset a)
+        a, b = seg.rest_start, seg.end
+        t_seg, pe_seg, po_seg = times[a:b], pe[a:b], po[a:b]
         try:
-            t_rel, sig = find_release(times, pe, po, ms, seg.end, dt, ev)
+            t_rel, sig = find_release(t_seg, pe_seg, po_seg, ms - a, b - a, dt, ev)
             info.release_time = t_rel
-            ff, dev = find_freefall(times, po, t_rel, seg.end, dt, ev)
-            net_xyz = _nanmedian_rows(pn[seg.rest_start : seg.end])
+            ff_loc, dev = find_freefall(t_seg, po_seg, t_rel, b - a, dt, ev)
+            ff = (ff_loc[0] + a, ff_loc[1] + a)
+            net_xyz = _nanmedian_rows(pn[a:b])
             if not np.isfinite(net_xyz).all():
                 net_xyz = net_all
             i_rel = int(np.searchsorted(times, t_rel - 1e-9))
-            ni, nt = find_net_passed(times, po, net_xyz, i_rel, seg.end, ev)
+            ni_loc, nt = find_net_passed(t_seg, po_seg, net_xyz, i_rel - a, b - a, ev)
             sig.update(freefall_deviation=dev)
-            demo.events = Events(ms, t_rel, i_rel, ff, ni, nt, sig)
+            demo.events = Events(ms, t_rel, i_rel, ff, ni_loc + a, nt, sig, signal_offset=a)
             info.extra["net_passed_time"] = nt
             info.extra["freefall"] = [float(times[ff[0]]), float(times[ff[1] - 1])]
         except EventError as exc:
@@ -274,7 +278,7 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
     rot = Rotation.from_quat(qe[rest][ok])
     r_local = np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
     f0 = e.freefall[0]
-    lo = max(ms + 1, e.release_index - samples(0.3, dt))
+    lo = max(ms + 1, e.release_index - samples(0.25, dt))
     hi = min(len(times), f0 + samples(0.05, dt))
     if hi - lo < 6:
         return

@@ -33,7 +33,9 @@ def _np(t: torch.Tensor) -> np.ndarray:
     return t.detach().to("cpu", torch.float64).numpy()
 
 
-def _fold_inputs(w: np.ndarray, b: np.ndarray, norm: Normalization) -> tuple[np.ndarray, np.ndarray]:
+def _fold_inputs(
+    w: np.ndarray, b: np.ndarray, norm: Normalization
+) -> tuple[np.ndarray, np.ndarray]:
     """First layer acting on raw 12-column features: returns (W [12, out], b [out])."""
     w_std = w / norm.in_std  # [out, F_in]
     b_f = b - w_std @ norm.in_mean

@@ -3,7 +3,7 @@
 Kinematics. Every link body sits at the DH frame of its joint: body ``i`` is placed in body
 ``i-1`` by the constant part of ``A_{i-1} = Rz(q) Tz(d) Tx(a) Rx(alpha)``, i.e. position
 ``(a, 0, d)`` and rotation ``Rx(alpha)``, and its hinge turns about its local z. So MuJoCo's
-flange frame equals ``mimic.robot.ur5e.fk(q)`` exactly (tested to 1e-9 m).
+flange frame equals ``mimic.robot.ur5e.fk(q)`` (tested < 1e-6 m; ~1e-15 m in practice).
 
 Dynamics. Link masses and centres of mass are Universal Robots' published values
 (``ur5e.LINK_MASSES``, ``ur5e.LINK_COMS``). UR does not publish inertia tensors; each link's is
@@ -49,6 +49,10 @@ LINK_CYLINDERS: tuple[tuple[float, float, str], ...] = (
     (0.045, 0.120, "z"),
     (0.040, 0.040, "z"),
 )
+
+#: The gripper's inertia: a solid cylinder (radius, length in m) along the tool axis, roughly the
+#: size of a Robotiq 2F-85.
+GRIPPER_CYLINDER: tuple[float, float] = (0.0375, 0.14)
 
 GRAVITY = 9.81
 
@@ -189,7 +193,8 @@ def build_mjcf(spec: SceneSpec) -> str:
     half = max(np.linalg.norm(tool[:3, 3]) / 2, 0.02)
     lines.append(
         f'{ind}    <inertial pos="{_vec(-tool[:3, :3].T @ tool[:3, 3] / 2)}" '
-        f'mass="{spec.gripper_mass}" diaginertia="{_vec([0.002, 0.002, 0.001])}"/>'
+        f'mass="{spec.gripper_mass}" '
+        f'diaginertia="{_vec(_cylinder_inertia(spec.gripper_mass, *GRIPPER_CYLINDER, "z"))}"/>'
     )
     lines.append(
         f'{ind}    <geom class="arm" type="capsule" fromto="0 0 0 '
