@@ -30,19 +30,35 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def per_epoch(ds_path: str, model: str, hidden: int, epochs: int, threads: int) -> float:
-    """Seconds per epoch of one training (torch limited to ``threads``)."""
+    """Wall seconds per epoch of one training (torch limited to ``threads``)."""
+    return _train(ds_path, model, hidden, epochs, threads)[0] / epochs
+
+
+def cpu_per_epoch(ds_path: str, model: str, hidden: int, epochs: int) -> float:
+    """CPU seconds per epoch of single-threaded training: the slope between a 1-epoch and a
+    (1 + epochs)-epoch run, so fixed costs cancel. On a shared machine this is what the epoch
+    costs on a free core, whatever the other processes do."""
+    return (
+        _train(ds_path, model, hidden, 1 + epochs, 1)[1] - _train(ds_path, model, hidden, 1, 1)[1]
+    ) / epochs
+
+
+def _train(ds_path: str, model: str, hidden: int, epochs: int, threads: int) -> tuple[float, float]:
+    """(training wall seconds, process CPU seconds of the whole train call)."""
     from mimic.evaluation.sweep import set_threads
     from mimic.policies import TrainConfig, train
 
     set_threads(threads)
     with tempfile.TemporaryDirectory() as tmp:
+        cpu = time.process_time()
         res = train(
             ds_path,
             TrainConfig(model=model, hidden=hidden, epochs=epochs),
             Path(tmp) / "r",
             progress=False,
         )
-    return res.train_seconds / epochs
+        cpu = time.process_time() - cpu
+    return res.train_seconds, cpu
 
 
 def _pair_worker(args: tuple[str, str, int, int]) -> float:
@@ -95,7 +111,10 @@ def main() -> None:
     per_epoch(ds_path, "mlp", 16, 1, 1)  # warm-up: first-use imports are not training time
 
     table: dict[tuple[str, int], dict[str, float]] = {}
-    print("\nseconds per epoch        1 thread   2 threads  ratio   2 procs x 1 thread (each)")
+    print(
+        "\nseconds per epoch   CPU (1 thread)  wall 1 thread  wall 2 threads  ratio  "
+        "wall 2 procs x 1 thread (each)"
+    )
     ctx = mp.get_context("spawn")
     with ctx.Pool(2) as pool:
         pool.map(_pair_worker, [(ds_path, "mlp", 16, 1)] * 2)  # warm both workers
@@ -106,35 +125,37 @@ def main() -> None:
                 two = per_epoch(ds_path, model, h, e, 2)
                 pair = pool.map(_pair_worker, [(ds_path, model, h, e)] * 2)
                 par = sum(pair) / 2
-                table[(model, h)] = {"t1": one, "t2": two, "par": par}
+                cpu = cpu_per_epoch(ds_path, model, h, e)
+                table[(model, h)] = {"t1": one, "t2": two, "par": par, "cpu": cpu}
                 print(
-                    f"  {model}-{h:<5}            {one:8.3f}   {two:8.3f}   {one / two:5.2f}x"
-                    f"  {par:8.3f}  (throughput {2 * one / par:4.2f}x one process)"
+                    f"  {model}-{h:<5}  {cpu:10.3f}     {one:10.3f}     {two:10.3f}   "
+                    f"{one / two:5.2f}x  {par:8.3f}  (throughput {2 * one / par:4.2f}x one process)"
                 )
 
     # fixed cost of one run besides the epochs: evaluation of both splits + run-folder writing
     from mimic.evaluation import evaluate
     from mimic.policies import TrainConfig, load, train
 
-    fixed = {}
+    fixed = {}  # CPU seconds of one run's fixed part: setup, run-folder writing, evaluation
     for model, h in (("mlp", 512), ("gru", 256)):
         with tempfile.TemporaryDirectory() as tmp:
-            t = time.perf_counter()
+            c0 = time.process_time()
             res = train(
                 ds_path,
                 TrainConfig(model=model, hidden=h, epochs=1),
                 Path(tmp) / "r",
                 progress=False,
             )
-            overhead = time.perf_counter() - t - res.train_seconds
-            t = time.perf_counter()
+            c1 = time.process_time()
             pol = load(res.run_dir)
             for split in ("train", "val"):
                 evaluate(pol, ds, split)
-            ev = time.perf_counter() - t
-        fixed[model] = overhead + ev
+            c2 = time.process_time()
+        setup = c1 - c0 - table[(model, h)]["cpu"] if (model, h) in table else c1 - c0
+        fixed[model] = max(setup, 0.0) + (c2 - c1)
         print(
-            f"\n{model}-{h}: evaluation of both splits {ev:.2f} s, run write/setup {overhead:.2f} s"
+            f"\n{model}-{h}: CPU s of evaluating both splits {c2 - c1:.2f}, "
+            f"of run setup + writing {setup:.2f}"
         )
 
     runs = expand(spec, spec_path)
@@ -164,16 +185,16 @@ def main() -> None:
             out.append(cost(top, key) + (len(rs) - 1) * fixed[top.settings["model"]])
         return out
 
-    gru = sum(cost(r, "t1") for r in runs if r.settings["model"] == "gru")
-    mlp = sum(cost(r, "t1") for r in runs if r.settings["model"] == "mlp")
+    gru = sum(cost(r, "cpu") for r in runs if r.settings["model"] == "gru")
+    mlp = sum(cost(r, "cpu") for r in runs if r.settings["model"] == "mlp")
     print(f"\npaper regimen, {len(runs)} runs ({sum(r.settings['epochs'] for r in runs)} epochs):")
     print(f"  compute share: GRU {gru / (gru + mlp):.0%}, MLP {mlp / (gru + mlp):.0%}")
     rows = [
         ("A1 1 worker x 1 thread", lpt([cost(r, "t1") for r in runs], 1)),
         ("A2 1 worker x 2 threads (measured)", lpt([cost(r, "t2") for r in runs], 1)),
         ("B  2 workers x 1 thread (measured pairs)", lpt([cost(r, "par") for r in runs], 2)),
-        ("B' 2 workers x 1 thread (2 free cores)", lpt([cost(r, "t1") for r in runs], 2)),
-        ("C  B' + epoch-prefix sharing", lpt(shared("t1"), 2)),
+        ("B' 2 workers x 1 thread (2 free cores: CPU s)", lpt([cost(r, "cpu") for r in runs], 2)),
+        ("C  B' + epoch-prefix sharing (CPU s)", lpt(shared("cpu"), 2)),
     ]
     base = rows[0][1]
     for name, secs in rows:

@@ -13,7 +13,7 @@ from mimic.cli import app
 from mimic.dataset import load_dataset
 from mimic.demos import SessionConfig, preprocess
 from mimic.demos.pipeline import analyse_recording
-from mimic.errors import DatasetError
+from mimic.errors import DatasetError, RecordingError
 from mimic.features import FEATURES
 from mimic.recording.model import BodyTrack
 from mimic.simulate import simulate_session, simulate_to_file
@@ -39,6 +39,7 @@ def _match(demos, truth):
 def _check_against_truth(demos, truth):
     pairs = _match(demos, truth)
     assert len(pairs) == len(truth["demos"])  # every demonstration found, none invented
+    assert len({t["index"] for _, t in pairs}) == len(pairs)
     errs = {"drag": [], "parabola": []}
     for d, t in pairs:
         if t["kind"] == "aborted":
@@ -229,3 +230,12 @@ def test_bad_config_is_one_line_error(tmp_path, compact_bag):
     )
     assert res.exit_code == 1 and "plane" in res.output
     assert not (tmp_path / "o").exists()
+
+
+def test_unreadable_files_only_is_an_error(tmp_path):
+    bad = tmp_path / "notes.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(RecordingError, match="no recording could be read"):
+        preprocess([bad], out=tmp_path / "ds")
+    assert not (tmp_path / "ds").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".ds")]  # no temp leftovers

@@ -186,3 +186,24 @@ def test_drag_fit_finds_the_true_crossing_and_parabola_misses():
     with pytest.raises(TargetError) as err:
         fit_parabola(tau, p, 5.0)
     assert err.value.code == "no_plane_crossing"
+
+
+def test_motion_start_and_net_passed_on_synthetic_signals():
+    from mimic.demos.config import EventsConfig
+    from mimic.demos.events import EventError, find_motion_start, find_net_passed
+
+    cfg = EventsConfig()
+    v = np.zeros(300)
+    v[100:200] = np.linspace(0.0, 2.0, 100)  # starts moving at index 100
+    assert find_motion_start(v, 0, 300, cfg) in (100, 101)
+    with pytest.raises(EventError) as err:
+        find_motion_start(np.zeros(50), 0, 50, cfg)
+    assert err.value.code == "no_motion"
+    times = 1.7e9 + np.arange(100) * 0.01
+    p = np.zeros((100, 3))
+    p[:, 0] = 1.0 - 0.05 * np.arange(100)  # x decreases 5 cm per step along -x
+    i, t = find_net_passed(times, p, np.array([-0.06, 0.3, 0.4]), 0, 100, cfg)
+    assert i == 22 and t == pytest.approx(times[21] + 0.2 * 0.01, abs=1e-6)
+    with pytest.raises(EventError) as err:
+        find_net_passed(times, p, np.array([-10.0, 0.3, 0.4]), 0, 100, cfg)
+    assert err.value.code == "net_not_passed"

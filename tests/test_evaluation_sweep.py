@@ -246,3 +246,20 @@ def test_killed_sweep_resumes(sweep_folder):
     summary = run_sweep(spec, out, workers=1, progress=False)
     assert summary.n_skipped == len(first) and summary.n_trained == 3 - len(first)
     assert all(p.stat().st_mtime_ns == t for p, t in first.items())
+
+
+def test_missing_dataset_fails_only_its_runs(sweep_folder):
+    spec = sweep_folder / "two.toml"
+    spec.write_text(
+        '[datasets.good]\npath = "ds"\n[datasets.gone]\npath = "nowhere"\n'
+        '[[groups]]\nsettings = { model = "mlp", hidden = 8, epochs = 1 }\n'
+    )
+    summary = run_sweep(spec, sweep_folder / "out", workers=1, progress=False)
+    assert (summary.n_trained, summary.n_failed) == (1, 1)
+    assert summary.failures[0]["dataset"] == "gone"
+    assert "not found" in summary.failures[0]["error"]
+    table = load_table(sweep_folder / "out")
+    assert dict(zip(table["dataset"], table["status"], strict=True)) == {
+        "good": "ok",
+        "gone": "failed",
+    }

@@ -30,69 +30,79 @@ from mimic.robot.placement import place_plan
 
 
 @pytest.fixture(scope="module")
-def plan18() -> CartesianPlan:
-    """Human-like throw: ~1.4 s, ~0.5 m swing, release at 1.8 m/s (fits the UR5e exactly)."""
-    return reference_throw(release_speed=1.8)
+def plan_fast() -> CartesianPlan:
+    """Human-like throw: ~1.3 s, ~0.65 m forward swing, release at 2.5 m/s."""
+    return reference_throw(release_speed=2.5)
 
 
 @pytest.fixture(scope="module")
-def retimed(plan18):
-    return plan_trajectory(plan18, RobotConfig(), method="retime")
+def plan_slow() -> CartesianPlan:
+    """The same path thrown at 1.2 m/s after a slower backswing: fits the UR5e as timed."""
+    return reference_throw(release_speed=1.2, backswing_s=0.75, follow_s=0.4)
 
 
 @pytest.fixture(scope="module")
-def exact18(plan18):
-    return plan_trajectory(plan18, RobotConfig(), method="exact")
+def retimed(plan_fast):
+    return plan_trajectory(plan_fast, RobotConfig(), method="retime")
+
+
+@pytest.fixture(scope="module")
+def exact_slow(plan_slow):
+    return plan_trajectory(plan_slow, RobotConfig(), method="exact")
 
 
 def _tcp(cfg: RobotConfig, q: np.ndarray) -> np.ndarray:
     return ur5e.fk(q, tool=cfg.tool.matrix())
 
 
-def test_reference_throw_is_human_like(plan18):
-    v = np.linalg.norm(np.diff(plan18.positions, axis=0), axis=1) / 0.01
-    r = plan18.release_index()
-    assert 1.0 < plan18.times[-1] < 1.8
-    assert abs(v[r - 1] - 1.8) < 0.1  # speed at release
-    swing = np.linalg.norm(plan18.positions[r] - plan18.positions[:r], axis=1).max()
-    assert 0.4 < swing < 0.7
-    assert plan18.positions[r, 0] < 0  # thrown along the mocap's -x
+def test_reference_throw_is_human_like(plan_fast):
+    v = np.linalg.norm(np.diff(plan_fast.positions, axis=0), axis=1) / 0.01
+    r = plan_fast.release_index()
+    assert 1.0 < plan_fast.times[-1] < 1.8
+    assert abs(v[r - 1] - 2.5) < 0.15  # speed at release
+    swing = np.linalg.norm(plan_fast.positions[r] - plan_fast.positions[:r], axis=1).max()
+    assert 0.5 < swing < 0.8
+    assert plan_fast.positions[r, 0] < 0  # thrown along the mocap's -x
 
 
-def test_placement_anchors_at_start_pose(plan18):
+def test_placement_anchors_at_start_pose(plan_fast):
     cfg = RobotConfig()
-    placed = place_plan(plan18, cfg)
+    placed = place_plan(plan_fast, cfg)
     start = cfg.start_pose()
     assert np.allclose(placed.poses[0], start, atol=1e-12)
     c = Rotation.from_euler("z", 180, degrees=True)
-    expect = start[:3, 3] + c.apply(plan18.positions - plan18.positions[0])
+    expect = start[:3, 3] + c.apply(plan_fast.positions - plan_fast.positions[0])
     assert np.allclose(placed.poses[:, :3, 3], expect, atol=1e-12)
     # the throw axis -x of the mocap becomes the robot's +x
-    r = plan18.release_index()
+    r = plan_fast.release_index()
     assert placed.poses[r, 0, 3] > placed.poses[0, 0, 3]
     # orientation: the rotation relative to the first waypoint is carried over
-    rel = Rotation.from_quat(plan18.orientations)
+    rel = Rotation.from_quat(plan_fast.orientations)
     d_plan = (rel[40] * rel[0].inv()).magnitude()
     d_robot = Rotation.from_matrix(placed.poses[40, :3, :3] @ start[:3, :3].T).magnitude()
     assert abs(d_plan - d_robot) < 1e-9
-    assert np.allclose(placed.target, start[:3, 3] + c.apply(plan18.target), atol=1e-12)
+    assert np.allclose(placed.target, start[:3, 3] + c.apply(plan_fast.target), atol=1e-12)
 
 
-def test_ik_path_is_continuous_on_one_branch(plan18):
+def test_ik_path_is_continuous_on_one_branch(plan_fast):
     cfg = RobotConfig()
-    path = solve_path(place_plan(plan18, cfg), cfg)
+    path = solve_path(place_plan(plan_fast, cfg), cfg)
     assert np.allclose(path.q[0], cfg.start_joints(), atol=1e-9)
     assert np.abs(np.diff(path.q, axis=0)).max() < 0.1
-    err = ur5e.pose_error(_tcp(cfg, path.q), place_plan(plan18, cfg).poses)
+    err = ur5e.pose_error(_tcp(cfg, path.q), place_plan(plan_fast, cfg).poses)
     assert err.max() < 1e-6
     assert min(path.singularity.values()) > 0.05
 
 
-def test_retime_fits_limits_and_matches_duration(retimed, plan18):
+def test_retime_fits_limits_and_matches_duration(retimed):
     cfg = retimed.config
     s = retimed.summary
-    assert s["time_optimal_duration"] < s["demonstrated_duration"]
-    assert abs(retimed.duration - s["demonstrated_duration"]) < 1e-9
+    demo, opt = s["demonstrated_duration"], s["time_optimal_duration"]
+    if opt < demo:  # stretched uniformly to the demonstrated duration
+        assert abs(retimed.duration - demo) < 1e-9 and s["time_scale"] > 1
+    else:  # the demonstration is faster than possible: time-optimal kept, and said so
+        assert abs(retimed.duration - opt) < 1e-9 and s["time_scale"] == 1.0
+        assert any("faster than the arm can follow" in n for n in retimed.notes)
     # independent dense check at 5 kHz: finite-difference speeds and sampled accelerations
     t = np.linspace(0, retimed.duration, int(retimed.duration * 5000) + 1)
     q = retimed.sample(t)
@@ -105,25 +115,25 @@ def test_retime_fits_limits_and_matches_duration(retimed, plan18):
     assert np.allclose(q[-1], retimed.waypoint_positions[-1], atol=1e-6)
 
 
-def test_exact_hits_every_waypoint_at_its_time(exact18, plan18):
-    cfg = exact18.config
-    assert exact18.summary["time_scale"] == 1.0
-    t = np.arange(len(plan18)) / 100.0
-    assert np.allclose(exact18.waypoint_times, t)
-    q = exact18.sample(t)
-    placed = place_plan(plan18, cfg)
+def test_exact_hits_every_waypoint_at_its_time(exact_slow, plan_slow):
+    cfg = exact_slow.config
+    assert exact_slow.summary["time_scale"] == 1.0
+    t = np.arange(len(plan_slow)) / 100.0
+    assert np.allclose(exact_slow.waypoint_times, t)
+    q = exact_slow.sample(t)
+    placed = place_plan(plan_slow, cfg)
     assert ur5e.pose_error(_tcp(cfg, q), placed.poses).max() < 1e-6
-    assert exact18.report.velocity_ratio <= 1.0 and exact18.report.acceleration_ratio <= 1.0
+    assert exact_slow.report.velocity_ratio <= 1.0 and exact_slow.report.acceleration_ratio <= 1.0
     # the tool speed at the release waypoint is the demonstrated one (exact timing keeps it)
-    r = exact18.release
-    assert abs(np.linalg.norm(r.waypoint_tool_velocity) - 1.8) < 0.1
+    r = exact_slow.release
+    assert abs(np.linalg.norm(r.waypoint_tool_velocity) - 1.2) < 0.05
 
 
-def test_release_trigger_every_joint_within_tolerance(exact18, retimed, plan18):
-    for traj in (exact18, retimed):
+def test_release_trigger_every_joint_within_tolerance(exact_slow, retimed, plan_slow, plan_fast):
+    for traj, plan in ((exact_slow, plan_slow), (retimed, plan_fast)):
         r = traj.release
         cfg = traj.config
-        w = plan18.release_index(0.5)
+        w = plan.release_index(0.5)
         assert r.waypoint == w
         assert np.allclose(r.positions, traj.waypoint_positions[w])
         q_at = traj.sample([r.time])[0]
@@ -136,7 +146,7 @@ def test_release_trigger_every_joint_within_tolerance(exact18, retimed, plan18):
         h = 1e-5
         p = _tcp(cfg, traj.sample([r.time - h, r.time + h]))[:, :3, 3]
         assert np.allclose((p[1] - p[0]) / (2 * h), r.tool_velocity, atol=1e-4)
-        assert r.tool_velocity[0] > 1.0 and r.tool_velocity[2] > 0.3  # forward and upward
+        assert r.tool_velocity[0] > 0.3 and r.tool_velocity[2] > 0.2  # forward (+x) and upward
 
 
 def test_export_json_and_urscript(retimed, tmp_path):
@@ -178,29 +188,31 @@ def test_export_json_and_urscript(retimed, tmp_path):
     assert np.allclose(arr(lines[servo[0]]), retimed.sample([0.0])[0], atol=1e-6)
 
 
-def test_human_release_speeds_against_ur5e_limits():
+def test_human_release_speeds_against_ur5e_limits(plan_slow):
     cfg = RobotConfig()
-    # 1.5 m/s: the demonstrated timing fits as it is
-    slow = plan_trajectory(reference_throw(release_speed=1.5), cfg, method="exact")
+    # 1.2 m/s: the demonstrated timing fits as it is
+    slow = plan_trajectory(plan_slow, cfg, method="exact")
     assert slow.summary["time_scale"] == 1.0
-    # 2.5 m/s: the arm cannot follow the demonstrated timing: refused with the slow-down
-    fast = reference_throw(release_speed=2.5)
-    with pytest.raises(LimitExceeded, match=r"slow-down that fits is x1\.\d+") as info:
+    # 2.7 m/s (typical of the simulated compact sessions): the arm cannot follow the
+    # demonstrated timing: refused, with the smallest slow-down that fits
+    fast = reference_throw(release_speed=2.7)
+    with pytest.raises(LimitExceeded, match=r"slow-down that fits is x\d\.\d+") as info:
         plan_trajectory(fast, cfg, method="exact")
     k = info.value.scale
-    assert 1.05 < k < 2.0
+    assert 1.2 < k < 3.0
     scaled = plan_trajectory(fast, cfg, method="exact", scale_to_fit=True)
     assert abs(scaled.summary["time_scale"] - k) < 1e-9
     assert np.allclose(scaled.waypoint_times, k * np.arange(len(fast)) / 100)
     assert scaled.report.velocity_ratio <= 1 and scaled.report.acceleration_ratio <= 1
-    # ... and slower than demonstrated, the release speed drops by the same factor
-    assert abs(np.linalg.norm(scaled.release.waypoint_tool_velocity) - 2.5 / k) < 0.15
-    # 3.5 m/s: faster than time-optimal: retime keeps the time-optimal trajectory and says so
-    fastest = plan_trajectory(reference_throw(release_speed=3.5), cfg, method="retime")
+    # ... slowed down uniformly, the release speed drops by the same factor
+    assert abs(np.linalg.norm(scaled.release.waypoint_tool_velocity) - 2.7 / k) < 0.1
+    # retime: even the time-optimal trajectory is slower than the demonstration, kept as it is
+    fastest = plan_trajectory(fast, cfg, method="retime")
     assert fastest.summary["time_scale"] == 1.0
     assert fastest.duration > fastest.summary["demonstrated_duration"]
     assert any("faster than the arm can follow" in n for n in fastest.notes)
     assert fastest.report.velocity_ratio <= 1 and fastest.report.acceleration_ratio <= 1
+    assert fastest.duration < scaled.duration  # time-optimal beats uniform slow-down
 
 
 def _shifted(plan: CartesianPlan, scale: float = 1.0, offset=(0, 0, 0)) -> CartesianPlan:
@@ -235,23 +247,23 @@ def test_plan_through_joints_round_trip():
     assert np.allclose(traj.waypoint_positions, q, atol=1e-8)
 
 
-def test_refuses_unreachable_plan(plan18):
+def test_refuses_unreachable_plan(plan_fast):
     with pytest.raises(PlanningError, match=r"waypoint \d+ \(t = .*out of reach: wrist centre"):
-        plan_trajectory(_shifted(plan18, scale=1.5), RobotConfig())
+        plan_trajectory(_shifted(plan_fast, scale=1.5), RobotConfig())
     cfg = RobotConfig()
     cfg.workspace.max_reach = 2.0  # past the geometric reach there is no IK solution at all
     with pytest.raises(PlanningError, match=r"waypoint \d+ .*no IK solution"):
-        plan_trajectory(_shifted(plan18, scale=2.0), cfg)
+        plan_trajectory(_shifted(plan_fast, scale=3.0), cfg)
 
 
-def test_refuses_plan_leaving_workspace(plan18):
+def test_refuses_plan_leaving_workspace(plan_fast):
     cfg = RobotConfig()
-    cfg.workspace.min_xyz = (-1.1, -1.1, 0.55)  # e.g. a table top 0.55 m above the base
-    with pytest.raises(PlanningError, match=r"waypoint \d+.*leaves the workspace: tool z = 0\.5"):
-        plan_trajectory(plan18, cfg)
+    cfg.workspace.max_xyz = (1.1, 1.1, 0.8)  # e.g. a ceiling (or shelf) 0.8 m above the base
+    with pytest.raises(PlanningError, match=r"waypoint \d+.*leaves the workspace: tool z = 0\.8"):
+        plan_trajectory(plan_fast, cfg)
 
 
-def test_refuses_singular_plans(plan18):
+def test_refuses_singular_plans(plan_fast):
     cfg = RobotConfig()
     # wrist: q5 passes 0 (axes 4 and 6 parallel) in the middle of the path
     with pytest.raises(PlanningError, match=r"waypoint \d+ .*wrist singularity \(\|sin q5\|"):
@@ -262,27 +274,27 @@ def test_refuses_singular_plans(plan18):
         plan_trajectory(_plan_through_joints(cfg, _joint_sweep(cfg, 2, 0.0)), cfg)
     # shoulder: the wrist centre swings over the base axis
     with pytest.raises(PlanningError, match=r"waypoint \d+ .*shoulder singularity"):
-        plan_trajectory(_shifted(plan18, offset=(-0.4, 0, 0.3)), RobotConfig())
+        plan_trajectory(_shifted(plan_fast, offset=(-0.3, -0.4, 0.0)), RobotConfig())
     # a start configuration at the wrist singularity is refused at waypoint 0
     cfg = RobotConfig()
     cfg.placement.start_joints_deg = (0.0, -60.0, 80.0, -105.0, 2.0, 0.0)
     with pytest.raises(PlanningError, match=r"waypoint 0 .*wrist singularity"):
-        plan_trajectory(plan18, cfg)
+        plan_trajectory(plan_fast, cfg)
 
 
-def test_refuses_joint_limit(plan18):
+def test_refuses_joint_limit(plan_fast):
     cfg = RobotConfig()
     upper = list(cfg.limits.position_upper_deg)
     upper[1] = -55.0  # shoulder lift may not rise above -55 deg (start is -60)
     cfg.limits.position_upper_deg = tuple(upper)
     with pytest.raises(PlanningError, match=r"breaks a joint limit: shoulder_lift_joint"):
-        plan_trajectory(plan18, cfg)
+        plan_trajectory(plan_fast, cfg)
 
 
-def test_limit_breaking_trajectory_is_never_exported(exact18, tmp_path):
-    tight = exact18.config.model_copy(deep=True)
+def test_limit_breaking_trajectory_is_never_exported(exact_slow, tmp_path):
+    tight = exact_slow.config.model_copy(deep=True)
     tight.limits.velocity_deg_s = (60.0,) * 6
-    bad = type(exact18)(**{**exact18.__dict__, "config": tight})
+    bad = type(exact_slow)(**{**exact_slow.__dict__, "config": tight})
     out = tmp_path / "bad.json"
     with pytest.raises(PlanningError, match="limit"):
         write_trajectory_json(bad, out)
@@ -306,11 +318,11 @@ def test_config_toml(tmp_path):
         load_robot_config(typo)
 
 
-def test_cli_plan(tmp_path, plan18):
+def test_cli_plan(tmp_path, plan_slow):
     runner = CliRunner()
     csv = tmp_path / "plan.csv"
-    write_plan_csv(plan18, csv)
-    assert len(read_plan_csv(csv)) == len(plan18)
+    write_plan_csv(plan_slow, csv)
+    assert len(read_plan_csv(csv)) == len(plan_slow)
     out, script = tmp_path / "traj.json", tmp_path / "throw.script"
     res = runner.invoke(
         app, ["plan", str(csv), "--method", "exact", "--out", str(out), "--urscript", str(script)]

@@ -67,7 +67,7 @@ class EventsConfig(StrictModel):
     #: Eq. 12: motion starts when the effector speed first exceeds this (m/s) ...
     motion_speed: float = Field(0.25, gt=0)
     #: ... traced back to where the speed was last below this (m/s).
-    rest_speed: float = Field(0.05, gt=0)
+    rest_speed: float = Field(0.02, gt=0)
     #: Eq. 13: release when the second derivative of the effector-object distance exceeds this
     #: (m/s^2) while the distance has grown by at least ``release_distance`` (m) ...
     release_accel: float = Field(8.0, gt=0)

@@ -4,9 +4,10 @@
   back to the last sample whose speed was at most ``rest_speed``;
 * release (Eq. 13): while the object is in the hand its distance to the effector is constant;
   after release it grows, so the second derivative of the distance jumps. We find the first
-  sustained growth of the distance by ``release_distance``, go back through the run of samples
-  where the second derivative exceeds ``release_accel`` and, optionally, refine the time to the
-  onset of the growth with a hinge fit of the raw distance (sub-sample precision);
+  sustained growth of the distance by ``release_distance`` and go back through the run of samples
+  where the second derivative exceeds ``release_accel``. That estimate is refined either by
+  ``refine_release_flight`` (default, run by the pipeline once the flight is fitted: where the
+  held object's velocity meets the fitted flight's) or by a hinge fit of the raw distance;
 * free fall (Eq. 14): the first run after release in which the object's acceleration stays within
   ``freefall_accel_tol`` of gravity plus a drag deceleration along -v (the run ends where the
   object is stopped by the net or lost);
@@ -37,9 +38,12 @@ AXES = {
 class EventError(Exception):
     """An event of one demonstration could not be found; ``code`` is the summary category."""
 
-    def __init__(self, code: str, detail: str) -> None:
+    def __init__(
+        self, code: str, detail: str, signals: dict[str, np.ndarray] | None = None
+    ) -> None:
         self.code = code
         self.detail = detail
+        self.signals = signals or {}  # what was computed before the failure (for the figures)
         super().__init__(f"{code}: {detail}")
 
 
@@ -126,8 +130,9 @@ def find_release(
             raise EventError(
                 "flight_occluded",
                 f"object not tracked from t={t_lost:.3f} s, no release or flight seen",
+                sig,
             )
-        raise EventError("no_release", "the object never leaves the effector (no release)")
+        raise EventError("no_release", "the object never leaves the effector (no release)", sig)
     i_c = cands[0]
     # back through the run where the distance's second derivative exceeds the threshold
     i_r = i_c

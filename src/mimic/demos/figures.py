@@ -46,7 +46,7 @@ def demo_figure(
 
     fig = Figure(figsize=(11, 8.5), dpi=72)
     axs = fig.subplots(2, 2)
-    fig.subplots_adjust(left=0.07, right=0.93, bottom=0.07, top=0.92, wspace=0.28, hspace=0.3)
+    fig.subplots_adjust(left=0.07, right=0.93, bottom=0.07, top=0.92, wspace=0.38, hspace=0.3)
     title = f"{info.id}  {info.status}" + (f" ({info.reason})" if info.reason else "")
     fig.suptitle(title if len(title) < 140 else title[:137] + "...", fontsize=10)
 
@@ -65,13 +65,13 @@ def demo_figure(
     ax.legend(fontsize=7)
 
     ax = axs[1, 0]
-    if e is not None and "distance_dd" in e.signals:
-        loc = slice(sl.start - e.signal_offset, sl.stop - e.signal_offset)
-        ax.plot(t, e.signals["distance_dd"][loc], "k", lw=1.0, label="d''(effector, object)")
+    if "distance_dd" in demo.signals:
+        loc = slice(sl.start - demo.signal_offset, sl.stop - demo.signal_offset)
+        ax.plot(t, demo.signals["distance_dd"][loc], "k", lw=1.0, label="d''(effector, object)")
         ax.axhline(ev.release_accel, color="tab:red", ls=":", label=f"{ev.release_accel} m/s²")
         ax.set_ylim(-4 * ev.release_accel, 8 * ev.release_accel)
         ax2 = ax.twinx()
-        ax2.plot(t, e.signals["distance"][loc], "tab:blue", lw=0.8)
+        ax2.plot(t, demo.signals["distance"][loc], "tab:blue", lw=0.8)
         ax2.set_ylabel("distance (m)", color="tab:blue")
         ax.legend(fontsize=7, loc="upper left")
     ax.set(xlabel="time since motion start (s)", ylabel="m/s²", title="Eq. 13: release")

@@ -39,7 +39,7 @@ from mimic.demos.resample import Grid, clean_track, resample_bodies
 from mimic.demos.signals import samples
 from mimic.demos.split import Segment, split_at_datum
 from mimic.demos.target import FlightFit, TargetError, fit_drag_state, fit_flight, integrate_drag
-from mimic.errors import DatasetError, MimicError, RecordingError
+from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
 from mimic.recording.model import BodyTrack
 
 ROLES = ("effector", "object", "net")
@@ -60,6 +60,8 @@ class DemoAnalysis:
     motion_start: int | None = None
     fits: dict[str, FlightFit] = field(default_factory=dict)
     features: np.ndarray | None = None
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  # segment-local, for figures
+    signal_offset: int = 0
 
 
 @dataclass
@@ -172,7 +174,9 @@ def analyse_recording(
         a, b = seg.rest_start, seg.end
         t_seg, pe_seg, po_seg = times[a:b], pe[a:b], po[a:b]
         try:
+            demo.signal_offset = a
             t_rel, sig = find_release(t_seg, pe_seg, po_seg, ms - a, b - a, dt, ev)
+            demo.signals = sig
             info.release_time = t_rel
             ff_loc, dev = find_freefall(t_seg, po_seg, t_rel, b - a, dt, ev)
             ff = (ff_loc[0] + a, ff_loc[1] + a)
@@ -186,6 +190,7 @@ def analyse_recording(
             info.extra["net_passed_time"] = nt
             info.extra["freefall"] = [float(times[ff[0]]), float(times[ff[1] - 1])]
         except EventError as exc:
+            demo.signals = demo.signals or exc.signals
             _reject(demo, exc.code, exc.detail, times, config)
         if progress:
             progress(0.5 * len(demos) / max(1, len(segments)))
@@ -194,12 +199,16 @@ def analyse_recording(
     # drag coefficient: given, or the median of free fits over this recording's flights
     # (both methods are always fitted: the one not chosen is reported in extra for comparison)
     k_rec = tg.drag_coefficient
+    warm: dict[
+        int, np.ndarray
+    ] = {}  # free-k fitted states: the refit with the median k starts there
     if k_rec is None:
         ks = []
-        for d in demos:
+        for j, d in enumerate(demos):
             if d.events is not None:
                 tau, p, _ = _flight_samples(d.events, times, po)
-                ks.append(fit_drag_state(tau, p, gravity=ev.gravity)[1])
+                warm[j], k_j, _ = fit_drag_state(tau, p, gravity=ev.gravity)
+                ks.append(k_j)
         k_rec = float(np.median(ks)) if ks else None
     for j, d in enumerate(demos):
         if d.events is None:
@@ -217,6 +226,7 @@ def analyse_recording(
                     drag_coefficient=k_rec,
                     max_extrapolation_s=tg.max_extrapolation_s,
                     tau_min=tau_min,
+                    initial_state=warm.get(j) if method == "drag" else None,
                 )
                 d.info.extra[f"target_{method}"] = d.fits[method].target.tolist()
             except TargetError as exc:
@@ -353,7 +363,11 @@ def preprocess(
     if out_path is not None and out_path.exists() and not overwrite:
         raise DatasetError(f"{out_path}: already exists (use --overwrite to replace it)")
     if not 0.0 <= val_fraction < 1.0:
-        raise MimicError(f"--val-fraction must be in [0, 1), not {val_fraction}")
+        raise ConfigError(f"--val-fraction must be in [0, 1), not {val_fraction}")
+    stems = Counter(Path(p).stem for p in paths)
+    if any(c > 1 for c in stems.values()):
+        same = ", ".join(s for s, c in stems.items() if c > 1)
+        raise ConfigError(f"recordings share the file stem {same!r}: demo ids would clash")
     timings = dict.fromkeys(STEPS, 0.0)
     files: list[dict[str, Any]] = []
     analyses: list[RecordingAnalysis] = []
@@ -379,7 +393,6 @@ def preprocess(
                 timings["read"] += time.perf_counter() - clock
                 rec = analyse_recording(tracks, config, src, timings, report)
             except MimicError as exc:
-                timings["read"] += 0.0
                 files.append(
                     {"path": src, "status": "error", "reason": str(exc), "found": 0, "kept": 0}
                 )
@@ -402,7 +415,10 @@ def preprocess(
                 from mimic.demos.figures import demo_figure
 
                 for d in rec.demos:
-                    demo_figure(rec, d, config, fig_dir / f"{d.info.id.replace(':', '_')}.png")
+                    try:
+                        demo_figure(rec, d, config, fig_dir / f"{d.info.id.replace(':', '_')}.png")
+                    except Exception as exc:  # a figure must never cost the dataset
+                        warnings.append(f"{d.info.id}: figure not drawn ({exc})")
                 timings["figures"] += time.perf_counter() - clock
         if not analyses:
             why = "; ".join(f["reason"] for f in files)

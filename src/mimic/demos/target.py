@@ -79,41 +79,45 @@ def fit_parabola(
     return FlightFit("parabola", target, float(root), curve_t, curve_p, rms)
 
 
-def _accel(v: np.ndarray, k: np.ndarray, g: float) -> np.ndarray:
-    """Quadratic-drag acceleration for a batch: v [B, 3], k [B] -> [B, 3]."""
-    a = -k[:, None] * np.linalg.norm(v, axis=1, keepdims=True) * v
-    a[:, 2] -= g
-    return a
-
-
 def integrate_drag(state: np.ndarray, k: np.ndarray, g: float, h: float, n: int) -> np.ndarray:
-    """RK4 of the drag flight for a batch: state [B, 6] (p, v), ``n`` steps of ``h``.
-
-    Returns [B, n+1, 6]; a negative ``h`` integrates backwards in time."""
+    """RK4 of the drag flight ``a = -g e_z - k |v| v`` for a batch: state [B, 6] (p, v), drag
+    coefficients k [B], ``n`` steps of ``h``. Returns [B, n+1, 6]; a negative ``h`` integrates
+    backwards in time."""
+    state = np.asarray(state, dtype=np.float64)
     out = np.empty((state.shape[0], n + 1, 6))
-    out[:, 0] = s = np.array(state, dtype=np.float64)
+    out[:, 0] = state
+    p, v = state[:, :3].copy(), state[:, 3:].copy()
+    kk = np.asarray(k, dtype=np.float64)[:, None]
+    gz = np.array([0.0, 0.0, g])
+
+    def acc(u: np.ndarray) -> np.ndarray:
+        return -(kk * np.sqrt(np.einsum("ij,ij->i", u, u))[:, None]) * u - gz
+
+    half, sixth = 0.5 * h, h / 6.0
     for i in range(n):
-        p, v = s[:, :3], s[:, 3:]
-        a1 = _accel(v, k, g)
-        v2 = v + 0.5 * h * a1
-        a2 = _accel(v2, k, g)
-        v3 = v + 0.5 * h * a2
-        a3 = _accel(v3, k, g)
-        v4 = v + h * a3
-        a4 = _accel(v4, k, g)
-        p_next = p + h * (v + h / 6.0 * (a1 + a2 + a3))
-        v_next = v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
-        s = np.concatenate([p_next, v_next], axis=1)
-        out[:, i + 1] = s
+        a1 = acc(v)
+        a2 = acc(v + half * a1)
+        a3 = acc(v + half * a2)
+        a4 = acc(v + h * a3)
+        p = p + h * (v + sixth * (a1 + a2 + a3))
+        v = v + sixth * (a1 + 2.0 * (a2 + a3) + a4)
+        out[:, i + 1, :3] = p
+        out[:, i + 1, 3:] = v
     return out
 
 
 def fit_drag_state(
-    tau: np.ndarray, p: np.ndarray, *, gravity: float = 9.81, drag_coefficient: float | None = None
+    tau: np.ndarray,
+    p: np.ndarray,
+    *,
+    gravity: float = 9.81,
+    drag_coefficient: float | None = None,
+    initial_state: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, float]:
     """Least-squares fit of the quadratic-drag flight to positions ``p`` [n, 3] at uniformly spaced
     ``tau`` (starting at 0): the state (p, v) [6] at ``tau[0]``, the drag coefficient k (fitted
-    when ``drag_coefficient`` is None, bounded to [0, 5] 1/m) and the RMS residual (m)."""
+    when ``drag_coefficient`` is None, bounded to [0, 5] 1/m) and the RMS residual (m).
+    ``initial_state`` (p, v) starts the search (default: a per-axis quadratic fit)."""
     h = float(tau[1] - tau[0])
     n = len(tau) - 1
     cq = np.polyfit(tau - tau[0], p, 2)  # per-axis quadratic: the initial state guess
@@ -125,15 +129,23 @@ def fit_drag_state(
         k = x[:, 6] if fit_k else np.full(len(x), k_fixed)
         return integrate_drag(x[:, :6], k, gravity, h, n)[:, :, :3]  # [B, n+1, 3]
 
+    cache: dict[bytes, np.ndarray] = {}
+    eps = 1e-6
+
     def residuals(x: np.ndarray) -> np.ndarray:
-        return (positions(x)[0] - p).ravel()
+        # one batched integration gives the residual and every finite-difference perturbation
+        sim = positions(np.vstack([x, x + eps * np.eye(len(x))]))
+        cache.clear()
+        cache[x.tobytes()] = ((sim[1:] - sim[0]) / eps).reshape(len(x), -1).T
+        return (sim[0] - p).ravel()
 
     def jacobian(x: np.ndarray) -> np.ndarray:
-        eps = 1e-6
-        sim = positions(np.vstack([x, x + eps * np.eye(len(x))]))  # all perturbations at once
-        return ((sim[1:] - sim[0]) / eps).reshape(len(x), -1).T
+        if x.tobytes() not in cache:
+            residuals(x)
+        return cache[x.tobytes()]
 
-    x0 = np.concatenate([cq[2], cq[1]] + ([[0.15]] if fit_k else []))
+    guess = np.concatenate([cq[2], cq[1]]) if initial_state is None else np.asarray(initial_state)
+    x0 = np.concatenate([guess] + ([[0.15]] if fit_k else []))
     lower = np.full(len(x0), -np.inf)
     upper = np.full(len(x0), np.inf)
     if fit_k:
@@ -153,17 +165,20 @@ def fit_drag(
     drag_coefficient: float | None = None,
     max_extrapolation_s: float = 3.0,
     tau_min: float = -np.inf,
+    initial_state: np.ndarray | None = None,
 ) -> FlightFit:
     """Drag-aware target: least-squares fit of the quadratic-drag flight, integrated to the plane.
 
     ``tau`` must be uniformly spaced (the resampled grid) and start at 0. With
     ``drag_coefficient`` None, k (1/m) is fitted together with the initial state.
     """
-    x, k_fit, rms = fit_drag_state(tau, p, gravity=gravity, drag_coefficient=drag_coefficient)
+    x, k_fit, rms = fit_drag_state(
+        tau, p, gravity=gravity, drag_coefficient=drag_coefficient, initial_state=initial_state
+    )
     st = x[None, :]
     k = np.array([k_fit])
     # integrate on (or back, if the segment starts below the plane) to the descending crossing
-    hs = 0.005  # RK4 step; the crossing is interpolated linearly within a step (error < 0.1 mm)
+    hs = 0.01  # RK4 step (error ~1e-7 m); the crossing is found on a cubic Hermite within a step
     if st[0, 2] >= plane_z:
         sign = 1.0
         chunks = [st[0][None, :]]
@@ -188,8 +203,7 @@ def fit_drag(
             f"(lowest {z.min():.3f} m, highest {z.max():.3f} m)",
         )
     i = int(down[0]) if sign > 0 else int(down[-1])
-    frac = (z[i] - plane_z) / (z[i] - z[i + 1])
-    hit = traj[i] + frac * (traj[i + 1] - traj[i])
+    frac, hit = _hermite_crossing(traj[i], traj[i + 1], hs, plane_z)
     t_axis = (
         np.arange(len(traj)) * hs if sign > 0 else (np.arange(len(traj)) - (len(traj) - 1)) * hs
     )
@@ -203,6 +217,21 @@ def fit_drag(
     return FlightFit("drag", target, t_hit, curve_t, curve_p, rms, float(k[0]), x)
 
 
+def _hermite_crossing(
+    s0: np.ndarray, s1: np.ndarray, h: float, plane_z: float
+) -> tuple[float, np.ndarray]:
+    """Where the cubic Hermite of positions and velocities between states ``s0`` and ``s1``
+    (``h`` apart) descends through ``plane_z``: the step fraction and the position [3]."""
+    s = np.linspace(0.0, 1.0, 401)[:, None]
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    p = h00 * s0[:3] + h10 * h * s0[3:] + h01 * s1[:3] + h11 * h * s1[3:]
+    j = int(np.argmax(p[:, 2] < plane_z))
+    j = max(j, 1)
+    w = (p[j - 1, 2] - plane_z) / (p[j - 1, 2] - p[j, 2])
+    return float(s[j - 1, 0] + w * (s[j, 0] - s[j - 1, 0])), p[j - 1] + w * (p[j] - p[j - 1])
+
+
 def fit_flight(
     method: str,
     tau: np.ndarray,
@@ -213,6 +242,7 @@ def fit_flight(
     drag_coefficient: float | None = None,
     max_extrapolation_s: float = 3.0,
     tau_min: float = -np.inf,
+    initial_state: np.ndarray | None = None,
 ) -> FlightFit:
     """Dispatch to ``fit_parabola`` or ``fit_drag`` (``method`` "parabola" or "drag")."""
     if method == "parabola":
@@ -226,5 +256,6 @@ def fit_flight(
             drag_coefficient=drag_coefficient,
             max_extrapolation_s=max_extrapolation_s,
             tau_min=tau_min,
+            initial_state=initial_state,
         )
     raise ValueError(f"unknown target method {method!r}")

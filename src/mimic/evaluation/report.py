@@ -41,6 +41,8 @@ NON_SETTINGS = {
     "error",
     "train_seconds",
     "eval_seconds",
+    "wall_seconds",
+    "cpu_seconds",
     "final_train_loss",
     "final_val_loss",
     "model",

@@ -112,6 +112,7 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
     if done is not None:
         return {**done, "skipped": True}
     started = time.perf_counter()
+    cpu_started = time.process_time()
     try:
         set_threads(int(task.get("threads", 1)))
         from mimic.dataset import load_dataset
@@ -147,6 +148,7 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
             "final_val_loss": _float(trained.final_val_loss),
             "eval_seconds": time.perf_counter() - t_eval,
             "wall_seconds": time.perf_counter() - started,
+            "cpu_seconds": time.process_time() - cpu_started,
             "metrics": metrics,
             "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         }
@@ -315,13 +317,22 @@ def run_sweep(
         {"spec": str(plan.spec_path), "runs": [r.to_json() for r in plan.runs]},
     )
     pending = [r for r in plan.runs if not plan.is_complete(r)]
-    for name in sorted({r.dataset for r in pending}):
-        prepare_dataset(plan.spec, name, plan.spec_path.parent, plan.out)
     workers, threads = plan_resources(workers, threads)
     workers = min(workers, max(1, len(pending)))
     by_id = {t["run_id"]: t for t in make_tasks(plan, threads)}
-    todo = sorted((by_id[r.run_id] for r in pending), key=lambda t: -_cost_of(t))
     results: list[dict[str, Any]] = []
+    broken: dict[str, str] = {}  # dataset -> why it cannot be made (its runs fail, others go on)
+    for name in sorted({r.dataset for r in pending}):
+        try:
+            prepare_dataset(plan.spec, name, plan.spec_path.parent, plan.out)
+        except MimicError as exc:
+            broken[name] = str(exc)
+    for r in pending:
+        if r.dataset in broken:
+            results.append(_failure(by_id[r.run_id], DatasetError(broken[r.dataset])))
+    todo = sorted(
+        (by_id[r.run_id] for r in pending if r.dataset not in broken), key=lambda t: -_cost_of(t)
+    )
     if todo:
         runner = _run_local if backend == "local" else _run_ray
         with _progress(progress, len(todo), plan.spec.name) as advance:
@@ -336,7 +347,7 @@ def run_sweep(
     parquet, csv = write_table(table, plan.out)
     return SweepSummary(
         n_runs=len(plan.runs),
-        n_skipped=len(plan.runs) - len(todo) + sum(1 for r in results if r.get("skipped")),
+        n_skipped=len(plan.runs) - len(pending) + sum(1 for r in results if r.get("skipped")),
         n_trained=sum(1 for r in results if r.get("status") == "ok" and not r.get("skipped")),
         n_failed=len(failures),
         failures=failures,
@@ -480,7 +491,14 @@ def result_row(res: dict[str, Any], splits: Sequence[str]) -> dict[str, Any]:
         "error": res.get("error", ""),
     }
     row.update(res.get("settings", {}))
-    for key in ("train_seconds", "eval_seconds", "final_train_loss", "final_val_loss"):
+    for key in (
+        "train_seconds",
+        "eval_seconds",
+        "wall_seconds",
+        "cpu_seconds",
+        "final_train_loss",
+        "final_val_loss",
+    ):
         row[key] = _num(res.get(key))
     ok = res.get("status") == "ok"
     for split in splits:

@@ -100,40 +100,56 @@ class _Kernel:
 
 
 class GRUKernel(_Kernel):
-    """Carried-state GRU step: gates as in ``torch.nn.GRU`` (r, z, n order)."""
+    """Carried-state GRU step with the gates of ``torch.nn.GRU`` (r, z, n order).
+
+    The sigmoid gates use sigma(a) = (1 + tanh(a / 2)) / 2 (NumPy's tanh is vectorized, SciPy's
+    expit is several times slower on large batches); the factors 1/2 are folded into the
+    weights: ``u = tanh(W'[x, h])`` gives r = (1 + u_r) / 2 and z = (1 + u_z) / 2, and the
+    candidate's ``r * (W_hn h + b_hn)`` becomes ``(1 + u_r) * (W_hn h + b_hn) / 2``.
+    """
 
     def __init__(self, gru: torch.nn.GRU, head: torch.nn.Linear, norm: Normalization) -> None:
         super().__init__(*_fold_outputs(_np(head.weight), _np(head.bias), norm))
         hsz = gru.hidden_size
-        wx, bx = _fold_inputs(_np(gru.weight_ih_l0), _np(gru.bias_ih_l0), norm)
+        wx, bx = _fold_inputs(_np(gru.weight_ih_l0), _np(gru.bias_ih_l0), norm)  # [12, 3H]
+        wh = _np(gru.weight_hh_l0).T.copy()  # [H, 3H]
         b_hh = _np(gru.bias_hh_l0)
         bx[: 2 * hsz] += b_hh[: 2 * hsz]  # r and z biases of both halves add up
+        half = np.ones(3 * hsz)
+        half[: 2 * hsz] = 0.5  # sigma(a) = (1 + tanh(a/2)) / 2 for r and z
+        half[2 * hsz :] = 1.0
+        wx, bx = wx * half, bx * half
+        wh_scale = half.copy()
+        wh_scale[2 * hsz :] = 0.5  # (1 + u_r) * (W_hn h + b_hn) / 2
+        wh = wh * wh_scale
         self.hsz = hsz
-        self.wx = wx.astype(np.float32)  # [12, 3H]
+        self.wx = np.ascontiguousarray(wx, dtype=np.float32)
         self.bx = bx.astype(np.float32)
-        self.wh = _np(gru.weight_hh_l0).T.astype(np.float32).copy()  # [H, 3H]
-        self.bhn = b_hh[2 * hsz :].astype(np.float32)  # inside r * (W_hn h + b_hn)
+        self.wh = np.ascontiguousarray(wh, dtype=np.float32)
+        self.bhn = (0.5 * b_hh[2 * hsz :]).astype(np.float32)
 
     def initial(self, batch: int) -> np.ndarray:
         return np.zeros((batch, self.hsz), dtype=np.float32)
 
     def hidden(self, x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n2 = 2 * self.hsz
+        hsz, n2 = self.hsz, 2 * self.hsz
         gx = x @ self.wx
         gx += self.bx
         gh = h @ self.wh
-        rz = gx[:, :n2]
-        rz += gh[:, :n2]
-        expit(rz, out=rz)
+        u = gx[:, :n2]
+        u += gh[:, :n2]
+        np.tanh(u, out=u)
+        u += 1.0  # 2 r and 2 z
         n = gh[:, n2:]
         n += self.bhn
-        n *= rz[:, : self.hsz]
+        n *= u[:, :hsz]  # r * (W_hn h + b_hn)
         n += gx[:, n2:]
         np.tanh(n, out=n)
-        h = h - n
-        h *= rz[:, self.hsz :]
-        h += n  # (1 - z) * n + z * h
-        return h, h
+        d = h - n
+        d *= u[:, hsz:]
+        d *= 0.5
+        d += n  # (1 - z) * n + z * h
+        return d, d
 
 
 class MLPKernel(_Kernel):

@@ -28,7 +28,7 @@ Vec6 = tuple[float, float, float, float, float, float]
 #: +x, over its base), gripper pointing up, away from every singularity (|sin q5| = 1, |sin q3| =
 #: 0.98). Of the start configurations tried (a grid over joints 2-5) it lets the reference throw
 #: of ``mimic.robot.reference`` run fastest within the UR5e limits.
-DEFAULT_START_JOINTS_DEG: Vec6 = (0.0, -60.0, 80.0, -105.0, 90.0, 0.0)
+DEFAULT_START_JOINTS_DEG: Vec6 = (36.0, -60.0, 108.0, 120.0, 90.0, 0.0)
 
 
 class ToolConfig(StrictModel):

@@ -78,6 +78,20 @@ def workspace_problems(placed: PlacedPlan, config: RobotConfig) -> list[tuple[in
     return out
 
 
+def _no_ik_reason(flange: np.ndarray, other_branches: bool) -> str:
+    """Why the start branch has no IK solution at one flange pose."""
+    p05 = flange[:3, 3] - ur5e.DH_D[5] * flange[:3, 2]
+    rho = float(np.hypot(p05[0], p05[1]))
+    if rho <= ur5e.DH_D[3]:
+        return (
+            f"no IK solution: the wrist centre is {rho:.3f} m from the base axis, inside the "
+            f"shoulder offset d4 = {ur5e.DH_D[3]:.4f} m"
+        )
+    if other_branches:
+        return "no IK solution on the start branch (other branches exist: the path would jump)"
+    return "no IK solution: beyond the reach of the arm (elbow would have to over-stretch)"
+
+
 def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
     """IK of every waypoint on the start branch, continuous, checked (see module docstring).
 
@@ -103,8 +117,7 @@ def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
     ok = valid[:, branch]
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
-        other = " (other branches exist: the path would have to jump)" if valid[i].any() else ""
-        problems.append((i, f"no IK solution on the start branch{other}"))
+        problems.append((i, _no_ik_reason(flange[i], valid[i].any())))
         ok[i:] = False  # nothing after the first gap is usable
     q = sols[:, branch].copy()
     n_ok = int(np.argmin(ok)) if not ok.all() else len(q)
@@ -123,7 +136,8 @@ def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
             problems.append(
                 (
                     i,
-                    f"passes a {name} singularity ({labels[name]} = {meas[name][i]:.3f} < "
+                    f"passes {'an' if name == 'elbow' else 'a'} {name} singularity "
+                    f"({labels[name]} = {meas[name][i]:.3f} < "
                     f"{thr:.3f})",
                 )
             )

@@ -2,9 +2,10 @@
 
 Mocap axes (z up, throw along -x), relative to the motion start, 100 Hz. The tool path is a chain
 of quintic (minimum-jerk) segments, continuous in position, velocity and acceleration: rest ->
-backswing (behind and below the start, wrist cocked back) -> forward swing that reaches the
-release point with the release velocity (speed ``release_speed`` at ``elevation``) -> follow-
-through braking to rest -> hold. The release signal is 0 before the release waypoint and 1 from it.
+backswing (level, behind the start, wrist cocked back) -> forward swing up to the release point
+with the release velocity (speed ``release_speed`` at ``elevation_deg``) and a wrist flick ->
+follow-through braking to rest -> hold. The release signal is 0 before the release waypoint
+and 1 from it.
 """
 
 from __future__ import annotations
@@ -37,40 +38,48 @@ def _quintic(t, t0, t1, p0, p1, v0, v1, a0, a1) -> np.ndarray:
 
 def reference_throw(
     release_speed: float = 2.5,
-    elevation_deg: float = 30.0,
-    swing: float = 0.5,
-    backswing_s: float = 0.45,
+    elevation_deg: float = 35.0,
+    backswing: float = 0.25,
+    forward: float = 0.2,
+    rise: float = 0.45,
+    backswing_s: float = 0.55,
     follow_s: float = 0.3,
-    hold_s: float = 0.15,
-    wrist_cock_deg: float = 25.0,
+    hold_s: float = 0.1,
+    cock_deg: float = 28.0,
+    flick_deg: float = 15.0,
     target_distance: float = 1.6,
     target_drop: float = 1.0,
 ) -> CartesianPlan:
-    """Reference throw plan; ``swing`` is the path length from the backswing top to the release.
+    """Reference throw plan shaped like the demonstrations of a simulated compact session.
 
-    The forward swing lasts ``2 swing / release_speed`` (a quintic from rest to speed v with zero
-    end acceleration covers about half the distance it would at constant speed).
+    The tool swings ``backswing`` m back (level) while the wrist cocks back ``cock_deg``, then
+    forward and up to the release point ``forward`` m ahead of and ``rise`` m above the start,
+    reaching it with speed ``release_speed`` at ``elevation_deg`` and the wrist flicked
+    ``flick_deg`` forward; the forward swing lasts ``2 L / release_speed`` for its straight-line
+    length L (a quintic from rest to speed v with zero end acceleration covers about half the
+    distance it would at constant speed).
     """
     e = np.radians(elevation_deg)
     u = np.array([-np.cos(e), 0.0, np.sin(e)])  # release direction, throw axis -x
     v_rel = release_speed * u
-    t_fwd = 2.0 * swing / release_speed
-    back = -0.45 * swing * u - np.array([0.0, 0.0, 0.05])
-    release = back + swing * u
+    back = np.array([backswing, 0.0, 0.0])
+    release = np.array([-forward, 0.0, rise])
+    length = float(np.linalg.norm(release - back))
+    t_fwd = 2.0 * length / release_speed
     follow = release + v_rel * follow_s * 0.4
     t_b, t_r = backswing_s, backswing_s + t_fwd
     t_f = t_r + follow_s
     t_end = t_f + hold_s
     n = int(round(t_end / DT)) + 1
     times = np.arange(n) * DT
-    # state: x, y, z, pitch about the mocap y axis (rad; positive tips the tool forward)
-    cock = -np.radians(wrist_cock_deg)
+    # state: x, y, z, pitch (rad; positive tips the tool forward, toward the throw)
+    cock, flick = np.radians(cock_deg), np.radians(flick_deg)
     z4 = np.zeros(4)
-    p_back = np.r_[back, cock]
-    p_rel = np.r_[release, 0.6 * abs(cock)]
-    p_fol = np.r_[follow, 0.9 * abs(cock)]
-    v_r = np.r_[v_rel, 2.5 * abs(cock) / t_fwd]
-    a_back = np.r_[3.0 * u, 0.0]
+    p_back = np.r_[back, -cock]
+    p_rel = np.r_[release, flick]
+    p_fol = np.r_[follow, flick + 0.5 * (flick + cock)]
+    v_r = np.r_[v_rel, 2.0 * (flick + cock) / t_fwd]
+    a_back = np.r_[3.0 * (release - back) / length, 0.0]
     state = np.empty((n, 4))
     segs = [
         (0.0, t_b, z4, p_back, z4, z4, z4, a_back),
@@ -81,8 +90,8 @@ def reference_throw(
         m = (times >= t0 - 1e-12) & (times < t1 - 1e-12)
         state[m] = _quintic(times[m], t0, t1, *bc)
     state[times >= t_f - 1e-12] = p_fol
-    # pitch about -y turns the tool's forward axis (-x) upward: rotation vector (0, -pitch, 0)
-    quat = Rotation.from_rotvec(np.outer(-state[:, 3], [0.0, 1.0, 0.0])).as_quat()
+    # pitch about the mocap y axis; positive pitch turns the tool's forward axis (-x) upward
+    quat = Rotation.from_rotvec(np.outer(state[:, 3], [0.0, 1.0, 0.0])).as_quat()
     release_sig = (times >= t_r - 1e-9).astype(np.float64)
     return CartesianPlan(
         times=times,
