@@ -247,11 +247,13 @@ def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
             result = simulate_throw(traj_json)
             with open(throw_dir / f"result-{i}.json", "w") as fh:
                 json.dump(result.to_dict(), fh, indent=2, default=float)
-            row.update(status="thrown", landed_x=result.landing[0], landed_y=result.landing[1],
-                       miss_m=result.miss, release_s=result.release_time)
+            landing = result.landing_point or [float("nan")] * 3
+            row.update(status=result.outcome, landed_x=landing[0], landed_y=landing[1],
+                       miss_m=result.miss_distance, release_s=result.release_time)
             res.trajectories.append(_trajectory_3d(f"throw {i}", traj, result))
+            miss = "-" if result.miss_distance is None else f"{result.miss_distance:.3f} m"
             console.print(f"throw {i}: plan {plan_csv}, trajectory {traj_json}, "
-                          f"landed at {np.round(result.landing, 3)}, miss {result.miss:.3f} m")
+                          f"{result.outcome} at {np.round(landing, 3)}, miss {miss}")
         except MimicError as exc:
             row.update(status=f"refused: {exc}")
             console.print(f"[yellow]throw {i} not executed[/]: {exc}")
@@ -265,12 +267,16 @@ def _trajectory_3d(name: str, traj: Any, result: Any) -> Any:
     from mimic.robot import ur5e
 
     q = np.asarray(traj.positions)
-    tool = ur5e.fk(q)[..., :3, 3]
-    rel = getattr(traj, "release_waypoint", None)
-    target = getattr(traj, "target", None)
+    tool = ur5e.fk(q, traj.config.tool.matrix())[..., :3, 3]
+    rel = None
+    if result.release_time is not None:
+        rel = int(np.searchsorted(traj.times, result.release_time))
+        rel = min(rel, len(q) - 1)
+    target = traj.target
+    landing = result.landing_point
     return Trajectory3D(name=name, positions=tool, release_index=rel,
                         target=None if target is None else np.asarray(target),
-                        landing=np.asarray(result.landing))
+                        landing=None if landing is None else np.asarray(landing))
 
 
 def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:

@@ -30,9 +30,6 @@ from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet, State
 
 N_FEATURES = len(FEATURES)
-#: Largest batch that ``Policy.rollout(engine="auto")`` runs through the NumPy kernel on CPU
-#: (above it the per-call overhead no longer matters and PyTorch's threaded kernels win).
-NUMPY_MAX_BATCH = 64
 
 
 class Policy:
@@ -56,6 +53,8 @@ class Policy:
         self.time_signal = normalization.time_signal
         self.architecture = str(info.get("architecture", type(net).__name__))
         self._norm = normalization.torch(self.device)
+        self._kernel: Any = None  # NumPy kernel, folded from the weights on first use
+        self._kernel_ready = False
 
     @property
     def recurrent(self) -> bool:
@@ -93,17 +92,14 @@ class Policy:
         Row 0 is the initial vector (time signal 0, start pose, g = 0, target). The state is
         carried step to step (linear cost). ``engine``: "torch" runs the network step by step
         on its device (nothing leaves it until the end); "numpy" uses the folded NumPy kernel of
-        ``fastpath`` (MLP and GRU on CPU; fastest for small batches); "auto" picks NumPy for
-        batches up to ``NUMPY_MAX_BATCH`` when a kernel exists, else torch.
+        ``fastpath`` (MLP and GRU on CPU: 4x faster at batch 1, and faster at batch 1000 too);
+        "auto" picks NumPy when the policy is on the CPU and has a kernel, else torch.
         """
         x = self._as_tensor(initial)
         steps = _check_steps(steps)
         if engine not in ("auto", "torch", "numpy"):
             raise ValueError(f"engine must be auto, torch or numpy, not {engine!r}")
-        use_numpy = engine == "numpy" or (
-            engine == "auto" and x.shape[0] <= NUMPY_MAX_BATCH and self.device.type == "cpu"
-        )
-        kernel = self._numpy_kernel() if use_numpy else None
+        kernel = self._numpy_kernel() if engine != "torch" else None
         if engine == "numpy" and kernel is None:
             raise ValueError(f"no NumPy kernel for a {self.architecture} policy on {self.device}")
         if kernel is not None:
@@ -184,10 +180,11 @@ class Policy:
         """The folded NumPy kernel (built once, on first use); None if there is none."""
         if self.device.type != "cpu":
             return None
-        if not hasattr(self, "_kernel"):
+        if not self._kernel_ready:
             from mimic.policies.fastpath import numpy_kernel
 
             self._kernel = numpy_kernel(self.net, self.normalization)
+            self._kernel_ready = True
         return self._kernel
 
     def _advance(self, x: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:

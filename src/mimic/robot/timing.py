@@ -158,6 +158,37 @@ def _moving_span(q: np.ndarray, tol: float = 1e-5) -> tuple[int, int]:
     return int(moving[0]), int(moving[-1]) + 1
 
 
+def _const_accel(geo, grid: np.ndarray, sd: np.ndarray) -> tuple[Evaluator, np.ndarray]:
+    """The time parametrization TOPP-RA computed, followed exactly along the geometric path.
+
+    Between grid points the path acceleration sdd is constant (the TOPP-RA discretization), so
+    s(t) is piecewise quadratic; q = p(s), qd = p'(s) sd, qdd = p''(s) sd^2 + p'(s) sdd. (toppra's
+    ``ParametrizeSpline`` instead re-fits a cubic spline in time through the grid points, which
+    leaves the path and overshoots the acceleration limit between grid points on noisy paths.)
+    """
+    ds = np.diff(grid)
+    x = sd**2
+    u = (x[1:] - x[:-1]) / (2.0 * ds)
+    vsum = sd[1:] + sd[:-1]
+    dt = np.where(vsum > 1e-12, 2.0 * ds / np.maximum(vsum, 1e-12), 0.0)
+    t_grid = np.concatenate([[0.0], np.cumsum(dt)])
+    n = len(ds)
+
+    def evaluate(t: np.ndarray, order: int = 0) -> np.ndarray:
+        t = np.clip(np.asarray(t, dtype=np.float64), 0.0, t_grid[-1])
+        i = np.clip(np.searchsorted(t_grid, t, side="right") - 1, 0, n - 1)
+        tau = t - t_grid[i]
+        s = np.minimum(grid[i] + sd[i] * tau + 0.5 * u[i] * tau**2, grid[-1])
+        if order == 0:
+            return geo(s)
+        v = sd[i] + u[i] * tau
+        if order == 1:
+            return geo(s, 1) * v[:, None]
+        return geo(s, 2) * (v**2)[:, None] + geo(s, 1) * u[i][:, None]
+
+    return evaluate, t_grid
+
+
 def retime(path: JointPath, config: RobotConfig) -> TimedTrajectory:
     """TOPP-RA time-optimal parametrization, then uniform scaling to the demonstrated duration."""
     import toppra as ta
@@ -184,26 +215,16 @@ def retime(path: JointPath, config: RobotConfig) -> TimedTrajectory:
                 discretization_scheme=constraint.DiscretizationType.Interpolation,
             ),
         ]
-        inst = algo.TOPPRA(
-            cons, geo, gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeSpline"
-        )
-        traj = inst.compute_trajectory(0.0, 0.0)
-        if traj is None:
+        inst = algo.TOPPRA(cons, geo, gridpoints=grid, solver_wrapper="seidel")
+        inst.compute_parameterization(0.0, 0.0)
+        sd = inst.problem_data.sd_vec
+        if sd is None or not np.all(np.isfinite(sd)):
             raise PlanningError(
                 "TOPP-RA found no feasible time parametrization of the path under the joint "
                 f"limits (return code {inst.problem_data.return_code})"
             )
-        t_opt = float(traj.duration)
-
-        def base(t: np.ndarray, order: int = 0, _traj=traj, _t=t_opt) -> np.ndarray:
-            return np.asarray(_traj(np.clip(t, 0.0, _t), order)).reshape(len(t), 6)
-
-        # Time of each waypoint: t(s) integrated from the path velocity profile, as toppra does.
-        sd = np.asarray(inst.problem_data.sd_vec, dtype=np.float64)
-        avg = 0.5 * (sd[1:] + sd[:-1])
-        dt = np.where(avg > 1e-12, np.diff(grid) / np.maximum(avg, 1e-12), 0.0)
-        t_grid = np.concatenate([[0.0], np.cumsum(dt)])
-        t_grid *= t_opt / t_grid[-1] if t_grid[-1] > 0 else 1.0
+        base, t_grid = _const_accel(geo, grid, np.maximum(np.asarray(sd, dtype=np.float64), 0))
+        t_opt = float(t_grid[-1])
         wp_opt = np.interp(path.times - path.times[first], grid, t_grid)  # clipped at the ends
 
         notes: list[str] = []
@@ -221,7 +242,7 @@ def retime(path: JointPath, config: RobotConfig) -> TimedTrajectory:
                 "slower than demonstrated)"
             )
         evaluate = _scaled(base, k, t_opt)
-        knots = k * np.asarray(traj.ss_waypoints, dtype=np.float64)
+        knots = k * t_grid
         try:
             report = check_trajectory(evaluate, k * t_opt, config, knots)
         except LimitExceeded as exc:  # limits broken between TOPP-RA grid points: tighten
