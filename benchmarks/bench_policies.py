@@ -7,7 +7,7 @@
    a simulated 50-demo compact session, 45 train / 5 val), for 1 and 2 torch threads and a few
    batch sizes, with the share of the time spent in forward, backward and the optimizer.
 
-    .venv/bin/python benchmarks/bench_policies.py [--dataset DIR] [--quick]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_policies.py [--dataset DIR] [--quick]
 
 The machine's load is printed: on a shared 2-core machine, 2-thread timings collapse when the
 other core is busy (OpenMP threads wait for each other), so compare rows of one run only.
@@ -162,6 +162,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dataset", type=Path, help="dataset folder (default: simulate one)")
     ap.add_argument("--quick", action="store_true", help="fewer settings and repeats")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads for the rollouts")
     args = ap.parse_args()
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average {os.getloadavg()}")
     if args.dataset is None:
@@ -170,6 +171,9 @@ def main() -> None:
         args.dataset = make_dataset(folder)
         print(f"simulated + pre-processed the dataset in {time.perf_counter() - t:.1f} s")
     runs = bench_training(args.dataset, args.quick)
+    torch.set_num_threads(args.threads)
+    blas = os.environ.get("OPENBLAS_NUM_THREADS", "default")
+    print(f"\n(rollout with {args.threads} torch thread(s), OPENBLAS_NUM_THREADS={blas})")
     bench_rollout(runs, args.quick)
     print(f"\nload average at the end {os.getloadavg()}")
 

@@ -16,7 +16,7 @@ from test_evaluation_common import tiny_dataset
 from typer.testing import CliRunner
 
 from mimic.cli import app
-from mimic.errors import ConfigError
+from mimic.errors import ConfigError, MimicError
 from mimic.evaluation.evaluate import METRIC_KEYS
 from mimic.evaluation.spec import expand, load_spec
 from mimic.evaluation.sweep import load_table, plan_resources, plan_sweep, run_sweep
@@ -141,6 +141,10 @@ def check_table(table: pd.DataFrame, n: int) -> None:
     assert table["train_seconds"].gt(0).all()
     assert table["val_release_rate"].between(0, 1).all()
     assert sorted(table["hidden"]) == [8, 8, 16]
+    # defaults the spec left open are recorded as training resolved them (run.json)
+    by_model = table.groupby("model")
+    assert set(by_model["lr"].first()) == {1e-3, 1e-4}
+    assert by_model["batch_size"].first().to_dict() == {"gru": 32, "mlp": 64}
 
 
 def test_local_pool_sweep_then_resume_after_failure(sweep_folder):
@@ -163,6 +167,9 @@ def test_local_pool_sweep_then_resume_after_failure(sweep_folder):
     assert list(metrics) == list(METRIC_KEYS)
     assert metrics["cosine"] == pytest.approx(ok["val_cosine"])
     assert (run_dir / "policy" / "weights.safetensors").is_file()
+    result = json.loads((run_dir / "result.json").read_text())
+    assert 2 * result["threads"] <= max(os.cpu_count() or 1, 2)  # workers x threads <= cores
+    assert result["cpu_seconds"] > 0 and result["settings"]["hidden"] == ok["hidden"]
 
     # interruption: one run lost its result.json (crash before the last write)
     results = sorted(out.glob("runs/*/result.json"))
@@ -263,3 +270,13 @@ def test_missing_dataset_fails_only_its_runs(sweep_folder):
         "good": "ok",
         "gone": "failed",
     }
+
+
+def test_backend_errors_are_clear(sweep_folder, monkeypatch):
+    spec = write_spec(sweep_folder)
+    with pytest.raises(ConfigError, match="backend"):
+        run_sweep(spec, sweep_folder / "out", backend="slurm", progress=False)
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
+    with pytest.raises(MimicError, match="pip install"):
+        run_sweep(spec, sweep_folder / "out", backend="ray", progress=False)
+    assert not list((sweep_folder / "out").glob("runs/*/result.json"))

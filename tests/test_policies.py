@@ -296,6 +296,19 @@ def test_no_time_signal_variant(dataset, tmp_path) -> None:
     np.testing.assert_allclose(policy.rollout(shifted, 10)[:, :, 1:], traj[:, :, 1:], atol=1e-6)
 
 
+def test_input_noise_is_seeded_and_trains(dataset, tmp_path) -> None:
+    cfg = TrainConfig(model="mlp", hidden=16, epochs=4, lr=3e-3, input_noise=0.05, seed=2)
+    a = train(dataset, cfg, tmp_path / "a", progress=False)
+    b = train(dataset, cfg, tmp_path / "b", progress=False)
+    assert _state_dicts_equal(load(a.run_dir).net.state_dict(), load(b.run_dir).net.state_dict())
+    assert a.history[-1]["train_loss"] < a.history[0]["train_loss"]
+    cfg.input_noise = 0.0
+    c = train(dataset, cfg, tmp_path / "c", progress=False)
+    assert not _state_dicts_equal(
+        load(a.run_dir).net.state_dict(), load(c.run_dir).net.state_dict()
+    )
+
+
 def test_lstm_trains_and_rolls_out(dataset, tmp_path) -> None:
     res = train(
         dataset, TrainConfig(model="lstm", hidden=8, epochs=3), tmp_path / "l", progress=False
@@ -388,3 +401,21 @@ def test_cli_train_and_rollout(dataset, tmp_path) -> None:
         ["rollout", str(tmp_path), "--target", "1", "0", "0", "--out", str(tmp_path / "p3.csv")],
     )
     assert res.exit_code == 1 and "not a mimic policy run" in res.output
+
+
+def test_perturbed_targets_still_lead_to_the_true_next_pose(dataset) -> None:
+    """With input noise, the corrected residual target from the noisy pose is the true next pose."""
+    from mimic.policies.data import perturb_pose, transitions
+    from mimic.policies.normalization import Normalization
+
+    seqs = dataset.sequences("train")
+    norm = Normalization.fit(seqs)
+    data = transitions(seqs, norm)
+    noisy = perturb_pose(data, norm, 0.1, torch.Generator().manual_seed(0))
+    assert not torch.equal(noisy.inputs, data.inputs)
+    cur = np.concatenate([s[:-1] for s in seqs])
+    nxt = np.concatenate([s[1:] for s in seqs])
+    noisy_pose = noisy.inputs.numpy()[:, 1:8] * norm.in_std[1:8] + norm.in_mean[1:8]
+    change = noisy.pose.numpy() * norm.out_std + norm.out_mean
+    np.testing.assert_allclose(noisy_pose + change, nxt[:, 1:8], atol=1e-5)
+    assert np.abs(noisy_pose - cur[:, 1:8]).max() > 1e-3

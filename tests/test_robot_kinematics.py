@@ -87,6 +87,10 @@ def test_ik_with_tool_and_unreachable():
     near[:3, 3] = [0.0, 0.02, 0.5]
     near[:3, :3] = np.diag([1.0, -1.0, -1.0])
     assert len(ur5e.ik(near)) == 0
+    _, valid, why = ur5e.ik_all(np.stack([far, near]), return_reasons=True)
+    assert not valid.any()
+    assert set(why[0]) == {3}  # beyond the reach of upper arm + forearm
+    assert set(why[1]) == {1}  # inside the shoulder offset cylinder
 
 
 def test_jacobian_matches_finite_differences_and_determinant():

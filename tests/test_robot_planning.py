@@ -67,6 +67,7 @@ def test_reference_throw_is_human_like(plan_fast):
 
 def test_placement_anchors_at_start_pose(plan_fast):
     cfg = RobotConfig()
+    cfg.placement.smooth_window_s = 0.0  # the bare placement formula
     placed = place_plan(plan_fast, cfg)
     start = cfg.start_pose()
     assert np.allclose(placed.poses[0], start, atol=1e-12)
@@ -82,6 +83,37 @@ def test_placement_anchors_at_start_pose(plan_fast):
     d_robot = Rotation.from_matrix(placed.poses[40, :3, :3] @ start[:3, :3].T).magnitude()
     assert abs(d_plan - d_robot) < 1e-9
     assert np.allclose(placed.target, start[:3, 3] + c.apply(plan_fast.target), atol=1e-12)
+
+
+def test_smoothing_removes_mocap_noise_keeps_smooth_paths(plan_fast):
+    cfg, raw = RobotConfig(), RobotConfig()
+    raw.placement.smooth_window_s = 0.0
+    clean = place_plan(plan_fast, raw).poses[:, :3, 3]
+    # a smooth (minimum-jerk) path is practically unchanged ...
+    assert np.abs(place_plan(plan_fast, cfg).poses[:, :3, 3] - clean).max() < 1e-3
+    # ... while mocap-like noise (0.2 mm, 0.002 rad) is removed from the second derivative
+    rng = np.random.default_rng(0)
+    rot = Rotation.from_quat(plan_fast.orientations) * Rotation.from_rotvec(
+        rng.normal(0, 0.002, (len(plan_fast), 3))
+    )
+    noisy = CartesianPlan(
+        plan_fast.times,
+        plan_fast.positions + rng.normal(0, 2e-4, plan_fast.positions.shape),
+        rot.as_quat(),
+        plan_fast.release,
+        plan_fast.target,
+    )
+
+    def accel_noise(c: RobotConfig) -> float:
+        p = place_plan(noisy, c).poses[:, :3, 3]
+        return float(np.abs(np.diff(p - clean, 2, axis=0) / 1e-4).max())
+
+    assert accel_noise(cfg) < 0.2 * accel_noise(raw)
+    path = solve_path(place_plan(noisy, cfg), cfg)
+    jerky = solve_path(place_plan(noisy, raw), raw)
+    assert (
+        np.abs(np.diff(path.q, 2, axis=0)).max() < 0.2 * np.abs(np.diff(jerky.q, 2, axis=0)).max()
+    )
 
 
 def test_ik_path_is_continuous_on_one_branch(plan_fast):
@@ -173,7 +205,8 @@ def test_export_json_and_urscript(retimed, tmp_path):
     lines = text.splitlines()
     servo = [i for i, ln in enumerate(lines) if ln.strip().startswith("servoj(")]
     t, q = servo_samples(retimed)
-    assert len(servo) == len(t) == int(round(retimed.duration * 500)) + 1
+    assert len(servo) == len(t) == int(np.ceil(retimed.duration * 500 - 1e-9)) + 1
+    assert np.allclose(np.diff(t)[:-1], 0.002) and 0 < t[-1] - t[-2] <= 0.002 + 1e-12
     assert "movej(" in text and text.rstrip().endswith("end")
     opens = [i for i, ln in enumerate(lines) if "set_tool_digital_out(0, True)" in ln]
     assert len(opens) == 1
@@ -186,6 +219,23 @@ def test_export_json_and_urscript(retimed, tmp_path):
     assert np.abs(arr(lines[servo[k]]) - qr).max() <= tol + 1e-6
     assert np.abs(arr(lines[servo[k - 1]]) - qr).max() > tol
     assert np.allclose(arr(lines[servo[0]]), retimed.sample([0.0])[0], atol=1e-6)
+    assert np.allclose(arr(lines[servo[-1]]), retimed.sample([retimed.duration])[0], atol=1e-6)
+
+
+def test_exported_points_end_at_rest():
+    # a plan that still moves at its last waypoint: exact adds a braking tail, exported too
+    plan = reference_throw(release_speed=1.2, backswing_s=0.75, follow_s=0.4, hold_s=0.0)
+    n = len(plan) - 12  # cut inside the follow-through
+    cut = CartesianPlan(
+        plan.times[:n], plan.positions[:n], plan.orientations[:n], plan.release[:n], plan.target
+    )
+    traj = plan_trajectory(cut, RobotConfig(), method="exact")
+    assert traj.duration > traj.waypoint_times[-1]
+    assert any("braking to rest" in note for note in traj.notes)
+    assert abs(traj.times[-1] - traj.duration) < 1e-12
+    assert np.allclose(traj.velocities[-1], 0, atol=1e-9)
+    assert np.all(np.isin(np.round(traj.waypoint_times, 9), np.round(traj.times, 9)))
+    assert traj.report.acceleration_ratio <= 1
 
 
 def test_human_release_speeds_against_ur5e_limits(plan_slow):
@@ -206,13 +256,18 @@ def test_human_release_speeds_against_ur5e_limits(plan_slow):
     assert scaled.report.velocity_ratio <= 1 and scaled.report.acceleration_ratio <= 1
     # ... slowed down uniformly, the release speed drops by the same factor
     assert abs(np.linalg.norm(scaled.release.waypoint_tool_velocity) - 2.7 / k) < 0.1
-    # retime: even the time-optimal trajectory is slower than the demonstration, kept as it is
-    fastest = plan_trajectory(fast, cfg, method="retime")
+    # retime: the time-optimal profile redistributes the speed along the path, so it fits in far
+    # less time than the uniform slow-down ...
+    retimed = plan_trajectory(fast, cfg, method="retime")
+    assert retimed.duration < 0.8 * scaled.duration
+    assert retimed.report.velocity_ratio <= 1 and retimed.report.acceleration_ratio <= 1
+    # ... but at 3.5 m/s even the time-optimal trajectory is slower than the demonstration:
+    # it is kept as it is, and a note says so
+    fastest = plan_trajectory(reference_throw(3.5, follow_s=0.2), cfg, method="retime")
     assert fastest.summary["time_scale"] == 1.0
     assert fastest.duration > fastest.summary["demonstrated_duration"]
     assert any("faster than the arm can follow" in n for n in fastest.notes)
     assert fastest.report.velocity_ratio <= 1 and fastest.report.acceleration_ratio <= 1
-    assert fastest.duration < scaled.duration  # time-optimal beats uniform slow-down
 
 
 def _shifted(plan: CartesianPlan, scale: float = 1.0, offset=(0, 0, 0)) -> CartesianPlan:

@@ -296,6 +296,12 @@ def train_cmd(
         "--absolute",
         help="Predict the next pose itself instead of the step-to-step change (residual).",
     ),
+    input_noise: float = typer.Option(
+        0.0,
+        "--input-noise",
+        help="Gaussian noise on the pose inputs during training, in input standard deviations "
+        "(e.g. 0.02; targets corrected, so the policy learns to steer back). 0 = off.",
+    ),
     val_every: int = typer.Option(5, "--val-every", help="Epochs between validation losses."),
     threads: int | None = typer.Option(
         None, "--threads", help="CPU threads for training [default: torch's setting]."
@@ -318,6 +324,7 @@ def train_cmd(
         seed=seed,
         time_signal=not no_time_signal,
         residual=not absolute,
+        input_noise=input_noise,
         device=device,
         val_every=val_every,
         threads=threads,
@@ -386,7 +393,8 @@ def evaluate_cmd(
     from mimic.evaluation import evaluate, write_result
 
     res = evaluate(run, dataset, split)
-    table = Table(title=f"{run} on {dataset} ({split}, {res.n_demos} demos)")
+    console.print(f"{run} on {dataset}", highlight=False, soft_wrap=True)
+    table = Table(title=f"{split} split, {res.n_demos} demos")
     table.add_column("metric")
     table.add_column("value", justify="right")
     for key, value in res.metrics.items():

@@ -141,7 +141,7 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
             "dataset": task["dataset"],
             "dataset_path": str(task["dataset_path"]),
             "dataset_id": dataset.dataset_id,
-            "settings": task["settings"],
+            "settings": _resolved(task["settings"], policy.info),
             "threads": task.get("threads", 1),
             "train_seconds": float(trained.train_seconds),
             "final_train_loss": _float(trained.final_train_loss),
@@ -169,6 +169,13 @@ def execute_run(task: dict[str, Any]) -> dict[str, Any]:
         except OSError:
             pass
         return failure
+
+
+def _resolved(settings: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
+    """The settings as training used them: defaults left open in the spec (e.g. ``lr = None``:
+    the architecture's default) are taken from the run's run.json hyperparameters."""
+    used = info.get("hyperparameters", {}) if isinstance(info, dict) else {}
+    return {k: used.get(k, v) if v is None else v for k, v in settings.items()}
 
 
 def _float(v: Any) -> float | None:
@@ -335,7 +342,7 @@ def run_sweep(
     )
     if todo:
         runner = _run_local if backend == "local" else _run_ray
-        with _progress(progress, len(todo), plan.spec.name) as advance:
+        with _Progress(progress, len(todo), plan.spec.name) as advance:
 
             def done(res: dict[str, Any]) -> None:
                 results.append(res)
@@ -442,7 +449,7 @@ def _run_ray(
             ray.shutdown()
 
 
-class _progress:
+class _Progress:
     """A rich progress bar over finished runs (or nothing), as a context manager."""
 
     def __init__(self, enabled: bool, total: int, name: str) -> None:

@@ -93,3 +93,28 @@ def padded_sequences(sequences: list[np.ndarray], norm: Normalization) -> Batcha
         yg[i, :n] = s[1:, G]
         mask[i, :n] = 1.0
     return Batchable(_f32(x), _f32(yp), _f32(yg), _f32(mask), torch.from_numpy(lengths))
+
+
+def perturb_pose(
+    batch: Batchable, norm: Normalization, sigma: float, generator: torch.Generator
+) -> Batchable:
+    """Input-noise augmentation against compounding rollout errors (DART-style).
+
+    The current pose inputs are displaced by Gaussian noise of ``sigma`` input standard
+    deviations; with residual targets the target change is corrected by the same displacement, so
+    the network learns to steer back onto the demonstration instead of only continuing it.
+    """
+    dev = batch.inputs.device
+    off = 1 if norm.time_signal else 0
+    eps = torch.randn(
+        (*batch.inputs.shape[:-1], 7), generator=generator, device=dev, dtype=batch.inputs.dtype
+    )
+    eps *= sigma
+    inputs = batch.inputs.clone()
+    inputs[..., off : off + 7] += eps
+    pose = batch.pose
+    if norm.residual:
+        in_std = torch.as_tensor(norm.in_std[off : off + 7], dtype=eps.dtype, device=dev)
+        out_std = torch.as_tensor(norm.out_std, dtype=eps.dtype, device=dev)
+        pose = pose - eps * (in_std / out_std)
+    return Batchable(inputs, pose, batch.release, batch.mask, batch.lengths)

@@ -41,7 +41,7 @@ from mimic.dataset import Dataset, load_dataset
 from mimic.errors import ConfigError, DatasetError
 from mimic.features import FEATURES, OUTPUTS, QUAT
 from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
-from mimic.policies.data import Batchable, padded_sequences, transitions
+from mimic.policies.data import Batchable, padded_sequences, perturb_pose, transitions
 from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet, get_architecture
 
@@ -63,6 +63,7 @@ class TrainConfig:
     release_weight: float = 1.0
     huber_delta: float = 1.0
     grad_clip: float | None = 1.0  # max gradient norm; None disables clipping
+    input_noise: float = 0.0  # pose input noise in input std units (data.perturb_pose); 0 = off
     threads: int | None = None  # torch CPU threads during training; None keeps the current
 
 
@@ -91,6 +92,7 @@ def resolve_config(config: TrainConfig) -> TrainConfig:
         "val_every": cfg.val_every >= 1,
         "release_weight": cfg.release_weight >= 0,
         "huber_delta": cfg.huber_delta > 0,
+        "input_noise": cfg.input_noise >= 0,
         "device": cfg.device in ("auto", "cpu", "cuda"),
     }
     bad = [k for k, ok in checks.items() if not ok]
@@ -163,7 +165,7 @@ def train(
         # on CPU it changes nothing we need but makes GRU training 2-4x slower.)
         torch.manual_seed(cfg.seed)
         net = arch.build(norm.n_inputs, cfg.hidden).to(device)
-        history, seconds = _fit(net, train_data, val_data, cfg, device, progress)
+        history, seconds = _fit(net, train_data, val_data, norm, cfg, device, progress)
     finally:
         torch.set_num_threads(prev_threads)
 
@@ -194,6 +196,7 @@ def _fit(
     net: PolicyNet,
     train_data: Batchable,
     val_data: Batchable | None,
+    norm: Normalization,
     cfg: TrainConfig,
     device: torch.device,
     progress: bool,
@@ -209,8 +212,10 @@ def _fit(
     )
 
     assert cfg.lr is not None and cfg.batch_size is not None
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    # fused Adam: one kernel over all parameters (the optimizer is ~1/4 of an MLP epoch)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, fused=device.type in ("cpu", "cuda"))
     gen = torch.Generator().manual_seed(cfg.seed)
+    noise_gen = torch.Generator(device=device).manual_seed(cfg.seed + 1)
     n = len(train_data)
     history: list[dict[str, float]] = []
     bar = Progress(
@@ -234,6 +239,8 @@ def _fit(
             weight = 0.0
             for i in range(0, n, cfg.batch_size):
                 batch = train_data.take(perm[i : i + cfg.batch_size])
+                if cfg.input_noise > 0:
+                    batch = perturb_pose(batch, norm, cfg.input_noise, noise_gen)
                 total, pose_l, rel_l = batch_loss(net, batch, cfg)
                 opt.zero_grad(set_to_none=True)
                 total.backward()

@@ -23,11 +23,12 @@ from mimic.robot import ur5e
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
 
-#: Joint configuration (deg) of the default start, like a human's cocked arm before an overhand
-#: throw: TCP raised behind the shoulder (base x = -0.70 m, z = 0.67 m; the robot throws along
-#: +x, over its base), gripper pointing up, away from every singularity (|sin q5| = 1, |sin q3| =
-#: 0.98). Of the start configurations tried (a grid over joints 2-5) it lets the reference throw
-#: of ``mimic.robot.reference`` run fastest within the UR5e limits.
+#: Joint configuration (deg) of the default start: TCP at (-0.068, -0.214, 0.278) m in the base
+#: frame, gripper pointing forward (+x, the robot's throwing direction), |sin q5| = 1, |sin q3| =
+#: 0.95. Chosen by a search over start configurations (random, then local refinement) as the one
+#: that plans all 20 demonstrations of a simulated compact session (``mimic simulate``, seed 0)
+#: with the smallest slow-down: a human swing spans ~1 m forward and ~0.6 m up, which must stay
+#: within reach and on one side of the base axis (crossing it is the shoulder singularity).
 DEFAULT_START_JOINTS_DEG: Vec6 = (36.0, -60.0, 108.0, 120.0, 90.0, 0.0)
 
 
@@ -66,6 +67,12 @@ class PlacementConfig(StrictModel):
     #: Rotation taking mocap-world vectors to the robot base frame (roll, pitch, yaw, deg). The
     #: default (yaw 180) maps the demonstrations' throw axis -x onto the robot's +x.
     mocap_to_robot_rpy_deg: Vec3 = (0.0, 0.0, 180.0)
+    #: Savitzky-Golay smoothing of the plan's positions and orientations before IK (window in s,
+    #: 0 = off). Plans taken from mocap data carry its noise (0.2 mm, 0.002 rad per frame), which
+    #: differentiated twice at 100 Hz is tens of rad/s^2 of joint acceleration; a cubic fit over
+    #: 0.15 s removes it and leaves a smooth (e.g. minimum-jerk) path practically unchanged.
+    smooth_window_s: float = Field(0.15, ge=0)
+    smooth_polyorder: int = Field(3, ge=1, le=5)
 
     def rotation(self) -> Rotation:
         """Mocap-world -> robot-base rotation."""

@@ -12,7 +12,7 @@ from mimic.errors import PlanningError
 from mimic.io_utils import write_json_atomic, write_text_atomic
 from mimic.robot.ik_path import check_joint_limits
 from mimic.robot.planner import JointTrajectory
-from mimic.robot.timing import check_trajectory, dense_times
+from mimic.robot.timing import check_trajectory
 from mimic.robot.trigger import within
 
 
@@ -35,10 +35,16 @@ def write_trajectory_json(traj: JointTrajectory, path: str | os.PathLike[str]) -
 
 
 def servo_samples(traj: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
-    """The controller-rate stream: times k / rate (end included) and joint positions [K, 6]."""
+    """The controller-rate stream: times k / rate, then the end time, and joint positions [K, 6].
+
+    Every servoj step lasts one controller period; the end sample (at most one period after the
+    last grid time) makes the stream finish exactly at the trajectory's final state."""
     if traj.evaluate is None:
         raise PlanningError("cannot resample a trajectory without its continuous representation")
-    t = dense_times(traj.duration, traj.config.controller.rate_hz)
+    dt = 1.0 / traj.config.controller.rate_hz
+    t = np.arange(int(np.floor(traj.duration / dt + 1e-9)) + 1) * dt
+    if traj.duration - t[-1] > 1e-9:
+        t = np.append(t, traj.duration)
     return t, traj.evaluate(t, 0)
 
 

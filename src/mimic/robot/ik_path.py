@@ -71,25 +71,18 @@ def workspace_problems(placed: PlacedPlan, config: RobotConfig) -> list[tuple[in
         out.append(
             (
                 i,
-                f"out of reach: wrist centre {reach[i]:.3f} m from the shoulder (limit "
+                f"out of reach: wrist centre {reach[i]:.4f} m from the shoulder (limit "
                 f"{ws.max_reach:.3f} m; tool at {np.round(p[i], 3).tolist()})",
             )
         )
     return out
 
 
-def _no_ik_reason(flange: np.ndarray, other_branches: bool) -> str:
-    """Why the start branch has no IK solution at one flange pose."""
-    p05 = flange[:3, 3] - ur5e.DH_D[5] * flange[:3, 2]
-    rho = float(np.hypot(p05[0], p05[1]))
-    if rho <= ur5e.DH_D[3]:
-        return (
-            f"no IK solution: the wrist centre is {rho:.3f} m from the base axis, inside the "
-            f"shoulder offset d4 = {ur5e.DH_D[3]:.4f} m"
-        )
-    if other_branches:
-        return "no IK solution on the start branch (other branches exist: the path would jump)"
-    return "no IK solution: beyond the reach of the arm (elbow would have to over-stretch)"
+def _no_ik_reason(reason: int, other_branches: bool) -> str:
+    """Why the start branch has no IK solution at one waypoint."""
+    why = ur5e.IK_REASONS.get(int(reason), "no solution")
+    other = "; other branches exist, but the path would have to jump" if other_branches else ""
+    return f"no IK solution on the start branch: {why}{other}"
 
 
 def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
@@ -107,7 +100,7 @@ def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
             raise PlanningError(f"{_where(placed, i)}: {reason}")
 
     flange = placed.poses @ np.linalg.inv(config.tool.matrix())
-    sols, valid = ur5e.ik_all(flange)  # [N, 8, 6], [N, 8]
+    sols, valid, reasons = ur5e.ik_all(flange, return_reasons=True)  # [N, 8, 6], [N, 8] x2
     start = config.start_joints()
     if not valid[0].any():
         refuse([(0, "no IK solution for the start pose")])
@@ -117,7 +110,7 @@ def solve_path(placed: PlacedPlan, config: RobotConfig) -> JointPath:
     ok = valid[:, branch]
     if not ok.all():
         i = int(np.flatnonzero(~ok)[0])
-        problems.append((i, _no_ik_reason(flange[i], valid[i].any())))
+        problems.append((i, _no_ik_reason(reasons[i, branch], valid[i].any())))
         ok[i:] = False  # nothing after the first gap is usable
     q = sols[:, branch].copy()
     n_ok = int(np.argmin(ok)) if not ok.all() else len(q)

@@ -8,7 +8,9 @@ and ``R_s`` the start TCP pose in the base frame, and ``p_i``, ``R_i`` the plan'
     R_robot_i = (C R_i R_0^T C^T) R_s
 
 i.e. the displacement and the rotation relative to the first waypoint (both expressed in the mocap
-world axes) are carried into the base frame and applied to the start pose.
+world axes) are carried into the base frame and applied to the start pose. Before that, positions
+and orientations are smoothed (Savitzky-Golay, ``placement.smooth_window_s``) to remove mocap
+noise, which the second derivative would amplify into joint accelerations.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
 
 from mimic.errors import PlanningError
@@ -36,6 +39,29 @@ class PlacedPlan:
         return len(self.times)
 
 
+def _one_hemisphere(q: np.ndarray) -> np.ndarray:
+    """Flip quaternions so consecutive ones have a positive dot product (q and -q are equal)."""
+    q = q.copy()
+    flips = np.cumsum(np.r_[False, np.einsum("ij,ij->i", q[1:], q[:-1]) < 0]) % 2 == 1
+    q[flips] *= -1
+    return q
+
+
+def smooth_plan(
+    times: np.ndarray, pos: np.ndarray, quats: np.ndarray, config: RobotConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Savitzky-Golay smoothing of positions and (one-hemisphere) quaternion components, then
+    renormalized; the window is ``placement.smooth_window_s`` (0 or too few waypoints: none)."""
+    pc = config.placement
+    dt = float(np.median(np.diff(times)))
+    window = int(round(pc.smooth_window_s / dt)) | 1  # odd
+    if pc.smooth_window_s <= 0 or window <= pc.smooth_polyorder or window > len(times):
+        return pos, quats
+    pos = savgol_filter(pos, window, pc.smooth_polyorder, axis=0, mode="interp")
+    quats = savgol_filter(quats, window, pc.smooth_polyorder, axis=0, mode="interp")
+    return pos, quats / np.linalg.norm(quats, axis=1, keepdims=True)
+
+
 def place_plan(plan: CartesianPlan, config: RobotConfig) -> PlacedPlan:
     """Anchor ``plan`` at the configured start pose (see module docstring)."""
     n = len(plan)
@@ -50,13 +76,15 @@ def place_plan(plan: CartesianPlan, config: RobotConfig) -> PlacedPlan:
     if not np.all(norms > 1e-6):
         i = int(np.flatnonzero(norms <= 1e-6)[0])
         raise PlanningError(f"waypoint {i}: orientation quaternion is zero")
+    quats = _one_hemisphere(quats / norms[:, None])
+    pos = np.asarray(plan.positions, dtype=np.float64)
+    pos, quats = smooth_plan(times, pos, quats, config)
     c = config.placement.rotation()
     start = config.start_pose()
-    rel = Rotation.from_quat(quats / norms[:, None])
+    rel = Rotation.from_quat(quats)
     delta_world = rel * rel[0].inv()  # rotation relative to the first waypoint, world axes
     delta_robot = c * delta_world * c.inv()
     r_robot = delta_robot * Rotation.from_matrix(start[:3, :3])
-    pos = np.asarray(plan.positions, dtype=np.float64)
     p_robot = start[:3, 3] + c.apply(pos - pos[0])
     poses = np.zeros((n, 4, 4))
     poses[:, :3, :3] = r_robot.as_matrix()
@@ -64,7 +92,9 @@ def place_plan(plan: CartesianPlan, config: RobotConfig) -> PlacedPlan:
     poses[:, 3, 3] = 1.0
     target = None
     if plan.target is not None and np.all(np.isfinite(plan.target)):
-        target = start[:3, 3] + c.apply(np.asarray(plan.target, dtype=np.float64) - pos[0])
+        # the target is relative to the (unsmoothed) motion start, like the positions
+        p0 = np.asarray(plan.positions[0], dtype=np.float64)
+        target = start[:3, 3] + c.apply(np.asarray(plan.target, dtype=np.float64) - p0)
     return PlacedPlan(
         times=times - times[0],
         poses=poses,

@@ -18,7 +18,8 @@ from mimic.robot.trigger import ReleaseTrigger, find_release
 
 TRAJ_FORMAT = "mimic-joint-trajectory"
 TRAJ_VERSION = 1
-#: Rate of the points a ``retime`` trajectory is exported with (``exact`` exports its waypoints).
+#: Rate of the points a ``retime`` trajectory is exported with (``exact`` exports its waypoints,
+#: plus its braking tail at this rate).
 POINT_RATE_HZ = 100.0
 
 
@@ -136,8 +137,12 @@ def plan_trajectory(
         notes.append(
             f"the release output never reaches {config.release.threshold}: the gripper stays closed"
         )
-    if method == "exact":
+    if method == "exact":  # the waypoints, then the braking tail (if any) to rest
         times = timed.waypoint_times.copy()
+        if timed.duration > times[-1] + 1e-9:
+            n_tail = max(int(np.ceil((timed.duration - times[-1]) * POINT_RATE_HZ)), 1)
+            tail = np.linspace(times[-1], timed.duration, n_tail + 1)[1:]
+            times = np.concatenate([times, tail])
     else:
         n = max(int(np.ceil(timed.duration * POINT_RATE_HZ - 1e-9)), 1)
         times = np.linspace(0.0, timed.duration, n + 1)

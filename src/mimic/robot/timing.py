@@ -11,8 +11,10 @@ duration when that is slower; when the demonstration is faster than the arm can 
 time-optimal trajectory is kept and a note says so.
 
 ``exact`` (the paper's future work): waypoint i is reached at its own time stamp t_i (i / 100 s);
-positions, velocities and accelerations come from a C2 cubic spline through the waypoints with zero
-velocity at both ends. If that breaks a limit, the report says by how much, and the smallest
+positions, velocities and accelerations come from a C2 cubic spline through the waypoints, at rest
+at the first one and free at the last one, followed by a short C2 braking tail to rest (a
+demonstration may end still moving slowly; forcing zero velocity at its last waypoint would spike
+the acceleration). If that breaks a limit, the report says by how much, and the smallest
 uniform slow-down that fits is k = max(1, max|qd|/v_max, sqrt(max|qdd|/a_max)) (velocity scales
 with 1/k, acceleration with 1/k^2); with ``scale_to_fit`` it is applied (waypoint i at k t_i).
 """
@@ -201,13 +203,15 @@ def retime(path: JointPath, config: RobotConfig) -> TimedTrajectory:
     # are trimmed: there q'(s) = 0 and TOPP-RA's problem is degenerate (uncontrollable).
     first, last = _moving_span(path.q)
     ss = path.times[first : last + 1] - path.times[first]
-    geo = ta.SplineInterpolator(ss, path.q[first : last + 1], bc_type="clamped")
+    # natural ends: a clamped (q' = 0) end bends the path hard in its last interval, where
+    # TOPP-RA then crawls (seconds) to come to rest
+    geo = ta.SplineInterpolator(ss, path.q[first : last + 1], bc_type="natural")
     grid = np.linspace(ss[0], ss[-1], 2 * len(ss) - 1)
     vmax, amax = config.limits.velocity, config.limits.acceleration
     demo = float(ss[-1])
     margin = config.limits.margin
     last_error: LimitExceeded | None = None
-    for _attempt in range(4):
+    for _attempt in range(8):  # margin 0.95, 0.76, ... down to ~0.2
         cons = [
             constraint.JointVelocityConstraint(np.column_stack([-margin * vmax, margin * vmax])),
             constraint.JointAccelerationConstraint(
@@ -247,7 +251,7 @@ def retime(path: JointPath, config: RobotConfig) -> TimedTrajectory:
             report = check_trajectory(evaluate, k * t_opt, config, knots)
         except LimitExceeded as exc:  # limits broken between TOPP-RA grid points: tighten
             last_error = exc
-            margin *= 0.9
+            margin *= 0.8
             continue
         if margin < config.limits.margin:
             notes.append(f"TOPP-RA margin tightened to {margin:.3f} to hold the limits densely")
@@ -273,11 +277,31 @@ def exact(
     if scale_to_fit is None:
         scale_to_fit = config.timing.scale_to_fit
     ts = path.times - path.times[0]
-    spline = CubicSpline(ts, path.q, axis=0, bc_type="clamped")
-    t_end = float(ts[-1])
+    zero = np.zeros(6)
+    # At rest at the first waypoint (the motion start); free (natural) at the last one, where a
+    # demonstration may still move slowly, followed by a braking tail to rest.
+    spline = CubicSpline(ts, path.q, axis=0, bc_type=((1, zero), (2, zero)))
+    t_last = float(ts[-1])
+    q_end, v_end = spline(t_last), spline(t_last, 1)
+    amax = config.limits.margin * config.limits.acceleration
+    t_stop = float(np.max(1.5 * np.abs(v_end) / amax))
+    t_end = t_last + t_stop
 
     def base(t: np.ndarray, order: int = 0) -> np.ndarray:
-        return spline(np.clip(t, 0.0, t_end), order)
+        t = np.clip(np.asarray(t, dtype=np.float64), 0.0, t_end)
+        out = spline(np.minimum(t, t_last), order)
+        tail = t > t_last
+        if tail.any():
+            # q' = v_end (1 - 3x^2 + 2x^3), x = (t - t_last) / t_stop: C2 at both ends, |q''|
+            # peaks at 1.5 |v_end| / t_stop <= the acceleration limit (times margin).
+            x = ((t[tail] - t_last) / t_stop)[:, None]
+            if order == 0:
+                out[tail] = q_end + v_end * t_stop * (x - x**3 + 0.5 * x**4)
+            elif order == 1:
+                out[tail] = v_end * (1 - 3 * x**2 + 2 * x**3)
+            else:
+                out[tail] = v_end / t_stop * (-6 * x + 6 * x**2)
+        return out
 
     report = limit_report(base, t_end, config, ts)
     notes: list[str] = []
@@ -298,6 +322,11 @@ def exact(
             f"exact timing broke the limits ({report.describe()}); slowed down uniformly "
             f"x{k:.3f} (waypoint i at {k:.3f} i/100 s)"
         )
+    if t_stop > 0.005:
+        notes.append(
+            f"the plan still moves at its last waypoint (up to {np.abs(v_end).max():.2f} rad/s): "
+            f"braking to rest in {k * t_stop:.3f} s after it"
+        )
     evaluate = _scaled(base, k, t_end)
     report = check_trajectory(evaluate, k * t_end, config, k * ts)
     return TimedTrajectory(
@@ -305,7 +334,7 @@ def exact(
         duration=k * t_end,
         evaluate=evaluate,
         waypoint_times=k * ts,
-        demonstrated_duration=t_end,
+        demonstrated_duration=t_last,
         time_optimal_duration=None,
         scale=k,
         notes=notes,

@@ -167,9 +167,22 @@ def _inv_h(t: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Why a branch of :func:`ik_all` has no solution (``return_reasons=True``).
+IK_REASONS = {
+    0: "solved",
+    1: "wrist centre inside the shoulder offset cylinder (|p05_xy| < d4)",
+    2: "flange out of the wrist's reach (|cos q5| > 1)",
+    3: "wrist beyond the reach of the upper arm and forearm (|cos q3| > 1)",
+    4: "numerically inaccurate (FK check failed)",
+}
+
+
 def ik_all(
-    pose: np.ndarray, q6_free: float | np.ndarray = 0.0, tol: float = 1e-7
-) -> tuple[np.ndarray, np.ndarray]:
+    pose: np.ndarray,
+    q6_free: float | np.ndarray = 0.0,
+    tol: float = 1e-7,
+    return_reasons: bool = False,
+) -> tuple[np.ndarray, ...]:
     """All eight closed-form IK branches of flange poses ``[N, 4, 4]`` (or one ``[4, 4]``).
 
     Returns ``(q, valid)`` with ``q`` of shape ``[N, 8, 6]`` (angles wrapped to (-pi, pi]) and
@@ -178,6 +191,7 @@ def ik_all(
     singularity (sin q5 = 0) q6 is free: it is set to ``q6_free`` (a scalar or one value per pose,
     e.g. the previous waypoint's q6; if the wrist centre is then out of reach, the nearest q6
     that reaches it) and q4 absorbs the rest, so every valid branch still reaches the pose.
+    With ``return_reasons`` a third array ``[N, 8]`` gives each branch's :data:`IK_REASONS` code.
     """
     t = np.asarray(pose, dtype=np.float64)
     single = t.ndim == 2
@@ -201,6 +215,7 @@ def ik_all(
     psi = np.arctan2(p05[:, 1], p05[:, 0])
     q1 = np.stack([psi + phi + np.pi / 2, psi - phi + np.pi / 2], axis=1)  # [n, 2]
     valid &= ok1[:, None, None, None]
+    reason = np.where(valid, 0, 1).astype(np.int8)
 
     s1, c1 = np.sin(q1), np.cos(q1)
     # q5: cos q5 from the flange position along the shoulder normal, |sin q5| from the orientation.
@@ -210,6 +225,7 @@ def ik_all(
     c5 = (p[:, None, 0] * s1 - p[:, None, 1] * c1 - d4) / d6
     ok5 = np.abs(c5) <= 1.0 + tol
     valid &= ok5[:, :, None, None]
+    reason[(reason == 0) & ~valid] = 2
     xx, xy = r[:, 0, 0], r[:, 0, 1]  # first row of R = x axis of base frame seen from the flange
     yx, yy = r[:, 1, 0], r[:, 1, 1]
     num = -xy[:, None] * s1 + yy[:, None] * c1
@@ -278,6 +294,7 @@ def ik_all(
     q3a = np.arccos(np.clip(c3, -1.0, 1.0))
     q3 = np.stack([q3a, -q3a], axis=3)  # [n, 2, 2, 2]
     valid &= ok3[..., None]
+    reason[(reason == 0) & ~valid] = 3
     q2 = phi2[..., None] - np.arctan2(a3 * np.sin(q3), a2 + a3 * np.cos(q3))
     # q4: the remaining rotation of the planar chain.
     q4 = phi234[..., None] - q2 - q3
@@ -291,10 +308,14 @@ def ik_all(
     q = wrap(q)
     q = q.reshape(n, 8, 6)
     valid = valid.reshape(n, 8)
+    reason = reason.reshape(n, 8)
     # Accept only branches that really reach the pose (guards the clipped, borderline cases).
     if valid.any():
         err = pose_error(fk(q.reshape(-1, 6)).reshape(n, 8, 4, 4), t[:, None])
+        reason[valid & (err >= 1e-6)] = 4
         valid &= err < 1e-6
+    if return_reasons:
+        return (q[0], valid[0], reason[0]) if single else (q, valid, reason)
     return (q[0], valid[0]) if single else (q, valid)
 
 
