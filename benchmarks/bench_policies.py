@@ -97,7 +97,7 @@ def profile_epoch(ds, model: str, hidden: int, batch_size: int) -> dict[str, flo
     data = (padded_sequences if arch.recurrent else transitions)(seqs, norm)
     torch.manual_seed(0)
     net = arch.build(norm.n_inputs, hidden)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, fused=True)  # as train() does
     parts = {"forward": 0.0, "backward": 0.0, "optimizer": 0.0}
     perm = torch.randperm(len(data), generator=torch.Generator().manual_seed(0))
     for warm in (True, False):

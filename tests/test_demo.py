@@ -1,4 +1,4 @@
-"""End to end: ``mimic demo --quick`` into a temporary folder, then the page in headless Chromium."""
+"""End to end: `mimic demo --quick` into a temp folder, then the page in headless Chromium."""
 
 from __future__ import annotations
 
@@ -22,13 +22,22 @@ def _errors(dom: str) -> int:
 
 def test_report_page_is_self_contained(tmp_path) -> None:
     t = np.linspace(0, 1, 30)
-    tr = Trajectory3D("a", np.c_[t, t**2, 1 + 0 * t], release_index=10,
-                      target=np.array([2.0, 0, 0]), landing=np.array([1.9, 0.1, 0]))
-    page = write_report(tmp_path / "index.html", "T",
-                        [ReportSection("S", "x", [("tab", pd.DataFrame({"a": [1.5]}))])], [tr])
+    tr = Trajectory3D(
+        "a",
+        np.c_[t, t**2, 1 + 0 * t],
+        release_index=10,
+        target=np.array([2.0, 0, 0]),
+        landing=np.array([1.9, 0.1, 0]),
+    )
+    page = write_report(
+        tmp_path / "index.html",
+        "T",
+        [ReportSection("S", "x", [("tab", pd.DataFrame({"a": [1.5]}))])],
+        [tr],
+    )
     text = page.read_text()
     assert "<table" in text and "plotly" in text.lower()
-    assert "src=\"http" not in text and "src='http" not in text  # nothing fetched from the web
+    assert 'src="http' not in text and "src='http" not in text  # nothing fetched from the web
 
 
 @pytest.mark.slow

@@ -31,8 +31,14 @@ def test_cli_help_and_version() -> None:
 
 def test_dataset_round_trip(tmp_path) -> None:
     demos = [
-        DemoInfo(id="a:000", source="a.bag", start_time=1.0, release_time=1.5, split="train",
-                 target=[1.0, 2.0, 0.0]),
+        DemoInfo(
+            id="a:000",
+            source="a.bag",
+            start_time=1.0,
+            release_time=1.5,
+            split="train",
+            target=[1.0, 2.0, 0.0],
+        ),
         DemoInfo(id="a:001", source="a.bag", status="rejected", reason="no release"),
         DemoInfo(id="a:002", source="a.bag", start_time=9.0, release_time=9.4, split="val"),
     ]

@@ -216,7 +216,7 @@ def test_rollout_equals_repeated_step(which, engine, request) -> None:
     init = initial_features(policy, np.array([[2.0, 0.3, -0.5], [1.7, -0.6, -0.5]]))
     traj = policy.rollout(init, 40, engine=engine)
     assert traj.shape == (2, 41, 12)
-    np.testing.assert_array_equal(traj[:, 0], init.astype(np.float32))
+    np.testing.assert_array_equal(traj[:, 0], init)  # row 0 is the initial state, exactly
     x, state = init, policy.initial_state(2)
     for i in range(40):
         x, state = policy.step(x, state)
@@ -262,7 +262,7 @@ def test_quaternions_unit_and_hemisphere_continuous(gru_run, mlp_run) -> None:
         q = traj[:, :, QUAT]
         np.testing.assert_allclose(np.linalg.norm(q[:, 1:], axis=-1), 1.0, atol=1e-5)
         assert (np.sum(q[:, 1:] * q[:, :-1], axis=-1) > 0).all()
-        np.testing.assert_array_equal(q[1, 0], init[1, QUAT].astype(np.float32))
+        np.testing.assert_array_equal(q[1, 0], init[1, QUAT])
         # initial_features puts a start quaternion into the training data's hemisphere
         start = np.asarray(policy.info["rollout_defaults"]["start_orientation"])
         flipped = policy.initial_features(np.array([2.0, 0.0, -0.5]), -start)
@@ -379,7 +379,7 @@ def test_cli_train_and_rollout(dataset, tmp_path) -> None:
     assert res.exit_code == 0, res.output
     plan = read_plan_csv(plan_path)
     assert len(plan) == 26
-    np.testing.assert_allclose(plan.target, [2.0, 0.1, -0.5], atol=1e-6)
+    np.testing.assert_array_equal(plan.target, [2.0, 0.1, -0.5])
     np.testing.assert_allclose(plan.positions[0], 0.0)
     np.testing.assert_allclose(plan.times, np.arange(26) / 100, atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(plan.orientations, axis=1), 1.0, atol=1e-5)

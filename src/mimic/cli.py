@@ -282,10 +282,10 @@ def train_cmd(
     ),
     epochs: int = typer.Option(200, "--epochs", help="Training epochs."),
     lr: float | None = typer.Option(
-        None, "--lr", help="Adam learning rate [default: mlp 1e-4, gru 1e-3]."
+        None, "--lr", help="Adam learning rate (default: mlp 1e-4, gru 1e-3)."
     ),
     batch_size: int | None = typer.Option(
-        None, "--batch-size", help="Batch size [default: mlp 64 transitions, gru 32 demos]."
+        None, "--batch-size", help="Batch size (default: mlp 64 transitions, gru 32 demos)."
     ),
     seed: int = typer.Option(0, "--seed", help="Seed of the initial weights and the shuffling."),
     no_time_signal: bool = typer.Option(
@@ -303,8 +303,8 @@ def train_cmd(
         "(e.g. 0.02; targets corrected, so the policy learns to steer back). 0 = off.",
     ),
     val_every: int = typer.Option(5, "--val-every", help="Epochs between validation losses."),
-    threads: int | None = typer.Option(
-        None, "--threads", help="CPU threads for training [default: torch's setting]."
+    threads: int = typer.Option(
+        1, "--threads", help="CPU threads for training (1 is fastest for these small models)."
     ),
     device: str = typer.Option("auto", "--device", help="auto (GPU when available), cpu or cuda."),
     out: Path = typer.Option(..., "--out", help="Run folder to write (weights, run.json, losses)."),
@@ -347,10 +347,10 @@ def rollout_cmd(
     start_orientation: tuple[float, float, float, float] | None = typer.Option(
         None,
         "--start-orientation",
-        help="Start quaternion qx qy qz qw [default: mean start of the training demos].",
+        help="Start quaternion qx qy qz qw (default: mean start of the training demos).",
     ),
     steps: int | None = typer.Option(
-        None, "--steps", help="Steps to generate at 100 Hz [default: longest training demo]."
+        None, "--steps", help="Steps to generate at 100 Hz (default: longest training demo)."
     ),
     out: Path = typer.Option(..., "--out", help="Plan CSV to write (time, pose, release, target)."),
 ) -> None:

@@ -197,7 +197,7 @@ def load_dataset(path: str | os.PathLike[str]) -> Dataset:
     if len(ids):
         change = np.flatnonzero(ids[1:] != ids[:-1]) + 1
         bounds = np.concatenate([[0], change, [len(ids)]])
-        for a, b in zip(bounds[:-1], bounds[1:]):
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
             sequences[str(ids[a])] = values[a:b]
     missing = [d.id for d in demos if d.ok and d.id not in sequences]
     if missing:

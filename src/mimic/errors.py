@@ -21,7 +21,7 @@ class ConfigError(MimicError):
 
 
 class DemoRejected(MimicError):
-    """One demonstration of a session cannot be used; the rest of the session goes on."""
+    """One demonstration cannot be used; the rest of the session goes on."""
 
     def __init__(self, demo: object, reason: str, source: object = "") -> None:
         self.demo = demo
@@ -40,4 +40,4 @@ class CheckpointError(MimicError):
 
 
 class PlanningError(MimicError):
-    """A Cartesian plan cannot be turned into a safe robot trajectory; says which waypoint and why."""
+    """A Cartesian plan cannot become a safe robot trajectory; says which waypoint and why."""

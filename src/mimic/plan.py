@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from mimic.errors import MimicError
-from mimic.features import DT, G, POS, QUAT, TARGET
+from mimic.features import DT, POS, QUAT, TARGET, G
 from mimic.io_utils import atomic_path
 
 PLAN_COLUMNS = ("time", "x", "y", "z", "qx", "qy", "qz", "qw", "release", "tx", "ty", "tz")
@@ -63,9 +63,7 @@ def write_plan_csv(plan: CartesianPlan, path: str | os.PathLike[str]) -> None:
     """Write a plan as CSV (atomically)."""
     n = len(plan)
     target = np.full((n, 3), np.nan) if plan.target is None else np.tile(plan.target, (n, 1))
-    data = np.column_stack(
-        [plan.times, plan.positions, plan.orientations, plan.release, target]
-    )
+    data = np.column_stack([plan.times, plan.positions, plan.orientations, plan.release, target])
     df = pd.DataFrame(data, columns=list(PLAN_COLUMNS))
     with atomic_path(path) as tmp:
         df.to_csv(tmp, index=False, float_format="%.9g")

@@ -62,6 +62,8 @@ def render_page(
             shot = Path(screenshot).resolve()
             subprocess.run(
                 [*base, f"--screenshot={shot}", "--window-size=1280,1600", url],
-                capture_output=True, timeout=180, check=True,
+                capture_output=True,
+                timeout=180,
+                check=True,
             )
     return PageRender(dom=dom, screenshot=shot)

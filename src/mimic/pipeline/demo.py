@@ -48,8 +48,15 @@ class DemoSettings:
 
     @classmethod
     def quick(cls, seed: int = 0) -> DemoSettings:
-        return cls(compact_demos=24, wide_demos=8, mlp_hidden=256, mlp_epochs=15,
-                   gru_hidden=128, gru_epochs=60, seed=seed)
+        return cls(
+            compact_demos=24,
+            wide_demos=8,
+            mlp_hidden=256,
+            mlp_epochs=15,
+            gru_hidden=128,
+            gru_epochs=60,
+            seed=seed,
+        )
 
 
 @dataclass
@@ -119,8 +126,15 @@ def _simulate(out: Path, s: DemoSettings, console: Console) -> None:
         if path.exists():
             console.print(f"reusing {path}")
             continue
-        simulate_to_file(path, n_demos=n, seed=seed, style=name, fmt="ros1",
-                         aborted_fraction=0.05, occluded_fraction=0.05)
+        simulate_to_file(
+            path,
+            n_demos=n,
+            seed=seed,
+            style=name,
+            fmt="ros1",
+            aborted_fraction=0.05,
+            occluded_fraction=0.05,
+        )
         console.print(f"wrote {path} and {path}.truth.json ({n} demonstrations, {name})")
 
 
@@ -134,19 +148,29 @@ def _preprocess(out: Path, s: DemoSettings, res: DemoResult, console: Console) -
             ds = load_dataset(ds_dir)
             console.print(f"reusing {ds_dir}")
         else:
-            result = preprocess([_session_path(out, name)], out=ds_dir, seed=s.seed,
-                                overwrite=False)
+            result = preprocess(
+                [_session_path(out, name)], out=ds_dir, seed=s.seed, overwrite=False
+            )
             ds = result.dataset
         if ds is None:
             raise MimicError(f"no demonstration of the {name} session was kept")
         res.datasets[name] = ds
         rows = pd.DataFrame(
-            [{"id": d.id, "status": d.status, "reason": d.reason, "split": d.split or "",
-              "steps": d.n_steps} for d in ds.demos]
+            [
+                {
+                    "id": d.id,
+                    "status": d.status,
+                    "reason": d.reason,
+                    "split": d.split or "",
+                    "steps": d.n_steps,
+                }
+                for d in ds.demos
+            ]
         )
         summary = (
             rows.assign(reason=rows["reason"].replace("", "-"))
-            .groupby(["status", "reason"], as_index=False).size()
+            .groupby(["status", "reason"], as_index=False)
+            .size()
             .rename(columns={"size": "demos"})
         )
         res.preprocess_summaries[name] = summary
@@ -168,8 +192,9 @@ def _train(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
         if (run_dir / "run.json").exists():
             console.print(f"reusing {run_dir}")
         else:
-            cfg = TrainConfig(model=model, hidden=hidden, epochs=epochs, lr=lr,
-                              batch_size=batch, seed=s.seed)
+            cfg = TrainConfig(
+                model=model, hidden=hidden, epochs=epochs, lr=lr, batch_size=batch, seed=s.seed
+            )
             r = train(ds_dir, cfg, run_dir, progress=True)
             console.print(f"trained {model}-{hidden} in {r.train_seconds:.1f} s -> {run_dir}")
         res.runs[model] = run_dir
@@ -193,8 +218,17 @@ def _evaluate(res: DemoResult, console: Console) -> None:
             write_result(ev, run_dir / f"metrics-{split}.json")
             rows.append({"model": model, "split": split, **ev.metrics})
             console.print(f"wrote {run_dir / f'metrics-{split}.json'}")
-    keep = ["model", "split", "cosine", "position_error", "rotation_error", "release_error",
-            "release_rate", "throw_error", "throw_error_released"]
+    keep = [
+        "model",
+        "split",
+        "cosine",
+        "position_error",
+        "rotation_error",
+        "release_error",
+        "release_rate",
+        "throw_error",
+        "throw_error_released",
+    ]
     df = pd.DataFrame(rows)
     res.metrics = df[[c for c in keep if c in df.columns]]
     console.print(_table(res.metrics, "Evaluation (paper Section 5.5)"))
@@ -234,12 +268,16 @@ def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
     robot = RobotConfig()
     rows = []
     throw_dir = out / "throws"
-    for i, (target, feats) in enumerate(zip(targets, rollouts)):
+    for i, (target, feats) in enumerate(zip(targets, rollouts, strict=True)):
         plan = plan_from_features(feats)
         plan_csv = throw_dir / f"plan-{i}.csv"
         write_plan_csv(plan, plan_csv)
-        row: dict[str, Any] = {"throw": i, "target_x": target[0], "target_y": target[1],
-                               "target_z": target[2]}
+        row: dict[str, Any] = {
+            "throw": i,
+            "target_x": target[0],
+            "target_y": target[1],
+            "target_z": target[2],
+        }
         try:
             traj = plan_trajectory(plan, robot, method="retime")
             traj_json = throw_dir / f"traj-{i}.json"
@@ -248,12 +286,19 @@ def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
             with open(throw_dir / f"result-{i}.json", "w") as fh:
                 json.dump(result.to_dict(), fh, indent=2, default=float)
             landing = result.landing_point or [float("nan")] * 3
-            row.update(status=result.outcome, landed_x=landing[0], landed_y=landing[1],
-                       miss_m=result.miss_distance, release_s=result.release_time)
+            row.update(
+                status=result.outcome,
+                landed_x=landing[0],
+                landed_y=landing[1],
+                miss_m=result.miss_distance,
+                release_s=result.release_time,
+            )
             res.trajectories.append(_trajectory_3d(f"throw {i}", traj, result))
             miss = "-" if result.miss_distance is None else f"{result.miss_distance:.3f} m"
-            console.print(f"throw {i}: plan {plan_csv}, trajectory {traj_json}, "
-                          f"{result.outcome} at {np.round(landing, 3)}, miss {miss}")
+            console.print(
+                f"throw {i}: plan {plan_csv}, trajectory {traj_json}, "
+                f"{result.outcome} at {np.round(landing, 3)}, miss {miss}"
+            )
         except MimicError as exc:
             row.update(status=f"refused: {exc}")
             console.print(f"[yellow]throw {i} not executed[/]: {exc}")
@@ -274,9 +319,13 @@ def _trajectory_3d(name: str, traj: Any, result: Any) -> Any:
         rel = min(rel, len(q) - 1)
     target = traj.target
     landing = result.landing_point
-    return Trajectory3D(name=name, positions=tool, release_index=rel,
-                        target=None if target is None else np.asarray(target),
-                        landing=None if landing is None else np.asarray(landing))
+    return Trajectory3D(
+        name=name,
+        positions=tool,
+        release_index=rel,
+        target=None if target is None else np.asarray(target),
+        landing=None if landing is None else np.asarray(landing),
+    )
 
 
 def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
@@ -284,10 +333,13 @@ def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> No
 
     sections = []
     for name, summary in res.preprocess_summaries.items():
-        sections.append(ReportSection(
-            f"Pre-processing: {name} session", tables=[("Demonstrations", summary)],
-            figures=res.figures.get(f"pre-processing ({name})", []),
-        ))
+        sections.append(
+            ReportSection(
+                f"Pre-processing: {name} session",
+                tables=[("Demonstrations", summary)],
+                figures=res.figures.get(f"pre-processing ({name})", []),
+            )
+        )
     sections.append(ReportSection("Training", figures=res.figures.get("training", [])))
     if res.metrics is not None:
         sections.append(ReportSection("Evaluation", tables=[("Metrics", res.metrics)]))

@@ -46,7 +46,10 @@ window.__jsErrors = [];
 window.addEventListener('error', function (e) {
   window.__jsErrors.push(String(e.message || e));
   var box = document.getElementById('js-errors');
-  if (box) { box.textContent = window.__jsErrors.join('\\n'); box.dataset.count = window.__jsErrors.length; }
+  if (box) {
+    box.textContent = window.__jsErrors.join('\\n');
+    box.dataset.count = window.__jsErrors.length;
+  }
 });
 </script>"""
 
@@ -81,36 +84,62 @@ def trajectory_figure_html(trajectories: Sequence[Trajectory3D], div_id: str = "
         p = np.asarray(tr.positions)
         color = f"hsl({(i * 97) % 360}, 70%, 45%)"
         fig.add_trace(
-            go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines", name=tr.name,
-                         line={"color": color, "width": 5})
+            go.Scatter3d(
+                x=p[:, 0],
+                y=p[:, 1],
+                z=p[:, 2],
+                mode="lines",
+                name=tr.name,
+                line={"color": color, "width": 5},
+            )
         )
         if tr.release_index is not None:
             r = p[tr.release_index]
             fig.add_trace(
-                go.Scatter3d(x=[r[0]], y=[r[1]], z=[r[2]], mode="markers",
-                             name=f"{tr.name} release", marker={"size": 6, "color": color,
-                                                                 "symbol": "diamond"})
+                go.Scatter3d(
+                    x=[r[0]],
+                    y=[r[1]],
+                    z=[r[2]],
+                    mode="markers",
+                    name=f"{tr.name} release",
+                    marker={"size": 6, "color": color, "symbol": "diamond"},
+                )
             )
         for label, pt, sym in (("target", tr.target, "cross"), ("landing", tr.landing, "circle")):
             if pt is not None and np.all(np.isfinite(pt)):
                 fig.add_trace(
-                    go.Scatter3d(x=[pt[0]], y=[pt[1]], z=[pt[2]], mode="markers",
-                                 name=f"{tr.name} {label}",
-                                 marker={"size": 5, "color": color, "symbol": sym})
+                    go.Scatter3d(
+                        x=[pt[0]],
+                        y=[pt[1]],
+                        z=[pt[2]],
+                        mode="markers",
+                        name=f"{tr.name} {label}",
+                        marker={"size": 5, "color": color, "symbol": sym},
+                    )
                 )
     fig.add_trace(
-        go.Scatter3d(x=[0], y=[0], z=[0], mode="markers", name="robot base",
-                     marker={"size": 7, "color": "black", "symbol": "square"})
+        go.Scatter3d(
+            x=[0],
+            y=[0],
+            z=[0],
+            mode="markers",
+            name="robot base",
+            marker={"size": 7, "color": "black", "symbol": "square"},
+        )
     )
     fig.update_layout(
-        height=640, margin={"l": 0, "r": 0, "t": 30, "b": 0},
-        scene={"aspectmode": "data", "xaxis_title": "x (m)", "yaxis_title": "y (m)",
-               "zaxis_title": "z (m)"},
+        height=640,
+        margin={"l": 0, "r": 0, "t": 30, "b": 0},
+        scene={
+            "aspectmode": "data",
+            "xaxis_title": "x (m)",
+            "yaxis_title": "y (m)",
+            "zaxis_title": "z (m)",
+        },
         title="Generated throws in the robot frame (◆ release, ✚ target, ● landing)",
     )
     post = f"var d=document.getElementById('{div_id}'); if (d) {{ d.dataset.rendered='1'; }}"
-    return pio.to_html(fig, include_plotlyjs=True, full_html=False, div_id=div_id,
-                       post_script=post)
+    return pio.to_html(fig, include_plotlyjs=True, full_html=False, div_id=div_id, post_script=post)
 
 
 def write_report(
@@ -141,7 +170,9 @@ def write_report(
                 parts.append(f"<h3>{html.escape(caption)}</h3>")
             parts.append(_table_html(df))
         if sec.figures:
-            parts.append("<div class='figs'>" + "".join(_img_tag(f) for f in sec.figures) + "</div>")
+            parts.append(
+                "<div class='figs'>" + "".join(_img_tag(f) for f in sec.figures) + "</div>"
+            )
     parts.append("</body></html>")
     path = Path(path)
     write_text_atomic(path, "\n".join(parts))

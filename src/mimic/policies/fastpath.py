@@ -14,19 +14,43 @@ call) with everything that is linear folded into the weights once, at load time:
 What remains per step is the nonlinear part: the GRU gates (or the MLP's ReLUs), quaternion
 renormalization with the hemisphere flip, and the release sigmoid. The kernels compute in
 float32 like the networks, and match the generic PyTorch path to float tolerance (tested).
+
+BLAS threads: a rollout below ``PARALLEL_MIN_BATCH`` runs OpenBLAS on one thread (threading a
+256 x 768 matrix-vector product costs more in synchronisation than it gains, and on a busy
+machine a second thread that waits for a descheduled core makes it 5-10x slower); larger
+batches use ``torch.get_num_threads()`` threads, so one knob sets both libraries.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+from collections.abc import Iterator
+
 import numpy as np
 import torch
 from scipy.special import expit
+from threadpoolctl import ThreadpoolController
 
 from mimic.features import DT
 from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet
 
 N = 12
+#: Smallest batch whose rollout lets OpenBLAS use more than one thread.
+PARALLEL_MIN_BATCH = 64
+
+
+@functools.lru_cache(maxsize=1)
+def _controller() -> ThreadpoolController:
+    return ThreadpoolController()  # inspects the loaded BLAS libraries once (~4 ms)
+
+
+@contextlib.contextmanager
+def blas_threads(n: int) -> Iterator[None]:
+    """Limit the BLAS thread pools (NumPy's OpenBLAS) to ``n`` threads inside the block."""
+    with _controller().limit(limits=max(1, n), user_api="blas"):
+        yield
 
 
 def _np(t: torch.Tensor) -> np.ndarray:
@@ -77,6 +101,12 @@ class _Kernel:
 
     def rollout(self, x0: np.ndarray, steps: int) -> np.ndarray:
         """Trajectories ``[B, steps + 1, 12]`` (float32) from initial features ``[B, 12]``."""
+        b = x0.shape[0]
+        threads = 1 if b < PARALLEL_MIN_BATCH else torch.get_num_threads()
+        with blas_threads(threads):
+            return self._rollout(x0, steps)
+
+    def _rollout(self, x0: np.ndarray, steps: int) -> np.ndarray:
         b = x0.shape[0]
         traj = np.empty((steps + 1, b, N), dtype=np.float32)
         traj[0] = x0

@@ -84,6 +84,9 @@ class Policy:
         with torch.inference_mode():
             nxt, state = self._advance(x, state)
         out = nxt.to("cpu", torch.float64).numpy()
+        f = np.atleast_2d(np.asarray(features, dtype=np.float64))
+        out[:, 0] = f[:, 0] + DT  # carried columns exactly, not through float32
+        out[:, 9:12] = f[:, 9:12]
         return (out[0] if np.ndim(features) == 1 else out), state
 
     def rollout(self, initial: np.ndarray, steps: int, *, engine: str = "auto") -> np.ndarray:
@@ -104,7 +107,7 @@ class Policy:
             raise ValueError(f"no NumPy kernel for a {self.architecture} policy on {self.device}")
         if kernel is not None:
             out = kernel.rollout(x.cpu().numpy(), steps).astype(np.float64)
-            return out[0] if np.ndim(initial) == 1 else out
+            return _exact_carried(out, initial)
         with torch.inference_mode():
             traj = torch.empty(x.shape[0], steps + 1, N_FEATURES, device=self.device)
             traj[:, 0] = x
@@ -112,8 +115,7 @@ class Policy:
             for i in range(steps):
                 x, state = self._advance(x, state)
                 traj[:, i + 1] = x
-        out = traj.to("cpu", torch.float64).numpy()
-        return out[0] if np.ndim(initial) == 1 else out
+        return _exact_carried(traj.to("cpu", torch.float64).numpy(), initial)
 
     def rollout_full_history(self, initial: np.ndarray, steps: int) -> np.ndarray:
         """Reference rollout re-running the network over the whole history at every step.
@@ -130,8 +132,7 @@ class Policy:
                 hist = self._norm.inputs(traj[:, : i + 1])
                 y, _ = self.net(hist, self.initial_state(x.shape[0]))
                 traj[:, i + 1] = self._next_features(traj[:, i], y[:, -1])
-        out = traj.to("cpu", torch.float64).numpy()
-        return out[0] if np.ndim(initial) == 1 else out
+        return _exact_carried(traj.to("cpu", torch.float64).numpy(), initial)
 
     def initial_features(
         self, targets: np.ndarray, start_orientation: np.ndarray | None = None
@@ -214,6 +215,15 @@ class Policy:
         if not np.isfinite(f).all():
             raise ValueError("features contain NaN or infinite values")
         return torch.tensor(f, dtype=torch.float32, device=self.device)
+
+
+def _exact_carried(out: np.ndarray, initial: np.ndarray) -> np.ndarray:
+    """Set row 0, the time signal and the target of a float32 rollout exactly (float64)."""
+    init = np.atleast_2d(np.asarray(initial, dtype=np.float64))
+    out[:, 0] = init
+    out[:, :, 0] = init[:, :1] + np.arange(out.shape[1]) * DT
+    out[:, :, 9:12] = init[:, None, 9:12]
+    return out[0] if np.ndim(initial) == 1 else out
 
 
 def _check_steps(steps: int) -> int:

@@ -64,7 +64,10 @@ class TrainConfig:
     huber_delta: float = 1.0
     grad_clip: float | None = 1.0  # max gradient norm; None disables clipping
     input_noise: float = 0.0  # pose input noise in input std units (data.perturb_pose); 0 = off
-    threads: int | None = None  # torch CPU threads during training; None keeps the current
+    # torch CPU threads while training; None keeps torch's setting. 1 is the default because these
+    # small matrix products gain little from a 2nd thread and lose 5-10x when the other core is
+    # busy (benchmarks/bench_policies.py).
+    threads: int | None = 1
 
 
 @dataclass
