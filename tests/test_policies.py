@@ -327,6 +327,10 @@ def test_bad_settings_and_outputs(dataset, tmp_path) -> None:
         train(dataset, TrainConfig(model="nope"), tmp_path / "x", progress=False)
     with pytest.raises(ConfigError, match="hidden"):
         train(dataset, TrainConfig(model="mlp", hidden=0), tmp_path / "x", progress=False)
+    with pytest.raises(ConfigError, match="diverged"):
+        cfg = TrainConfig(model="mlp", hidden=4, epochs=3, lr=1e30, grad_clip=None)
+        train(dataset, cfg, tmp_path / "x", progress=False)
+    assert not (tmp_path / "x").exists()  # nothing half-written
     (tmp_path / "keep").mkdir()
     (tmp_path / "keep" / "precious.txt").write_text("user data")
     with pytest.raises(ConfigError, match="not a mimic run"):

@@ -2,14 +2,15 @@
 
 At small batches a rollout step is a few tiny matrix-vector products, so its cost is the per-call
 overhead of the array library, not arithmetic. PyTorch spends ~4 us dispatching each operator on
-this kind of machine; a GRU step through ``nn.GRU`` plus the feature bookkeeping is ~15 operators,
-i.e. ~10 ms for a 150-step rollout. These kernels do the same arithmetic in NumPy (~0.5-1 us per
-call) with everything that is linear folded into the weights once, at load time:
+this kind of machine; a GRU step through ``nn.GRU`` plus the feature bookkeeping is ~20 operator
+calls, i.e. 20-30 ms for a 150-step rollout. These kernels do the same arithmetic in NumPy
+(~1 us per call) with everything that is linear folded into the weights once, at first use:
 
 * input standardization ``(f - mean) / std`` folded into the first layer (W' = W / std,
   b' = b - W @ (mean / std)); without a time signal the t column gets zero weights;
 * output de-standardization, the residual add and the carried columns (t + 1/100, target) folded
-  into one output map ``next = h @ A + f @ P + c`` over all 12 feature columns.
+  into one output map ``next = h @ A + f * p + c`` over all 12 feature columns (``p`` is the
+  diagonal carry map: 1 for t, the target and, for residual models, the pose).
 
 What remains per step is the nonlinear part: the GRU gates (or the MLP's ReLUs), quaternion
 renormalization with the hemisphere flip, and the release sigmoid. The kernels compute in
@@ -53,6 +54,14 @@ def blas_threads(n: int) -> Iterator[None]:
         yield
 
 
+def _einsum_vecdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
+#: Row-wise dot products: np.vecdot (NumPy >= 2) has ~3x less call overhead than einsum.
+_vecdot = getattr(np, "vecdot", _einsum_vecdot)
+
+
 def _np(t: torch.Tensor) -> np.ndarray:
     return t.detach().to("cpu", torch.float64).numpy()
 
@@ -90,8 +99,11 @@ class _Kernel:
     """Shared feature bookkeeping of a NumPy rollout kernel."""
 
     def __init__(self, a: np.ndarray, p: np.ndarray, c: np.ndarray) -> None:
+        if not np.array_equal(p, np.diag(np.diag(p))):
+            raise ValueError("the carry map must be diagonal")
         f32 = np.float32
-        self.a, self.p, self.c = a.astype(f32), p.astype(f32), c.astype(f32)
+        self.a, self.c = a.astype(f32), c.astype(f32)
+        self.p = np.diag(p).astype(f32)  # diagonal: x @ P == x * diag(P), cheaper
 
     def hidden(self, x: np.ndarray, state: object) -> tuple[np.ndarray, object]:
         raise NotImplementedError
@@ -116,13 +128,12 @@ class _Kernel:
         for i in range(1, steps + 1):
             h, state = self.hidden(x, state)
             z = traj[i]
-            np.matmul(x, p, out=z)
+            np.multiply(x, p, out=z)
             z += c
             z += h @ a
             q = z[:, 4:8]
-            dots = np.einsum("ij,ij->i", q, x[:, 4:8])
-            scale = np.sqrt(np.einsum("ij,ij->i", q, q))
-            q /= np.copysign(scale, dots)[:, None]
+            scale = np.sqrt(_vecdot(q, q))
+            q /= np.copysign(scale, _vecdot(q, x[:, 4:8]))[:, None]
             g = z[:, 8]
             expit(g, out=g)
             x = z

@@ -95,7 +95,7 @@ class Policy:
         Row 0 is the initial vector (time signal 0, start pose, g = 0, target). The state is
         carried step to step (linear cost). ``engine``: "torch" runs the network step by step
         on its device (nothing leaves it until the end); "numpy" uses the folded NumPy kernel of
-        ``fastpath`` (MLP and GRU on CPU: 4x faster at batch 1, and faster at batch 1000 too);
+        ``fastpath`` (MLP and GRU on CPU: 4-5x faster at batch 1, as fast at batch 1000);
         "auto" picks NumPy when the policy is on the CPU and has a kernel, else torch.
         """
         x = self._as_tensor(initial)

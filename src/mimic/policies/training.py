@@ -165,9 +165,11 @@ def train(
     try:
         # CPU kernels are deterministic for a fixed thread count; the seeded init and shuffling
         # generator make the run reproducible. (torch.use_deterministic_algorithms is not used:
-        # on CPU it changes nothing we need but makes GRU training 2-4x slower.)
-        torch.manual_seed(cfg.seed)
-        net = arch.build(norm.n_inputs, cfg.hidden).to(device)
+        # on CPU it changes nothing we need but makes GRU training 2-4x slower.) fork_rng keeps
+        # the caller's global CPU RNG state untouched.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(cfg.seed)
+            net = arch.build(norm.n_inputs, cfg.hidden).to(device)
         history, seconds = _fit(net, train_data, val_data, norm, cfg, device, progress)
     finally:
         torch.set_num_threads(prev_threads)
@@ -254,6 +256,11 @@ def _fit(
                 sums += torch.stack([total, pose_l, rel_l]).detach() * w
                 weight += w
             train_l, train_pose, train_rel = (sums / weight).tolist()
+            if not math.isfinite(train_l):
+                raise ConfigError(
+                    f"training diverged: loss {train_l} at epoch {epoch} "
+                    f"({cfg.model}, lr={cfg.lr:g}); try a lower --lr"
+                )
             row = {
                 "epoch": epoch,
                 "train_loss": train_l,
