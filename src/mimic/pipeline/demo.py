@@ -248,7 +248,6 @@ def new_targets(ds: Any, n: int, seed: int) -> np.ndarray:
 
 
 def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
-    from mimic.features import QUAT
     from mimic.plan import plan_from_features, write_plan_csv
     from mimic.policies import load
     from mimic.robot import RobotConfig, plan_trajectory, write_trajectory_json
@@ -257,13 +256,8 @@ def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
     ds = res.datasets["compact"]
     policy = load(res.runs["gru"])
     targets = new_targets(ds, s.throw_targets, s.seed)
-    starts = np.array([seq[0, QUAT] for seq in ds.sequences("train")])
-    q0 = starts.mean(axis=0)
-    q0 /= np.linalg.norm(q0)
     steps = max(len(seq) for seq in ds.sequences("train")) - 1
-    initial = np.zeros((len(targets), 12))
-    initial[:, QUAT] = q0
-    initial[:, 9:12] = targets
+    initial = policy.initial_features(targets)  # mean training start orientation
     rollouts = policy.rollout(initial, steps)
     robot = RobotConfig()
     rows = []
