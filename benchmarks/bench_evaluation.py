@@ -65,6 +65,27 @@ def _pair_worker(args: tuple[str, str, int, int]) -> float:
     return per_epoch(*args, threads=1)
 
 
+def batched_models(hidden: int, k: int, steps: int = 200) -> float:
+    """Seconds per model per optimizer step when ``k`` MLPs (two hidden layers, batch 64) are
+    trained as one stacked model (batched matmuls) in one single-threaded process."""
+    import torch
+
+    torch.set_num_threads(1)
+    gen = torch.Generator().manual_seed(0)
+    shapes = ((12, hidden), (hidden, hidden), (hidden, 8))
+    ws = [torch.randn(k, a, b, generator=gen).mul_(0.1).requires_grad_() for a, b in shapes]
+    opt = torch.optim.Adam(ws, lr=1e-4)
+    x, y = torch.randn(k, 64, 12, generator=gen), torch.randn(k, 64, 8, generator=gen)
+    t = time.perf_counter()
+    for _ in range(steps):
+        out = torch.relu(torch.relu(x @ ws[0]) @ ws[1]) @ ws[2]
+        loss = torch.nn.functional.huber_loss(out, y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return (time.perf_counter() - t) / steps / k
+
+
 def lpt(costs: list[float], workers: int) -> float:
     """Makespan of longest-processing-time-first scheduling on ``workers`` machines."""
     loads = [0.0] * workers
@@ -199,6 +220,11 @@ def main() -> None:
     base = rows[0][1]
     for name, secs in rows:
         print(f"  {name:<42} {secs / 3600:6.2f} h  ({base / secs:5.2f}x A1)")
+
+    print("\nbatching k MLPs in one process (stacked matmuls, 1 thread): ms per model-step")
+    for h in (128, 512):
+        one, four = batched_models(h, 1), batched_models(h, 4)
+        print(f"  mlp-{h:<5} k=1 {one * 1e3:6.2f}   k=4 {four * 1e3:6.2f}   ({one / four:4.2f}x)")
 
 
 if __name__ == "__main__":
