@@ -160,7 +160,7 @@ def _preprocess(out: Path, s: DemoSettings, res: DemoResult, console: Console) -
                 {
                     "id": d.id,
                     "status": d.status,
-                    "reason": d.reason,
+                    "reason": d.extra.get("reason_code") or d.reason.split(":")[0],
                     "split": d.split or "",
                     "steps": d.n_steps,
                 }
