@@ -85,3 +85,14 @@ def test_strict_config_rejects_unknown_keys(tmp_path) -> None:
     bad.write_text("[resample]\nrate_hx = 50\n")
     with pytest.raises(ConfigError, match="resample.rate_hx"):
         load_toml_model(bad, Top)
+
+
+def test_preprocess_creates_missing_parent_folders(tmp_path) -> None:
+    from mimic.demos import preprocess
+    from mimic.simulate import simulate_to_file
+
+    bag = tmp_path / "s.bag"
+    simulate_to_file(bag, n_demos=2, seed=5)
+    out = tmp_path / "a" / "b" / "ds"
+    res = preprocess([bag], out=out, figures=False)
+    assert res.dataset is not None and (out / "dataset.json").is_file()

@@ -452,6 +452,7 @@ def preprocess(
                 targets_figure(analyses, config, fig_dir / "targets.png")
                 timings["figures"] += time.perf_counter() - clock
             clock = time.perf_counter()
+            out_path.parent.mkdir(parents=True, exist_ok=True)
             with tempfile.NamedTemporaryFile(
                 "w", suffix=".json", dir=out_path.parent, delete=False, prefix=f".{out_path.name}."
             ) as fh:
