@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
@@ -52,7 +53,9 @@ def test_demo_quick_renders_in_chromium(tmp_path) -> None:
     assert (out / "runs").is_dir() and len(list((out / "runs").glob("*/run.json"))) == 2
     assert len(list((out / "throws").glob("plan-*.csv"))) == 3
     if find_chromium() is None:
-        pytest.skip("chromium is not installed (.ci/run installs it)")
+        if os.environ.get("CI"):
+            pytest.fail("chromium is missing in CI (.ci/run installs Debian's chromium)")
+        pytest.skip("chromium is not installed (apt-get install chromium)")
     page = render_page(index, tmp_path / "screenshot.png")
     assert _errors(page.dom) == 0, "JavaScript errors on the page"
     assert page.dom.count("<table") >= 4
