@@ -7,12 +7,17 @@ Measures on this machine, on a simulated 50-demo compact session (the paper spec
 2. the same with two processes training side by side, 1 thread each (what the local pool does);
 3. evaluation (batched rollout of both splits) per run and the fixed cost of one run;
 
+4. the extra cost of a snapshot (writing a shorter run's folder during a longer training);
+
 then extrapolates the wall time of the 84-run regimen for these schedules, using longest-first
 (LPT) scheduling of the measured run costs on the workers:
 
-  A  one worker (1 or 2 threads)    B  two workers, 1 thread each (the default)
-  C  B + epoch-prefix sharing (the 20/50/100 and 300/600/1200 epoch runs of one setting are
-     prefixes of the longest: training it once with snapshots would skip the shorter ones)
+  A  one worker (1 or 2 threads), every run trained on its own
+  B  two workers, 1 thread each, every run trained on its own (the schedule before prefix sharing)
+  C  B + epoch-prefix sharing: what `mimic sweep` does. The 20/50/100 and 300/600/1200 epoch runs
+     of one setting are prefixes of the longest, so each of the 28 training tasks
+     (mimic.evaluation.sweep.training_groups) trains its longest run once, writing the shorter
+     ones as snapshots; a task costs its longest run + per snapshot (writing + evaluation)
 
     .venv/bin/python benchmarks/bench_evaluation.py [--epochs-mlp 2] [--epochs-gru 4] [--quick]
 """
@@ -20,7 +25,6 @@ then extrapolates the wall time of the 84-run regimen for these schedules, using
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import tempfile
 import time
@@ -104,7 +108,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from mimic.evaluation.spec import expand, load_spec
-    from mimic.evaluation.sweep import prepare_dataset
+    from mimic.evaluation.sweep import prepare_dataset, training_groups
 
     spec_path = REPO / "sweeps" / "paper.toml"
     spec = load_spec(spec_path)
@@ -158,6 +162,7 @@ def main() -> None:
     from mimic.policies import TrainConfig, load, train
 
     fixed = {}  # CPU seconds of one run's fixed part: setup, run-folder writing, evaluation
+    snapshot = {}  # CPU seconds a snapshot adds to a task: its folder writing + its evaluation
     for model, h in (("mlp", 512), ("gru", 256)):
         with tempfile.TemporaryDirectory() as tmp:
             c0 = time.process_time()
@@ -172,11 +177,26 @@ def main() -> None:
             for split in ("train", "val"):
                 evaluate(pol, ds, split)
             c2 = time.process_time()
+            # a snapshot's own cost: train 2 epochs with and without a snapshot at epoch 1
+            c3 = time.process_time()
+            cfg2 = TrainConfig(model=model, hidden=h, epochs=2)
+            train(ds_path, cfg2, Path(tmp) / "plain", progress=False)
+            c4 = time.process_time()
+            train(
+                ds_path,
+                cfg2,
+                Path(tmp) / "shot",
+                progress=False,
+                snapshots={1: Path(tmp) / "shot-e1"},
+            )
+            c5 = time.process_time()
         setup = c1 - c0 - table[(model, h)]["cpu"] if (model, h) in table else c1 - c0
         fixed[model] = max(setup, 0.0) + (c2 - c1)
+        write = max((c5 - c4) - (c4 - c3), 0.0)
+        snapshot[model] = write + (c2 - c1)
         print(
             f"\n{model}-{h}: CPU s of evaluating both splits {c2 - c1:.2f}, "
-            f"of run setup + writing {setup:.2f}"
+            f"of run setup + writing {setup:.2f}, of writing a snapshot {write:.2f}"
         )
 
     runs = expand(spec, spec_path)
@@ -191,35 +211,41 @@ def main() -> None:
             ref = {k: v * (w / wm) ** 2 for k, v in table[(m, wm)].items()}
         return (epochs_override or s["epochs"]) * ref[key] * scale[run.dataset] + fixed[m]
 
-    # C: per (dataset, settings except epochs) only the longest run is trained, with snapshots
-    groups: dict[str, list] = {}
-    for r in runs:
-        key = r.dataset + json.dumps(
-            {k: v for k, v in r.settings.items() if k != "epochs"}, sort_keys=True
-        )
-        groups.setdefault(key, []).append(r)
+    # C: the sweep's training tasks: only the longest run of each is trained, with snapshots
+    groups = training_groups(runs)
 
     def shared(key: str) -> list[float]:
         out = []
-        for rs in groups.values():
-            top = max(rs, key=lambda r: r.settings["epochs"])
-            out.append(cost(top, key) + (len(rs) - 1) * fixed[top.settings["model"]])
+        for rs in groups:
+            top = rs[-1]  # training_groups sorts each group by epochs
+            out.append(cost(top, key) + (len(rs) - 1) * snapshot[top.settings["model"]])
         return out
 
     gru = sum(cost(r, "cpu") for r in runs if r.settings["model"] == "gru")
     mlp = sum(cost(r, "cpu") for r in runs if r.settings["model"] == "mlp")
-    print(f"\npaper regimen, {len(runs)} runs ({sum(r.settings['epochs'] for r in runs)} epochs):")
+    trained = sum(g[-1].settings["epochs"] for g in groups)
+    print(
+        f"\npaper regimen, {len(runs)} runs ({sum(r.settings['epochs'] for r in runs)} epochs); "
+        f"with prefix sharing {len(groups)} training tasks ({trained} epochs):"
+    )
     print(f"  compute share: GRU {gru / (gru + mlp):.0%}, MLP {mlp / (gru + mlp):.0%}")
     rows = [
         ("A1 1 worker x 1 thread", lpt([cost(r, "t1") for r in runs], 1)),
         ("A2 1 worker x 2 threads (measured)", lpt([cost(r, "t2") for r in runs], 1)),
         ("B  2 workers x 1 thread (measured pairs)", lpt([cost(r, "par") for r in runs], 2)),
         ("B' 2 workers x 1 thread (2 free cores: CPU s)", lpt([cost(r, "cpu") for r in runs], 2)),
-        ("C  B' + epoch-prefix sharing (CPU s)", lpt(shared("cpu"), 2)),
+        ("C  B + epoch-prefix sharing (measured pairs)", lpt(shared("par"), 2)),
+        ("C' B' + epoch-prefix sharing (2 free cores: CPU s)", lpt(shared("cpu"), 2)),
     ]
     base = rows[0][1]
     for name, secs in rows:
-        print(f"  {name:<42} {secs / 3600:6.2f} h  ({base / secs:5.2f}x A1)")
+        print(f"  {name:<50} {secs / 3600:6.2f} h  ({base / secs:5.2f}x A1)")
+    print(
+        f"estimated wall time of `mimic sweep sweeps/paper.toml --workers 2` (C'): "
+        f"{rows[-1][1] / 3600:.2f} h on two free cores, {rows[-2][1] / 3600:.2f} h from the "
+        f"measured side-by-side pairs (was {rows[3][1] / 3600:.2f} h / {rows[2][1] / 3600:.2f} h "
+        "without sharing)"
+    )
 
     print("\nbatching k MLPs in one process (stacked matmuls, 1 thread): ms per model-step")
     for h in (128, 512):

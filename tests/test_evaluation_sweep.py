@@ -116,7 +116,7 @@ def test_dry_run_prints_the_runs_and_trains_nothing(sweep_folder):
         app, ["sweep", str(spec), "--out", str(sweep_folder / "o"), "--dry-run"]
     )
     assert res.exit_code == 0, res.output
-    assert "3 runs (3 to run, 0 complete)" in res.output
+    assert "3 runs (3 to run, 0 complete) in 3 training tasks" in " ".join(res.output.split())
     assert not (sweep_folder / "o").exists()
 
 

@@ -423,3 +423,83 @@ def test_perturbed_targets_still_lead_to_the_true_next_pose(dataset) -> None:
     change = noisy.pose.numpy() * norm.out_std + norm.out_mean
     np.testing.assert_allclose(noisy_pose + change, nxt[:, 1:8], atol=1e-5)
     assert np.abs(noisy_pose - cur[:, 1:8]).max() > 1e-3
+
+
+def _weights(run_dir) -> dict[str, torch.Tensor]:
+    from safetensors.torch import load_file
+
+    return load_file(str(run_dir / WEIGHTS))
+
+
+def _loss_rows(run_dir) -> list[dict[str, str]]:
+    """loss.csv rows without the wall-clock column."""
+    import csv
+
+    with (run_dir / "loss.csv").open() as fh:
+        return [{k: v for k, v in row.items() if k != "seconds"} for row in csv.DictReader(fh)]
+
+
+@pytest.mark.parametrize("model", ["gru", "mlp"])
+def test_snapshot_equals_a_shorter_run_bit_for_bit(dataset, tmp_path, model) -> None:
+    """Epochs 1..3 of a 6-epoch run are a 3-epoch run: same weights, run.json and loss.csv."""
+    base = dict(model=model, hidden=16, lr=3e-3, seed=5, val_every=2, batch_size=3)
+    seen = []
+
+    def use_rng(res) -> None:  # a callback that draws global random numbers changes nothing
+        seen.append((res.epochs, torch.rand(3)))
+
+    long = train(
+        dataset,
+        TrainConfig(**base, epochs=6),
+        tmp_path / "e6",
+        progress=False,
+        snapshots={3: tmp_path / "e3-snap"},
+        on_snapshot=use_rng,
+    )
+    direct3 = train(dataset, TrainConfig(**base, epochs=3), tmp_path / "e3", progress=False)
+    direct6 = train(dataset, TrainConfig(**base, epochs=6), tmp_path / "e6-direct", progress=False)
+    snap = long.snapshots[3]
+    assert snap.run_dir == tmp_path / "e3-snap" and [e for e, _ in seen] == [3]
+    for name in ("weights.safetensors", "run.json", "loss.csv", "loss.png"):
+        assert (snap.run_dir / name).is_file()
+    assert not list(tmp_path.glob(".*"))  # no temporary folder left behind
+    a, b = _weights(snap.run_dir), _weights(direct3.run_dir)
+    assert set(a) == set(b) and all(torch.equal(a[k], b[k]) for k in a)
+    a, b = _weights(long.run_dir), _weights(direct6.run_dir)
+    assert all(torch.equal(a[k], b[k]) for k in a)  # snapshotting did not disturb training
+    assert not all(torch.equal(a[k], _weights(direct3.run_dir)[k]) for k in a)
+
+    info_s = json.loads((snap.run_dir / "run.json").read_text())
+    info_d = json.loads((direct3.run_dir / "run.json").read_text())
+    assert info_s["hyperparameters"] == info_d["hyperparameters"]
+    assert info_s["hyperparameters"]["epochs"] == 3
+    for key in ("normalization", "rollout_defaults", "dataset_id", "train_demos", "val_demos"):
+        assert info_s[key] == info_d[key]
+    ts, td = info_s["training"], info_d["training"]
+    assert ts["epochs"] == 3 and 0 < ts["seconds"] < long.train_seconds
+    assert ts["final_train_loss"] == td["final_train_loss"]
+    assert ts["final_val_loss"] == td["final_val_loss"] is not None
+    assert snap.final_val_loss == direct3.final_val_loss
+    assert _loss_rows(snap.run_dir) == _loss_rows(direct3.run_dir)
+    # the long run has the direct run's history plus a validation loss at the snapshot epoch
+    rows_long, rows_direct = _loss_rows(long.run_dir), _loss_rows(direct6.run_dir)
+    assert rows_long[2]["val_loss"] and not rows_direct[2]["val_loss"]
+    assert [r["train_loss"] for r in rows_long] == [r["train_loss"] for r in rows_direct]
+    # and the policy loaded from the snapshot rolls out exactly like the direct one
+    p_snap, p_dir = load(snap.run_dir), load(direct3.run_dir)
+    init = initial_features(p_snap, np.array([[2.0, 0.1, -0.5], [1.8, -0.3, -0.5]]))
+    np.testing.assert_array_equal(p_snap.rollout(init, 20), p_dir.rollout(init, 20))
+
+
+def test_bad_snapshots_are_refused(dataset, tmp_path) -> None:
+    cfg = TrainConfig(model="mlp", hidden=4, epochs=3)
+    for bad in ({3: tmp_path / "s"}, {0: tmp_path / "s"}, {1.5: tmp_path / "s"}):
+        with pytest.raises(ConfigError, match="snapshot epoch"):
+            train(dataset, cfg, tmp_path / "x", progress=False, snapshots=bad)
+    with pytest.raises(ConfigError, match="snapshot folder"):
+        train(dataset, cfg, tmp_path / "x", progress=False, snapshots={1: tmp_path / "x"})
+    (tmp_path / "keep").mkdir()
+    (tmp_path / "keep" / "precious.txt").write_text("user data")
+    with pytest.raises(ConfigError, match="not a mimic run"):
+        train(dataset, cfg, tmp_path / "x", progress=False, snapshots={1: tmp_path / "keep"})
+    assert not (tmp_path / "x").exists() and not (tmp_path / "s").exists()

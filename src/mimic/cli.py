@@ -421,7 +421,9 @@ def sweep_cmd(
         None, "--address", help="Ray cluster address (default: RAY_ADDRESS, else a local Ray)."
     ),
     dry_run: bool = typer.Option(
-        False, "--dry-run", help="Print the runs and their count; train nothing."
+        False,
+        "--dry-run",
+        help="Print the runs, their count and the training tasks they form; train nothing.",
     ),
 ) -> None:
     """Train and evaluate every run of a spec (train and val split); resumes: complete runs
@@ -441,14 +443,23 @@ def sweep_cmd(
         table.add_column("run", no_wrap=True)
         table.add_column("settings that vary", overflow="fold")
         table.add_column("state", no_wrap=True)
+        tasks = plan.training_tasks()
+        trains = {g[-1].run_id: len(g) - 1 for g in tasks}  # run trained -> snapshots it makes
         for r in plan.runs:
-            state = "complete" if plan.is_complete(r) else "to run"
+            if plan.is_complete(r):
+                state = "complete"
+            elif r.run_id in trains:
+                state = f"to run (+{trains[r.run_id]} snapshots)" if trains[r.run_id] else "to run"
+            else:
+                state = "to run (snapshot)"
             varied = " ".join(f"{k}={r.settings[k]}" for k in varying)
             table.add_row(r.run_id, varied, state)
         console.print(table)
         n_done = sum(plan.is_complete(r) for r in plan.runs)
         console.print(
-            f"{len(plan.runs)} runs ({len(plan.runs) - n_done} to run, {n_done} complete)"
+            f"{len(plan.runs)} runs ({len(plan.runs) - n_done} to run, {n_done} complete) in "
+            f"{len(tasks)} training tasks (runs that differ only in epochs train once, with "
+            "snapshots)"
         )
         return
     summary = run_sweep(

@@ -13,8 +13,19 @@ Layout of the output folder ``OUT``::
                                   time, every metric of every split (``val_throw_error``...)
 
 A run is complete when its ``result.json`` exists; a rerun of the sweep skips complete runs, so a
-crashed or interrupted sweep resumes where it stopped. Every run is one call of ``execute_run``,
-the same function on both backends.
+crashed or interrupted sweep resumes where it stopped.
+
+Epoch-prefix sharing: pending runs that differ only in ``epochs`` (same dataset, every other
+setting equal) form one *training task*. The learning rate is constant and the shuffling seeded,
+so the first N epochs of the longest run are the N-epoch run (``mimic.policies.train``'s
+``snapshots``): the task trains only its longest incomplete run, writes each shorter run's policy
+folder at its epoch count and evaluates it (its result.json is written right then, while
+training goes on), then evaluates the longest. The paper regimen's 84 runs are 28 tasks. Each
+task is one call of ``execute_task``, the same function on both backends. In a run's
+result.json, ``train_seconds`` is the training time up to its own epoch count (what training it
+alone costs), ``wall_seconds``/``cpu_seconds`` are what the task spent since the previous run of
+the task finished (so they add up to the sweep's cost), and ``snapshot_of`` names the run whose
+training produced it (null when it was trained as itself).
 """
 
 from __future__ import annotations
@@ -100,75 +111,119 @@ def read_result(run_dir: str | os.PathLike[str]) -> dict[str, Any] | None:
         return None
 
 
-def execute_run(task: dict[str, Any]) -> dict[str, Any]:
-    """Train and evaluate one run (``task`` as built by ``make_tasks``); never raises.
+class _Clock:
+    """Wall and CPU seconds since the previous call (what a task spent on each of its runs)."""
 
-    Skips the run if its result.json exists. Otherwise trains into ``RUN/policy`` (a leftover of
-    an interrupted attempt is removed first), evaluates each split, and writes result.json last
-    (atomically). A failure is written to error.json and returned as ``status = "failed"``.
+    def __init__(self) -> None:
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+
+    def lap(self) -> tuple[float, float]:
+        wall, cpu = time.perf_counter(), time.process_time()
+        out = (wall - self.wall, cpu - self.cpu)
+        self.wall, self.cpu = wall, cpu
+        return out
+
+
+def execute_task(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """Train and evaluate the runs of one training task (``make_tasks``); never raises.
+
+    Returns one result per run of ``task["runs"]``, in that order. Runs whose result.json exists
+    are skipped (``skipped: True``). Of the others, the one with the most epochs is trained into
+    its ``RUN/policy`` (leftovers of an interrupted attempt are removed first) with a snapshot
+    into each shorter run's ``RUN/policy`` at its epoch count; each run is evaluated on every
+    split as soon as its policy is written, and its result.json is written last (atomically). A
+    failure goes to the run's error.json and is returned as ``status = "failed"``: a failed
+    evaluation fails only its run, a failed training every run of the task not finished yet.
     """
-    run_dir = Path(task["run_dir"])
-    done = read_result(run_dir)
-    if done is not None:
-        return {**done, "skipped": True}
-    started = time.perf_counter()
-    cpu_started = time.process_time()
+    runs = list(task["runs"])
+    results: dict[str, dict[str, Any]] = {}
+    pending = []
+    for r in runs:
+        done = read_result(r["run_dir"])
+        if done is not None:
+            results[r["run_id"]] = {**done, "skipped": True}
+        else:
+            pending.append(r)
+    if not pending:
+        return [results[r["run_id"]] for r in runs]
+    pending.sort(key=lambda r: r["settings"]["epochs"])
+    main, shorter = pending[-1], {r["settings"]["epochs"]: r for r in pending[:-1]}
+    clock = _Clock()
     try:
         set_threads(int(task.get("threads", 1)))
         from mimic.dataset import load_dataset
-        from mimic.evaluation.evaluate import evaluate, write_result
-        from mimic.policies import TrainConfig, load, train
+        from mimic.policies import TrainConfig, TrainResult, train
 
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / ERROR).unlink(missing_ok=True)
-        policy_dir = run_dir / "policy"
-        if policy_dir.exists():
-            shutil.rmtree(policy_dir)
-        config = TrainConfig(**task["settings"])
-        trained = train(task["dataset_path"], config, policy_dir, progress=False)
+        for r in pending:
+            run_dir = Path(r["run_dir"])
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / ERROR).unlink(missing_ok=True)
+            if (run_dir / "policy").exists():
+                shutil.rmtree(run_dir / "policy")
+        dataset = load_dataset(main["dataset_path"])
+
+        def evaluate_snapshot(trained: TrainResult) -> None:
+            run = shorter[trained.epochs]
+            results[run["run_id"]] = _evaluate_run(run, trained, dataset, clock, main["run_id"])
+
+        trained = train(
+            dataset,
+            TrainConfig(**main["settings"]),
+            Path(main["run_dir"]) / "policy",
+            progress=False,
+            snapshots={e: Path(r["run_dir"]) / "policy" for e, r in shorter.items()},
+            on_snapshot=evaluate_snapshot,
+        )
+        results[main["run_id"]] = _evaluate_run(main, trained, dataset, clock, None)
+    except Exception as exc:  # the sweep goes on past a bad run and reports it
+        wall = clock.lap()[0]
+        for r in pending:
+            if r["run_id"] not in results:
+                results[r["run_id"]] = _failure(r, exc, wall_seconds=wall)
+    return [results[r["run_id"]] for r in runs]
+
+
+def _evaluate_run(
+    run: dict[str, Any], trained: Any, dataset: Any, clock: _Clock, snapshot_of: str | None
+) -> dict[str, Any]:
+    """Evaluate a trained run on every split; write its metrics and result.json (or error.json)."""
+    try:
+        from mimic.evaluation.evaluate import evaluate, write_result
+        from mimic.policies import load
+
+        run_dir = Path(run["run_dir"])
         policy = load(trained.run_dir)
-        dataset = load_dataset(task["dataset_path"])
         t_eval = time.perf_counter()
         metrics: dict[str, dict[str, float]] = {}
-        for split in task["splits"]:
+        for split in run["splits"]:
             res = evaluate(policy, dataset, split)
             write_result(res, run_dir / f"metrics_{split}.json")
             metrics[split] = res.metrics
+        eval_seconds = time.perf_counter() - t_eval
+        wall, cpu = clock.lap()
         result = {
             "status": "ok",
-            "run_id": task["run_id"],
-            "group": task["group"],
-            "dataset": task["dataset"],
-            "dataset_path": str(task["dataset_path"]),
+            "run_id": run["run_id"],
+            "group": run["group"],
+            "dataset": run["dataset"],
+            "dataset_path": str(run["dataset_path"]),
             "dataset_id": dataset.dataset_id,
-            "settings": _resolved(task["settings"], policy.info),
-            "threads": task.get("threads", 1),
+            "settings": _resolved(run["settings"], policy.info),
+            "threads": run.get("threads", 1),
             "train_seconds": float(trained.train_seconds),
             "final_train_loss": _float(trained.final_train_loss),
             "final_val_loss": _float(trained.final_val_loss),
-            "eval_seconds": time.perf_counter() - t_eval,
-            "wall_seconds": time.perf_counter() - started,
-            "cpu_seconds": time.process_time() - cpu_started,
+            "eval_seconds": eval_seconds,
+            "wall_seconds": wall,
+            "cpu_seconds": cpu,
+            "snapshot_of": snapshot_of,
             "metrics": metrics,
             "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         }
         write_json_atomic(run_dir / RESULT, result)
         return result
-    except Exception as exc:  # the sweep goes on past a bad run and reports it
-        failure = {
-            "status": "failed",
-            "run_id": task["run_id"],
-            "group": task["group"],
-            "dataset": task["dataset"],
-            "settings": task["settings"],
-            "error": f"{type(exc).__name__}: {exc}",
-            "wall_seconds": time.perf_counter() - started,
-        }
-        try:
-            write_json_atomic(run_dir / ERROR, failure)
-        except OSError:
-            pass
-        return failure
+    except Exception as exc:  # this run fails; the task's other runs go on
+        return _failure(run, exc, wall_seconds=clock.lap()[0])
 
 
 def _resolved(settings: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
@@ -241,6 +296,14 @@ class SweepPlan:
     def is_complete(self, run: RunSpec) -> bool:
         return (self.run_dir(run) / RESULT).is_file()
 
+    def pending(self) -> list[RunSpec]:
+        """The runs without a result.json, in plan order."""
+        return [r for r in self.runs if not self.is_complete(r)]
+
+    def training_tasks(self) -> list[list[RunSpec]]:
+        """The pending runs grouped into training tasks (``training_groups``)."""
+        return training_groups(self.pending())
+
     def dataset_paths(self) -> dict[str, Path]:
         return {
             name: dataset_path(self.spec, name, self.spec_path.parent, self.out)
@@ -253,6 +316,7 @@ class SweepSummary:
     """What a sweep did: counts, the results table and where it was written."""
 
     n_runs: int
+    n_tasks: int  # training tasks the pending runs formed (epoch-prefix sharing)
     n_skipped: int
     n_trained: int
     n_failed: int
@@ -280,11 +344,35 @@ def _cost(run: RunSpec) -> float:
     return float(s.get("epochs") or 1) * h * (h + 32.0)
 
 
-def make_tasks(plan: SweepPlan, threads: int) -> list[dict[str, Any]]:
-    """Plain-dict tasks for ``execute_run`` (picklable for both backends)."""
+def _prefix_key(run: RunSpec) -> str | None:
+    """Runs with the same key differ only in epochs; None: the run cannot share (no valid
+    epoch count)."""
+    epochs = run.settings.get("epochs")
+    if isinstance(epochs, bool) or not isinstance(epochs, int) or epochs < 1:
+        return None
+    rest = {k: v for k, v in run.settings.items() if k != "epochs"}
+    return json.dumps({"dataset": run.dataset, "settings": rest}, sort_keys=True, default=str)
+
+
+def training_groups(runs: Sequence[RunSpec]) -> list[list[RunSpec]]:
+    """The runs grouped into training tasks: runs on the same dataset whose settings differ only
+    in ``epochs`` share one (trained once, up to the most epochs; see the module doc). Groups
+    keep the order of their first run; within a group, runs go by epochs."""
+    groups: dict[str, list[RunSpec]] = {}
+    for i, r in enumerate(runs):
+        groups.setdefault(_prefix_key(r) or f"alone:{i}", []).append(r)
+    return [sorted(g, key=lambda r: r.settings["epochs"]) for g in groups.values()]
+
+
+def make_tasks(
+    plan: SweepPlan, threads: int, runs: Sequence[RunSpec] | None = None
+) -> list[dict[str, Any]]:
+    """Plain-dict training tasks for ``execute_task`` (picklable for both backends), one per
+    group of ``training_groups(runs)`` (default: every run of the plan)."""
     paths = plan.dataset_paths()
-    return [
-        {
+
+    def run_task(r: RunSpec) -> dict[str, Any]:
+        return {
             "run_id": r.run_id,
             "group": r.group,
             "dataset": r.dataset,
@@ -294,7 +382,16 @@ def make_tasks(plan: SweepPlan, threads: int) -> list[dict[str, Any]]:
             "run_dir": str(plan.run_dir(r).resolve()),
             "threads": threads,
         }
-        for r in plan.runs
+
+    return [
+        {
+            "task_id": group[-1].run_id,
+            "dataset": group[-1].dataset,
+            "cost": _cost(group[-1]),
+            "threads": threads,
+            "runs": [run_task(r) for r in group],
+        }
+        for group in training_groups(plan.runs if runs is None else runs)
     ]
 
 
@@ -310,9 +407,11 @@ def run_sweep(
 ) -> SweepSummary:
     """Train and evaluate every incomplete run of the spec, then write the results table.
 
-    ``backend`` "local" uses a process pool of ``workers`` processes (in this process when 1);
-    "ray" submits the same runs to ``ray.init(address=address)`` (a local Ray instance when no
-    address is given and RAY_ADDRESS is unset). Failed runs are reported and the rest go on.
+    The pending runs are grouped into training tasks (runs that differ only in epochs share one,
+    see the module doc), longest first. ``backend`` "local" runs the tasks on a process pool of
+    ``workers`` processes (in this process when 1); "ray" submits the same tasks to
+    ``ray.init(address=address)`` (a local Ray instance when no address is given and RAY_ADDRESS
+    is unset). Failed runs are reported and the rest go on.
     """
     if backend not in BACKENDS:
         raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
@@ -323,10 +422,10 @@ def run_sweep(
         plan.out / "plan.json",
         {"spec": str(plan.spec_path), "runs": [r.to_json() for r in plan.runs]},
     )
-    pending = [r for r in plan.runs if not plan.is_complete(r)]
+    pending = plan.pending()
     workers, threads = plan_resources(workers, threads)
-    workers = min(workers, max(1, len(pending)))
-    by_id = {t["run_id"]: t for t in make_tasks(plan, threads)}
+    tasks = make_tasks(plan, threads, pending)
+    workers = min(workers, max(1, len(tasks)))
     results: list[dict[str, Any]] = []
     broken: dict[str, str] = {}  # dataset -> why it cannot be made (its runs fail, others go on)
     for name in sorted({r.dataset for r in pending}):
@@ -334,19 +433,19 @@ def run_sweep(
             prepare_dataset(plan.spec, name, plan.spec_path.parent, plan.out)
         except MimicError as exc:
             broken[name] = str(exc)
-    for r in pending:
-        if r.dataset in broken:
-            results.append(_failure(by_id[r.run_id], DatasetError(broken[r.dataset])))
-    todo = sorted(
-        (by_id[r.run_id] for r in pending if r.dataset not in broken), key=lambda t: -_cost_of(t)
-    )
+    for t in tasks:
+        if t["dataset"] in broken:
+            results.extend(_failure(r, DatasetError(broken[t["dataset"]])) for r in t["runs"])
+    todo = sorted((t for t in tasks if t["dataset"] not in broken), key=lambda t: -t["cost"])
     if todo:
         runner = _run_local if backend == "local" else _run_ray
-        with _Progress(progress, len(todo), plan.spec.name) as advance:
+        n_runs = sum(len(t["runs"]) for t in todo)
+        with _Progress(progress, n_runs, plan.spec.name) as advance:
 
-            def done(res: dict[str, Any]) -> None:
-                results.append(res)
-                advance(res)
+            def done(task_results: list[dict[str, Any]]) -> None:
+                for res in task_results:
+                    results.append(res)
+                    advance(res)
 
             runner(todo, workers, threads, address, done)
     failures = [r for r in results if r.get("status") != "ok"]
@@ -354,6 +453,7 @@ def run_sweep(
     parquet, csv = write_table(table, plan.out)
     return SweepSummary(
         n_runs=len(plan.runs),
+        n_tasks=len(tasks),
         n_skipped=len(plan.runs) - len(pending) + sum(1 for r in results if r.get("skipped")),
         n_trained=sum(1 for r in results if r.get("status") == "ok" and not r.get("skipped")),
         n_failed=len(failures),
@@ -365,24 +465,34 @@ def run_sweep(
     )
 
 
-def _cost_of(task: dict[str, Any]) -> float:
-    return _cost(RunSpec(task["run_id"], task["group"], task["dataset"], task["settings"]))
-
-
-def _failure(task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
-    failure = {
+def _failure(
+    run: dict[str, Any], exc: BaseException, wall_seconds: float | None = None
+) -> dict[str, Any]:
+    """The failure record of one run (``make_tasks``' run dict), also written to its error.json."""
+    failure: dict[str, Any] = {
         "status": "failed",
-        "run_id": task["run_id"],
-        "group": task["group"],
-        "dataset": task["dataset"],
-        "settings": task["settings"],
+        "run_id": run["run_id"],
+        "group": run["group"],
+        "dataset": run["dataset"],
+        "settings": run["settings"],
         "error": f"{type(exc).__name__}: {exc}",
     }
+    if wall_seconds is not None:
+        failure["wall_seconds"] = wall_seconds
     try:
-        write_json_atomic(Path(task["run_dir"]) / ERROR, failure)
+        write_json_atomic(Path(run["run_dir"]) / ERROR, failure)
     except OSError:
         pass
     return failure
+
+
+def _task_failure(task: dict[str, Any], exc: BaseException) -> list[dict[str, Any]]:
+    """Results of a task whose worker died: runs it finished before (result.json) stay ok."""
+    out = []
+    for r in task["runs"]:
+        res = read_result(r["run_dir"])
+        out.append(res if res is not None else _failure(r, exc))
+    return out
 
 
 def _run_local(
@@ -390,24 +500,24 @@ def _run_local(
     workers: int,
     threads: int,
     address: str | None,
-    done: Callable[[dict[str, Any]], None],
+    done: Callable[[list[dict[str, Any]]], None],
 ) -> None:
     """Process pool of ``workers`` spawned processes (torch threads set per worker); in this
     process when ``workers`` is 1 (no start-up cost)."""
     if workers <= 1:
         for task in tasks:
-            done(execute_run(task))
+            done(execute_task(task))
         return
     ctx = get_context("spawn")  # fresh interpreters: no forked torch thread pools
     with ProcessPoolExecutor(
         max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,)
     ) as pool:
-        futures = {pool.submit(execute_run, t): t for t in tasks}
+        futures = {pool.submit(execute_task, t): t for t in tasks}
         for fut in as_completed(futures):
             try:
                 done(fut.result())
             except Exception as exc:  # a worker died (e.g. out of memory)
-                done(_failure(futures[fut], exc))
+                done(_task_failure(futures[fut], exc))
 
 
 def _run_ray(
@@ -415,9 +525,9 @@ def _run_ray(
     workers: int,
     threads: int,
     address: str | None,
-    done: Callable[[dict[str, Any]], None],
+    done: Callable[[list[dict[str, Any]]], None],
 ) -> None:
-    """Submit every task to Ray as a remote ``execute_run`` needing ``threads`` CPUs."""
+    """Submit every task to Ray as a remote ``execute_task`` needing ``threads`` CPUs."""
     try:
         import ray
     except ImportError:
@@ -434,7 +544,7 @@ def _run_ray(
         except (ConnectionError, RuntimeError, ValueError) as exc:
             raise MimicError(f"cannot start or reach Ray at {address or 'local'}: {exc}") from None
     try:
-        remote = ray.remote(num_cpus=threads, max_retries=0)(execute_run)
+        remote = ray.remote(num_cpus=threads, max_retries=0)(execute_task)
         refs = {remote.remote(t): t for t in tasks}
         waiting = list(refs)
         while waiting:
@@ -443,7 +553,7 @@ def _run_ray(
                 try:
                     done(ray.get(ref))
                 except Exception as exc:  # worker crash, lost node
-                    done(_failure(refs[ref], exc))
+                    done(_task_failure(refs[ref], exc))
     finally:
         if started_here:
             ray.shutdown()

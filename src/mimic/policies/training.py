@@ -16,6 +16,13 @@ Feed-forward models train on shuffled transitions; recurrent models on whole dem
 shuffled each epoch, each batch padded to its longest member. Same seed -> same weights on CPU
 (seeded init, seeded shuffling generator; CPU kernels are deterministic for a fixed thread
 count).
+
+Epoch prefixes: the learning rate is constant and the shuffling generator advances the same way
+whatever the run's length, so the first N epochs of a longer run *are* an N-epoch run. ``train``
+can therefore write complete run folders of shorter runs on the way (``snapshots``): a sweep over
+20/50/100 epochs trains only the 100-epoch run. Validation losses use no random numbers, so
+computing an extra one at a snapshot epoch (as an N-epoch run does at its last epoch) leaves the
+weights unchanged.
 """
 
 from __future__ import annotations
@@ -27,7 +34,8 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -72,13 +80,16 @@ class TrainConfig:
 
 @dataclass
 class TrainResult:
-    """What a training run produced."""
+    """What a training run produced (``snapshots``: epoch count -> the snapshot runs written on
+    the way, see ``train``)."""
 
     run_dir: Path
     train_seconds: float
     final_train_loss: float
     final_val_loss: float | None
     history: list[dict[str, float]] = field(default_factory=list)
+    epochs: int = 0
+    snapshots: dict[int, TrainResult] = field(default_factory=dict)
 
 
 def resolve_config(config: TrainConfig) -> TrainConfig:
@@ -133,6 +144,8 @@ def train(
     config: TrainConfig,
     out: str | os.PathLike[str],
     progress: bool = True,
+    snapshots: Mapping[int, str | os.PathLike[str]] | None = None,
+    on_snapshot: Callable[[TrainResult], None] | None = None,
 ) -> TrainResult:
     """Train ``config.model`` on the dataset's train split and write the run folder ``out``.
 
@@ -140,11 +153,22 @@ def train(
     built under a temporary name and renamed into place when training finished, so an interrupted
     run never leaves a half-written folder. An existing run folder is replaced; an existing
     folder that is not a mimic run (and not empty) is refused.
+
+    ``snapshots`` maps epoch counts N (1 <= N < ``config.epochs``) to run folders written, the
+    same way and atomically, at the end of epoch N: the weights after N epochs, run.json with
+    ``epochs = N`` and the training time up to then, loss.csv up to then. On CPU such a folder is
+    bit for bit the run that ``epochs = N`` would have trained (see the module doc); it gets a
+    validation loss at epoch N like that run, so ``out``'s loss.csv has one extra validation
+    point per snapshot. ``on_snapshot(result)`` is called after each snapshot folder is written
+    (e.g. to evaluate it while training goes on); the time spent writing snapshots and in the
+    callback is not training time, and the callback runs on a forked torch RNG so it cannot
+    change the training; its exceptions propagate.
     """
     out = Path(out)
     _check_out(out)
-    ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
     cfg = resolve_config(config)
+    shots = _check_snapshots(snapshots or {}, cfg.epochs, out)
+    ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
     arch = get_architecture(cfg.model)
     train_demos = [d for d in ds.kept("train") if len(ds.sequence(d.id)) >= 2]
     val_demos = [d for d in ds.kept("val") if len(ds.sequence(d.id)) >= 2]
@@ -170,31 +194,73 @@ def train(
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(cfg.seed)
             net = arch.build(norm.n_inputs, cfg.hidden).to(device)
-        history, seconds = _fit(net, train_data, val_data, norm, cfg, device, progress)
+
+        def finish(run_out: Path, history: list[dict[str, float]], seconds: float) -> TrainResult:
+            """Write the run folder of the first ``len(history)`` epochs (net as it is now)."""
+            run_cfg = replace(cfg, epochs=len(history))
+            info = _run_info(
+                ds, run_cfg, arch.name, norm, train_demos, val_demos, train_seqs, device
+            )
+            final_train = history[-1]["train_loss"]
+            final_val = None if math.isnan(history[-1]["val_loss"]) else history[-1]["val_loss"]
+            info["training"] = {
+                "seconds": seconds,
+                "seconds_per_epoch": seconds / len(history),
+                "epochs": len(history),
+                "final_train_loss": final_train,
+                "final_val_loss": final_val,
+                "device": str(device),
+                "threads": cfg.threads or prev_threads,
+                "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            }
+            _write_run(run_out, net, info, history)
+            return TrainResult(
+                run_dir=run_out,
+                train_seconds=seconds,
+                final_train_loss=final_train,
+                final_val_loss=final_val,
+                history=history,
+                epochs=len(history),
+            )
+
+        written: dict[int, TrainResult] = {}
+
+        def at_snapshot(epoch: int, history: list[dict[str, float]]) -> None:
+            res = finish(shots[epoch], [dict(r) for r in history], history[-1]["seconds"])
+            written[epoch] = res
+            if on_snapshot is not None:
+                with torch.random.fork_rng(devices=[]):
+                    on_snapshot(res)
+
+        history, seconds = _fit(
+            net, train_data, val_data, norm, cfg, device, progress, set(shots), at_snapshot
+        )
+        result = finish(out, history, seconds)
     finally:
         torch.set_num_threads(prev_threads)
+    result.snapshots = written
+    return result
 
-    final_train = history[-1]["train_loss"]
-    final_val = history[-1]["val_loss"]
-    info = _run_info(ds, cfg, arch.name, norm, train_demos, val_demos, train_seqs, device)
-    info["training"] = {
-        "seconds": seconds,
-        "seconds_per_epoch": seconds / cfg.epochs,
-        "epochs": cfg.epochs,
-        "final_train_loss": final_train,
-        "final_val_loss": None if math.isnan(final_val) else final_val,
-        "device": str(device),
-        "threads": cfg.threads or prev_threads,
-        "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-    }
-    _write_run(out, net, info, history)
-    return TrainResult(
-        run_dir=out,
-        train_seconds=seconds,
-        final_train_loss=final_train,
-        final_val_loss=None if math.isnan(final_val) else final_val,
-        history=history,
-    )
+
+def _check_snapshots(
+    snapshots: Mapping[int, str | os.PathLike[str]], epochs: int, out: Path
+) -> dict[int, Path]:
+    """Validated snapshot epochs -> folders (ConfigError for a bad epoch or a clashing folder)."""
+    shots: dict[int, Path] = {}
+    seen = {out.resolve()}
+    for epoch, folder in sorted(snapshots.items()):
+        if isinstance(epoch, bool) or not isinstance(epoch, int) or not 1 <= epoch < epochs:
+            raise ConfigError(
+                f"snapshot epoch {epoch!r} must be an integer from 1 to {epochs - 1} "
+                f"(the run trains {epochs} epochs)"
+            )
+        path = Path(folder)
+        if path.resolve() in seen:
+            raise ConfigError(f"{path}: snapshot folder is the run folder or another snapshot's")
+        seen.add(path.resolve())
+        _check_out(path)
+        shots[epoch] = path
+    return shots
 
 
 def _fit(
@@ -205,8 +271,15 @@ def _fit(
     cfg: TrainConfig,
     device: torch.device,
     progress: bool,
+    snapshot_epochs: set[int] | None = None,
+    at_snapshot: Callable[[int, list[dict[str, float]]], None] | None = None,
 ) -> tuple[list[dict[str, float]], float]:
-    """The epoch loop; returns the per-epoch history and the training seconds."""
+    """The epoch loop; returns the per-epoch history and the training seconds.
+
+    At the end of each epoch of ``snapshot_epochs`` a validation loss is computed (as at the last
+    epoch) and ``at_snapshot(epoch, history)`` is called; its time is left out of the seconds.
+    """
+    snapshot_epochs = snapshot_epochs or set()
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -235,6 +308,7 @@ def _fit(
     )
     val_loss = float("nan")
     start = time.perf_counter()
+    paused = 0.0  # seconds spent in at_snapshot (not training)
     with bar:
         task = bar.add_task("train", total=cfg.epochs, model=cfg.model, loss="-", val="-")
         for epoch in range(1, cfg.epochs + 1):
@@ -270,19 +344,24 @@ def _fit(
                 "val_pose_loss": float("nan"),
                 "val_release_loss": float("nan"),
             }
-            if val_data is not None and (epoch % cfg.val_every == 0 or epoch == cfg.epochs):
+            last = epoch == cfg.epochs or epoch in snapshot_epochs
+            if val_data is not None and (epoch % cfg.val_every == 0 or last):
                 v = evaluate_loss(net, val_data, cfg)
                 row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v
                 val_loss = v[0]
-            row["seconds"] = time.perf_counter() - start
+            row["seconds"] = time.perf_counter() - start - paused
             history.append(row)
+            if at_snapshot is not None and epoch in snapshot_epochs:
+                t_pause = time.perf_counter()
+                at_snapshot(epoch, history)
+                paused += time.perf_counter() - t_pause
             bar.update(
                 task,
                 advance=1,
                 loss=f"{train_l:.4g}",
                 val="-" if math.isnan(val_loss) else f"{val_loss:.4g}",
             )
-    return history, time.perf_counter() - start
+    return history, time.perf_counter() - start - paused
 
 
 @torch.no_grad()
