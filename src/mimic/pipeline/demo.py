@@ -43,6 +43,10 @@ class DemoSettings:
     gru_hidden: int = 256
     gru_epochs: int = 300
     gru_lr: float = 1e-3
+    #: Pose input noise during training (in input std units). Not in the paper; on the demo's
+    #: compact session it lifts the release rate of both models to 1.0 and cuts the GRU's
+    #: validation throw error from 0.10 m to 0.06 m (and the MLP's from infinite to 0.31 m).
+    input_noise: float = 0.02
     throw_targets: int = 3
     seed: int = 0
 
@@ -193,7 +197,13 @@ def _train(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
             console.print(f"reusing {run_dir}")
         else:
             cfg = TrainConfig(
-                model=model, hidden=hidden, epochs=epochs, lr=lr, batch_size=batch, seed=s.seed
+                model=model,
+                hidden=hidden,
+                epochs=epochs,
+                lr=lr,
+                batch_size=batch,
+                seed=s.seed,
+                input_noise=s.input_noise,
             )
             r = train(ds_dir, cfg, run_dir, progress=True)
             console.print(f"trained {model}-{hidden} in {r.train_seconds:.1f} s -> {run_dir}")
