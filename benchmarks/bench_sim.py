@@ -12,7 +12,8 @@ features are taken as the plan (``plan_from_features``), planned with both timin
 (``exact`` with scale-to-fit), thrown in the simulator, and the median and worst landing miss to
 each demonstration's target are printed, with the plans the planner refused.
 
-Run: ``.venv/bin/python benchmarks/bench_sim.py [--repeat 3] [--video] [--session 20 --seed 0]``.
+Run: ``.venv/bin/python benchmarks/bench_sim.py [--repeat 3] [--video] [--session 20 --seed 0
+[--robot-config robot.toml]]``.
 """
 
 from __future__ import annotations
@@ -56,15 +57,17 @@ def bare_mujoco(seconds: float) -> float:
     return seconds / (time.perf_counter() - t0)
 
 
-def session_misses(n_demos: int, seed: int) -> None:
-    """Landing misses of the demonstrations of a simulated compact session, both timing methods."""
+def session_misses(n_demos: int, seed: int, robot_config: str | None = None) -> None:
+    """Landing misses of the demonstrations of a simulated compact session, both timing methods
+    (robot config: ``robot_config`` TOML, else the defaults)."""
     from mimic.dataset import load_dataset
     from mimic.demos import preprocess
     from mimic.errors import MimicError
     from mimic.plan import plan_from_features
-    from mimic.robot import RobotConfig, plan_trajectory
+    from mimic.robot import load_robot_config, plan_trajectory
     from mimic.simulate import simulate_to_file
 
+    cfg = load_robot_config(robot_config)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "session.bag"
         simulate_to_file(bag, n_demos, seed=seed, style="compact")
@@ -80,7 +83,7 @@ def session_misses(n_demos: int, seed: int) -> None:
             for demo in kept:
                 plan = plan_from_features(ds.sequence(demo.id))
                 try:
-                    traj = plan_trajectory(plan, RobotConfig(), method=method, scale_to_fit=True)
+                    traj = plan_trajectory(plan, cfg, method=method, scale_to_fit=True)
                 except MimicError as exc:
                     refused.append(f"{demo.id}: {exc}")
                     continue
@@ -106,6 +109,9 @@ def main() -> None:
     parser.add_argument("--video", action="store_true", help="Also time mp4 rendering.")
     parser.add_argument("--session", type=int, default=0, help="Also throw N simulated demos.")
     parser.add_argument("--seed", type=int, default=0, help="Seed of the simulated session.")
+    parser.add_argument(
+        "--robot-config", default=None, help="Robot TOML for --session (default: defaults)."
+    )
     args = parser.parse_args()
 
     bare = max(bare_mujoco(2.0) for _ in range(args.repeat))
@@ -139,7 +145,7 @@ def main() -> None:
                 f"{wall:.2f} s wall ({r.sim_seconds / wall:.2f}x real time)"
             )
     if args.session:
-        session_misses(args.session, args.seed)
+        session_misses(args.session, args.seed, args.robot_config)
 
 
 if __name__ == "__main__":
