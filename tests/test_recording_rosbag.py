@@ -293,6 +293,120 @@ def test_fallback_decodes_what_the_bulk_decoder_refuses(tmp_path: Path) -> None:
     np.testing.assert_array_equal(rec.times, 1_700_000_000 + np.arange(20) + 500e-9)
 
 
+@pytest.mark.parametrize("cdr", [False, True], ids=["ros1", "cdr"])
+@pytest.mark.parametrize("msgtype", SUPPORTED_TYPES)
+def test_bulk_decoder_on_message_heads(msgtype: str, cdr: bool) -> None:
+    """Messages with their tail (covariances, twist) cut off decode as the whole ones do."""
+    from mimic.recording.rosbag_layout import POSE_LAYOUTS
+
+    store = STORES[cdr]
+    ser = store.serialize_cdr if cdr else store.serialize_ros1
+    tail = POSE_LAYOUTS[msgtype].tail
+    rng = np.random.default_rng(8)
+    blobs = [
+        bytes(
+            ser(
+                _standard_message(
+                    store, msgtype, 1_700_000_000 + i, 7 * i, rng.normal(size=7), "m" * i, "c" * i
+                ),
+                msgtype,
+            )
+        )
+        for i in range(12)
+    ]
+    heads = [b[: len(b) - tail] for b in blobs]
+    whole_len = np.array([len(b) for b in blobs])
+    head_len = whole_len - tail
+    whole = decode_poses(
+        np.frombuffer(b"".join(blobs), np.uint8),
+        np.concatenate([[0], np.cumsum(whole_len)[:-1]]),
+        whole_len,
+        msgtype,
+        cdr,
+    )
+    hbuf = np.frombuffer(b"".join(heads), np.uint8)
+    hstarts = np.concatenate([[0], np.cumsum(head_len)[:-1]])
+    dec = decode_poses(hbuf, hstarts, head_len, msgtype, cdr, dropped=tail)
+    assert whole.ok.all() and dec.ok.all()
+    np.testing.assert_array_equal(dec.poses, whole.poses)
+    np.testing.assert_array_equal(dec.sec, whole.sec)
+    np.testing.assert_array_equal(dec.nanosec, whole.nanosec)
+    if tail:  # a head that is not exactly the message minus its tail is refused
+        assert not decode_poses(hbuf, hstarts, head_len, msgtype, cdr, dropped=tail - 8).ok.any()
+        assert not decode_poses(hbuf, hstarts, head_len - 1, msgtype, cdr, dropped=tail).ok.any()
+    with pytest.raises(ValueError, match="dropped"):
+        decode_poses(hbuf, hstarts, head_len, msgtype, cdr, dropped=tail + 1)
+
+
+def test_sqlite_heads_mixed_types_and_refused_messages(tmp_path: Path) -> None:
+    """The SQL path reads message heads only; odd messages are re-read whole for rosbags.
+
+    Three topics of three types (different tails, so the query cuts per topic), frame ids of
+    varying length, and big-endian Odometry messages that the bulk decoder refuses.
+    """
+    from rosbags.rosbag2 import Writer
+
+    from mimic.recording.rosbag_layout import POSE_LAYOUTS
+
+    store = STORES[True]
+    topics = {
+        "/odom": "nav_msgs/msg/Odometry",
+        "/pose": "geometry_msgs/msg/PoseStamped",
+        "/cov": "geometry_msgs/msg/PoseWithCovarianceStamped",
+    }
+    path = tmp_path / "heads"
+    rng = np.random.default_rng(11)
+    truth: dict[str, list] = {t: [] for t in topics}
+    with Writer(path, version=9) as writer:
+        conns = {t: writer.add_connection(t, mt, typestore=store) for t, mt in topics.items()}
+        for i in range(30):
+            for topic, mt in topics.items():
+                pose = rng.normal(size=7)
+                msg = _standard_message(
+                    store, mt, 1_700_000_000 + i, 3 * i, pose, "f" * (i % 5), "k"
+                )
+                little = not (topic == "/odom" and i % 7 == 3)
+                data = store.serialize_cdr(msg, mt, little_endian=little)
+                writer.write(conns[topic], (1_700_000_000 + i) * 10**9 + 11, bytes(data))
+                truth[topic].append(pose)
+    db3 = next(path.glob("*.db3"))
+    tails = {t: POSE_LAYOUTS[mt].tail for t, mt in topics.items()}
+    for bag in (path, db3):
+        raw = Ros2Storage(bag).collect(set(topics), tails)
+        whole = Ros2Storage(bag).collect(set(topics))
+        for topic in topics:
+            assert raw[topic].dropped == tails[topic] and whole[topic].dropped == 0
+            np.testing.assert_array_equal(raw[topic].lengths + tails[topic], whole[topic].lengths)
+            np.testing.assert_array_equal(raw[topic].record_ns, whole[topic].record_ns)
+        with pytest.raises(ValueError, match="heads only"):
+            raw["/odom"].message(0)
+        rec = read_bag(bag, engine="fast")
+        assert_same_as_rosbags(rec, rosbags_reference(path))
+        for topic in topics:
+            got = np.hstack([rec[topic].positions, rec[topic].orientations])
+            np.testing.assert_array_equal(got, truth[topic])
+        one = read_bag(bag, ["/odom"], engine="fast")["/odom"]  # single-topic query
+        np.testing.assert_array_equal(one.positions, rec["/odom"].positions)
+
+
+def test_sqlite_overflow_rows(tmp_path: Path) -> None:
+    """A message too big for its SQLite page (overflow pages) is read like any other."""
+    from rosbags.rosbag2 import Writer
+
+    store = STORES[True]
+    mt = "geometry_msgs/msg/PoseStamped"
+    path = tmp_path / "big"
+    with Writer(path, version=9) as writer:
+        conn = writer.add_connection("/p", mt, typestore=store)
+        for i in range(10):
+            frame = "x" * (6000 if i == 4 else 3)
+            msg = _standard_message(store, mt, 1_700_000_000 + i, 0, np.arange(7.0) + i, frame, "")
+            writer.write(conn, (1_700_000_000 + i) * 10**9, bytes(store.serialize_cdr(msg, mt)))
+    rec = read_bag(path, engine="fast")
+    assert_same_as_rosbags(rec, rosbags_reference(path))
+    np.testing.assert_array_equal(rec["/p"].positions[:, 0], np.arange(10.0))
+
+
 # ---------------------------------------------------------------------------------------------
 # the real bag (Vicon TransformStamped + RealSense T265 Odometry + two Imu topics)
 

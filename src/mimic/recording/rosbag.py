@@ -115,7 +115,7 @@ def read_bag(
     topic whose type is supported and skips the others (e.g. ``sensor_msgs/Imu``).
     ``engine``: ``"auto"`` (bulk decoder, falling back to rosbags for anything unusual),
     ``"fast"`` (bulk decoder only: a file it cannot take is an error) or ``"rosbags"``
-    (AnyReader and rosbags' per-message deserializer: the reference, 7-50x slower).
+    (AnyReader and rosbags' per-message deserializer: the reference, 8-50x slower).
 
     Raises RecordingError naming the file and the reason: missing file, not a bag, corrupt or
     truncated bag, topic not there (the message lists the topics that are), unsupported
@@ -216,7 +216,9 @@ def _read_tracks(
             if e.count == 0:
                 raise RecordingError(p, f"topic {t!r} has no messages")
             chosen.append(e)
-    raw = src.collect({e.topic for e in chosen})
+    # The decoder never reads the fixed fields after the pose (covariances, twist): sources
+    # that copy the messages may leave them out.
+    raw = src.collect({e.topic for e in chosen}, {e.topic: _tail(e.msgtype) for e in chosen})
     tracks = []
     for e in chosen:
         if reference and isinstance(src, GenericReader):  # rosbags' deserializer throughout
@@ -261,10 +263,14 @@ def _decode_topic(
         if not isinstance(src, GenericReader):
             raise OddBag(f"{entry.topic}: non-standard {entry.msgtype} definition")
         return _deserialize_all(p, entry, raw, src.deserialize)
-    dec = decode_poses(raw.buf, raw.starts, raw.lengths, entry.msgtype, cdr)
+    dec = decode_poses(raw.buf, raw.starts, raw.lengths, entry.msgtype, cdr, raw.dropped)
+    bad = np.flatnonzero(~dec.ok)
+    if len(bad) and raw.dropped:  # rosbags needs whole messages: read this topic again, whole
+        raw = src.collect({entry.topic})[entry.topic]
+        dec = decode_poses(raw.buf, raw.starts, raw.lengths, entry.msgtype, cdr)
+        bad = np.flatnonzero(~dec.ok)
     ns = dec.sec * 1_000_000_000 + dec.nanosec
     poses = dec.poses
-    bad = np.flatnonzero(~dec.ok)
     if len(bad):
         store = _standard_store(cdr)
         deser = store.deserialize_cdr if cdr else store.deserialize_ros1
@@ -315,6 +321,12 @@ def pose_from_message(
         raise RecordingError(
             path, f"topic {topic!r}: {msgtype} message lacks a pose field ({err})"
         ) from None
+
+
+def _tail(msgtype: str) -> int:
+    """Bytes after the pose in every message of ``msgtype`` (0 for an unsupported type)."""
+    layout = POSE_LAYOUTS.get(msgtype)
+    return layout.tail if layout is not None else 0
 
 
 @functools.lru_cache(maxsize=2)

@@ -101,31 +101,45 @@ def _u32(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
 
 
 def decode_poses(
-    buf: np.ndarray, starts: np.ndarray, lengths: np.ndarray, msgtype: str, cdr: bool
+    buf: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    msgtype: str,
+    cdr: bool,
+    dropped: int = 0,
 ) -> DecodedPoses:
     """Decode header stamps and poses of all messages ``buf[starts[i] : starts[i] + lengths[i]]``.
 
     ``cdr`` selects ROS 2 CDR (True) or ROS 1 serialization (False). Offsets are computed for
     every message from its own string lengths, so messages of different lengths (different
     frame ids) mix freely. Rows whose bytes do not fit the layout come back with ``ok`` False.
+
+    ``dropped``: bytes of the layout's ``tail`` (covariances, twist) cut off the end of every
+    message before it reached ``buf`` (at most ``tail``); a message is then
+    ``lengths[i] + dropped`` bytes long, and only its first ``lengths[i]`` bytes are read.
     """
     layout = POSE_LAYOUTS[msgtype]
+    if not 0 <= dropped <= layout.tail:
+        raise ValueError(f"dropped must be within 0..{layout.tail} for {msgtype}, not {dropped}")
     starts = np.asarray(starts, dtype=np.int64)
     lengths = np.asarray(lengths, dtype=np.int64)
     n = len(starts)
     if len(buf) < 64:  # rows that fail a check are read at position 0: keep that in bounds
         buf = np.concatenate([buf, np.zeros(64, np.uint8)])
+    # ``avail``: payload bytes present in buf (every read stays inside them); ``size``: payload
+    # bytes of the whole message (the layout check).
     if cdr:
         base = starts + 4
-        size = lengths - 4  # payload bytes
-        ok = size >= 12
+        avail = lengths - 4
+        ok = avail >= 12
         if n:
             head = gather(buf, np.where(ok, starts, 0), "<u2", 1)[:, 0]
             ok &= head == 0x0100  # bytes 00 01: CDR little endian
     else:
         base = starts
-        size = lengths
-        ok = size >= 16
+        avail = lengths
+        ok = avail >= 16
+    size = avail + dropped
     # Header: stamp at payload offset 4 (ROS 1, after seq) or 0 (CDR); frame_id length after it.
     stamp_off = 0 if cdr else 4
     len_off = 8 if cdr else 12
@@ -137,7 +151,7 @@ def decode_poses(
     if layout.child:
         if cdr:
             p = (p + 3) & ~3
-        ok &= p + 4 <= size
+        ok &= p + 4 <= avail
         safe = np.where(ok, base, 0)
         p = np.where(ok, p, len_off)
         strlen2 = _u32(buf, safe + p) if n else np.zeros(0, np.int64)
@@ -146,7 +160,7 @@ def decode_poses(
         p = p + 4 + strlen2
     if cdr:
         p = (p + 7) & ~7
-    ok &= size == p + 56 + layout.tail
+    ok &= size == p + 56 + layout.tail  # so p + 56 <= avail, as dropped <= tail
     safe = np.where(ok, base, 0)
     p = np.where(ok, p, 0)
     if n:

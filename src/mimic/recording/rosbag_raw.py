@@ -8,8 +8,9 @@ start offsets and lengths) per topic:
   12-byte entries (time, offset) are read with one ``np.frombuffer``. The message records they
   point at are then located with array arithmetic over the (decompressed) chunk bytes.
 * :class:`Ros2Storage` opens a ROS 2 bag (folder, ``.db3`` or ``.mcap``) with rosbags for its
-  metadata and reads the message blobs straight from the storage: one SQL query per sqlite3
-  file, and for MCAP the chunks' message-index records (``np.frombuffer`` again).
+  metadata and reads the message blobs straight from the storage: for sqlite3 one SQL query
+  per file (returning only the leading bytes of each blob that the decoder reads), and for
+  MCAP the chunks' message-index records (``np.frombuffer`` again).
 * :class:`GenericReader` is rosbags' ``AnyReader``: one raw message per Python iteration. It is
   the fallback whenever a file has anything the fast sources do not expect (a broken index,
   unusual records, per-message compression), and the one that produces rosbags' own error text.
@@ -22,7 +23,9 @@ from __future__ import annotations
 import mmap
 import sqlite3
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -51,15 +54,22 @@ class TopicEntry:
 
 @dataclass
 class RawMessages:
-    """Serialized messages of one topic; message i is ``buf[starts[i]:][: lengths[i]]``."""
+    """Serialized messages of one topic; message i is ``buf[starts[i]:][: lengths[i]]``.
+
+    ``dropped`` > 0: every message had that many trailing bytes left out (see the ``tails``
+    argument of the ``collect`` methods); ``buf`` then holds message heads only.
+    """
 
     buf: np.ndarray
     starts: np.ndarray
     lengths: np.ndarray
     record_ns: np.ndarray  # bag (record) time of each message, int64 nanoseconds
+    dropped: int = 0
 
     def message(self, i: int) -> bytes:
         """The bytes of message ``i`` (for the per-message fallback decoder)."""
+        if self.dropped:
+            raise ValueError("message heads only: collect the topic without tails")
         s = int(self.starts[i])
         return self.buf[s : s + int(self.lengths[i])].tobytes()
 
@@ -72,8 +82,19 @@ class _Pieces:
     starts: list[np.ndarray] = field(default_factory=list)
     lengths: list[np.ndarray] = field(default_factory=list)
     times: list[np.ndarray] = field(default_factory=list)
+    dropped: int | None = None  # trailing bytes left out of every message (same in all pieces)
 
-    def add(self, seg: np.ndarray, starts: np.ndarray, lengths: np.ndarray, t: np.ndarray) -> None:
+    def add(
+        self,
+        seg: np.ndarray,
+        starts: np.ndarray,
+        lengths: np.ndarray,
+        t: np.ndarray,
+        dropped: int = 0,
+    ) -> None:
+        if self.dropped is not None and dropped != self.dropped:
+            raise OddBag("storage files of one topic read differently")
+        self.dropped = dropped
         self.segments.append(seg)
         self.starts.append(np.asarray(starts, np.int64))
         self.lengths.append(np.asarray(lengths, np.int64))
@@ -94,7 +115,7 @@ class _Pieces:
         lengths = np.concatenate(self.lengths)
         times = np.concatenate(self.times)
         order = np.argsort(times, kind="stable")
-        return RawMessages(buf, starts[order], lengths[order], times[order])
+        return RawMessages(buf, starts[order], lengths[order], times[order], self.dropped or 0)
 
 
 def _map_file(path: Path) -> tuple[mmap.mmap, np.ndarray]:
@@ -226,8 +247,13 @@ class Ros1Index:
             e.count += counts.get(cid, 0)
         return list(out.values())
 
-    def collect(self, topics: set[str]) -> dict[str, RawMessages]:
-        """Raw messages of ``topics`` (every connection on them), in record-time order."""
+    def collect(
+        self, topics: set[str], tails: Mapping[str, int] | None = None
+    ) -> dict[str, RawMessages]:
+        """Raw messages of ``topics`` (every connection on them), in record-time order.
+
+        ``tails`` is ignored: the messages are views of the mapped file, not copies.
+        """
         try:
             return self._collect(topics)
         except (OddBag, struct.error, ValueError, IndexError, KeyError) as err:
@@ -366,7 +392,8 @@ class Ros2Storage:
 
     Metadata: ``metadata.yaml`` of a bag folder, the ``topics`` table of a bare sqlite3 file,
     or rosbags' MCAP reader (summary section only) for a bare ``.mcap``. Blobs come straight
-    from the storage files: one SQL query per sqlite3 file, the message indexes for MCAP.
+    from the storage files: the b-tree pages (else one SQL query) of each sqlite3 file, the
+    message indexes for MCAP.
     """
 
     def __init__(self, path: Path) -> None:
@@ -435,8 +462,16 @@ class Ros2Storage:
         """All topics of the bag with message counts."""
         return self.entries
 
-    def collect(self, topics: set[str]) -> dict[str, RawMessages]:
-        """Raw messages of ``topics`` from every storage file, in record-time order."""
+    def collect(
+        self, topics: set[str], tails: Mapping[str, int] | None = None
+    ) -> dict[str, RawMessages]:
+        """Raw messages of ``topics`` from every storage file, in record-time order.
+
+        ``tails``: per topic, trailing bytes of every message the caller will not read (the
+        fixed covariance and twist fields after an Odometry pose). sqlite3 storage leaves them
+        out of the copy it makes (``RawMessages.dropped``); MCAP, read in place, ignores them.
+        """
+        tails = tails or {}
         pieces = {t: _Pieces() for t in topics}
         for path, kind in self.files:
             try:
@@ -445,12 +480,19 @@ class Ros2Storage:
                         tid: e.topic for tid, e in _sqlite_topics(path).items() if e.topic in topics
                     }
                     if ids:
-                        _collect_sqlite(path, ids, pieces)
+                        _collect_sqlite(path, ids, pieces, tails)
                 else:
                     ids = _mcap_channels(path, topics)
                     if ids:
                         _collect_mcap(path, ids, pieces)
-            except (sqlite3.Error, struct.error, ValueError, IndexError, KeyError) as err:
+            except (
+                sqlite3.Error,
+                struct.error,
+                ValueError,
+                TypeError,
+                IndexError,
+                KeyError,
+            ) as err:
                 raise OddBag(str(err)) from None
         return {t: p.build() for t, p in pieces.items()}
 
@@ -499,31 +541,68 @@ def sqlite_counts(path: Path) -> dict[str, int]:
         con.close()
 
 
-def _collect_sqlite(path: Path, ids: dict[int, str], pieces: dict[str, _Pieces]) -> None:
-    """One query (one table scan) for all wanted topics; blobs joined into one buffer."""
+def _collect_sqlite(
+    path: Path, ids: dict[int, str], pieces: dict[str, _Pieces], tails: Mapping[str, int]
+) -> None:
+    """Blobs of the wanted topics through SQLite itself (one query, see ``_query_sqlite``)."""
+    _query_sqlite(path, ids, pieces, tails)
+
+
+def _query_sqlite(
+    path: Path, ids: dict[int, str], pieces: dict[str, _Pieces], tails: Mapping[str, int]
+) -> None:
+    """One query (one table scan) for all wanted topics; blob heads joined into one buffer.
+
+    The time goes into SQLite's scan and into making one Python row per message, so the query
+    returns as little as it can: ``substr`` keeps each blob's head (the topic's tail cut off,
+    e.g. 624 of an Odometry message's ~740 bytes), and the topic id only when several topics
+    are read. A blob no longer than the tail comes back empty, so a head's length always tells
+    the message's (head + tail), and an empty head is refused by the decoder. Rows stay in scan
+    (rowid) order; they are sorted by time afterwards (``_Pieces.build``).
+    """
+    cut = {tid: max(0, int(tails.get(topic, 0))) for tid, topic in ids.items()}
+    params: list[int] = []
+    if len(set(cut.values())) == 1:
+        tail_sql = "?"
+        params.append(next(iter(cut.values())))
+    else:
+        tail_sql = "CASE topic_id " + "WHEN ? THEN ? " * len(cut) + "END"
+        for tid, k in cut.items():
+            params += [tid, k]
+    head = "data" if not any(cut.values()) else f"substr(data, 1, length(data) - ({tail_sql}))"
+    if not any(cut.values()):
+        params = []
+    several = len(ids) > 1
+    cols = f"topic_id, timestamp, {head}" if several else f"timestamp, {head}"
+    params += list(ids)
+    marks = ",".join("?" * len(ids))
     con = _sqlite_connect(path)
     try:
-        marks = ",".join("?" * len(ids))
         rows = con.execute(
-            f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({marks})",
-            tuple(ids),
+            f"SELECT {cols} FROM messages WHERE topic_id IN ({marks})", params
         ).fetchall()
     finally:
         con.close()
-    if not rows:
+    n = len(rows)
+    if not n:
         return
-    tids, times, blobs = zip(*rows, strict=True)
-    n = len(blobs)
+    col = 1 if several else 0
+    t = np.fromiter(map(itemgetter(col), rows), np.int64, n)
+    tid = np.fromiter(map(itemgetter(0), rows), np.int64, n) if several else None
+    blobs = list(map(itemgetter(col + 1), rows))
+    del rows
     lengths = np.fromiter(map(len, blobs), dtype=np.int64, count=n)
     buf = np.frombuffer(b"".join(blobs), dtype=np.uint8)
+    del blobs
     starts = np.zeros(n, np.int64)
     np.cumsum(lengths[:-1], out=starts[1:])
-    tid = np.fromiter(tids, np.int64, n)
-    t = np.fromiter(times, np.int64, n)
     for k, topic in ids.items():
+        if tid is None:
+            pieces[topic].add(buf, starts, lengths, t, cut[k])
+            continue
         sel = np.flatnonzero(tid == k)
         if len(sel):
-            pieces[topic].add(buf, starts[sel], lengths[sel], t[sel])
+            pieces[topic].add(buf, starts[sel], lengths[sel], t[sel], cut[k])
 
 
 def _mcap_channels(path: Path, topics: set[str]) -> dict[int, str]:
@@ -685,8 +764,13 @@ class GenericReader:
             )
         return out
 
-    def collect(self, topics: set[str]) -> dict[str, RawMessages]:
-        """Raw messages of ``topics`` (joined into one buffer per topic), in record-time order."""
+    def collect(
+        self, topics: set[str], tails: Mapping[str, int] | None = None
+    ) -> dict[str, RawMessages]:
+        """Raw messages of ``topics`` (joined into one buffer per topic), in record-time order.
+
+        ``tails`` is ignored: rosbags hands over whole messages.
+        """
         conns = [c for c in self.reader.connections if c.topic in topics]
         per: dict[str, tuple[list[bytes], list[int]]] = {t: ([], []) for t in topics}
         if conns:
