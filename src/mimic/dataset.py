@@ -20,7 +20,6 @@ import hashlib
 import json
 import os
 import shutil
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ import pandas as pd
 from mimic import __version__
 from mimic.errors import DatasetError
 from mimic.features import FEATURES, RATE_HZ
+from mimic.io_utils import atomic_dir
 
 FORMAT = "mimic-dataset"
 SCHEMA_VERSION = 1
@@ -126,9 +126,7 @@ def write_dataset(
     for key, seq in sequences.items():
         if seq.ndim != 2 or seq.shape[1] != len(FEATURES):
             raise DatasetError(f"{path}: demo {key} has shape {seq.shape}, expected [T, 12]")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    try:
+    with atomic_dir(path) as tmp:
         frames = []
         for d in demos:
             if d.ok:
@@ -155,17 +153,6 @@ def write_dataset(
         (tmp / "dataset.json").write_text(json.dumps(_clean(meta), indent=2) + "\n")
         for name, src in (extra_files or {}).items():
             shutil.move(str(src), str(tmp / name))
-        if path.exists():
-            old = path.with_name(f".{path.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(path, old)
-            os.replace(tmp, path)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
     return load_dataset(path)
 
 

@@ -31,8 +31,6 @@ import csv
 import datetime as _dt
 import math
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, replace
@@ -48,6 +46,7 @@ from mimic import __version__
 from mimic.dataset import Dataset, load_dataset
 from mimic.errors import ConfigError, DatasetError
 from mimic.features import FEATURES, OUTPUTS, QUAT
+from mimic.io_utils import atomic_dir
 from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
 from mimic.policies.data import Batchable, padded_sequences, perturb_pose, transitions
 from mimic.policies.normalization import Normalization
@@ -437,22 +436,10 @@ def _check_out(out: Path) -> None:
 def _write_run(out: Path, net: PolicyNet, info: dict[str, Any], history: list[dict]) -> None:
     """Write the run folder under a temporary name, then rename it into place."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    with atomic_dir(out) as tmp:
         save_checkpoint(tmp, net, info)
         _write_loss_csv(tmp / "loss.csv", history)
         _plot_loss(tmp / "loss.png", history, info)
-        if out.exists():
-            old = out.with_name(f".{out.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _write_loss_csv(path: Path, history: list[dict]) -> None:
