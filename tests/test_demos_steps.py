@@ -8,13 +8,14 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from mimic.config import load_toml_model
-from mimic.demos.assemble import assemble_features, hemisphere_continuous, split_train_val
+from mimic.demos.assemble import assemble_features, split_train_val
 from mimic.demos.config import SessionConfig, load_session_config
 from mimic.demos.resample import clean_track, resample_track
 from mimic.demos.signals import rolling_mean, windowed_derivative
 from mimic.demos.split import split_at_datum
 from mimic.demos.target import TargetError, fit_drag, fit_parabola
 from mimic.errors import ConfigError
+from mimic.quaternions import continuous_hemisphere
 from mimic.recording.model import BodyTrack
 
 ISSUE_TOML = """
@@ -124,7 +125,7 @@ def test_hemisphere_continuity_and_split():
     q = Rotation.from_euler("z", np.linspace(0, 0.5, 6)[:, None]).as_quat()
     q[2] *= -1
     q[4] *= -1
-    h = hemisphere_continuous(-q)
+    h = continuous_hemisphere(-q)
     assert (np.einsum("ij,ij->i", h[1:], h[:-1]) > 0).all() and h[0, 3] > 0
     ids = [f"s:{i:03d}" for i in range(20)]
     a, b = split_train_val(ids, 0.2, seed=3), split_train_val(ids, 0.2, seed=3)

@@ -14,19 +14,7 @@ import numpy as np
 
 from mimic.demos.events import EventError
 from mimic.features import FEATURES
-
-
-def hemisphere_continuous(q: np.ndarray) -> np.ndarray:
-    """Copy of quaternions [N, 4] with signs flipped so consecutive ones have a non-negative dot
-    product (q and -q are one rotation; sign flips would poison learning). The first one gets
-    ``w >= 0`` so every demonstration starts in the same hemisphere."""
-    q = np.array(q, dtype=np.float64)
-    if not len(q):
-        return q
-    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
-    flips = np.concatenate([[q[0, 3] < 0], dots < 0])
-    sign = np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)
-    return q * sign[:, None]
+from mimic.quaternions import continuous_hemisphere
 
 
 def assemble_features(
@@ -62,7 +50,7 @@ def assemble_features(
     feats = np.empty((n, len(FEATURES)))
     feats[:, 0] = steps / rate_hz
     feats[:, 1:4] = p - origin
-    feats[:, 4:8] = hemisphere_continuous(q)
+    feats[:, 4:8] = continuous_hemisphere(q)
     feats[:, 8] = g
     feats[:, 9:12] = np.asarray(target_world, dtype=np.float64) - origin
     return feats, origin, release_step

@@ -26,8 +26,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mimic.errors import RecordingError
+from mimic.quaternions import continuous_hemisphere
 from mimic.recording.model import BodyTrack, Recording
-from mimic.recording.quaternions import continuous_hemisphere
 
 FORMAT = "c3d"
 MSGTYPE = "c3d/markers"

@@ -47,8 +47,8 @@ from scipy.spatial.transform import Rotation
 
 from mimic.errors import RecordingError
 from mimic.io_utils import atomic_path
+from mimic.quaternions import continuous_hemisphere, normalize_quaternions
 from mimic.recording.model import BodyTrack, Recording
-from mimic.recording.quaternions import continuous_hemisphere, normalize_quaternions
 
 FORMAT = "motive-csv"
 MSGTYPE = "motive/RigidBody"

@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from mimic.errors import PlanningError
 from mimic.plan import CartesianPlan
+from mimic.quaternions import continuous_hemisphere
 from mimic.robot.config import RobotConfig
 
 
@@ -37,14 +38,6 @@ class PlacedPlan:
 
     def __len__(self) -> int:
         return len(self.times)
-
-
-def _one_hemisphere(q: np.ndarray) -> np.ndarray:
-    """Flip quaternions so consecutive ones have a positive dot product (q and -q are equal)."""
-    q = q.copy()
-    flips = np.cumsum(np.r_[False, np.einsum("ij,ij->i", q[1:], q[:-1]) < 0]) % 2 == 1
-    q[flips] *= -1
-    return q
 
 
 def smooth_plan(
@@ -76,7 +69,7 @@ def place_plan(plan: CartesianPlan, config: RobotConfig) -> PlacedPlan:
     if not np.all(norms > 1e-6):
         i = int(np.flatnonzero(norms <= 1e-6)[0])
         raise PlanningError(f"waypoint {i}: orientation quaternion is zero")
-    quats = _one_hemisphere(quats / norms[:, None])
+    quats = continuous_hemisphere(quats / norms[:, None])
     pos = np.asarray(plan.positions, dtype=np.float64)
     pos, quats = smooth_plan(times, pos, quats, config)
     c = config.placement.rotation()

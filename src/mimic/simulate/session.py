@@ -21,6 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mimic.errors import ConfigError, MimicError
+from mimic.quaternions import continuous_hemisphere
 from mimic.recording.model import BodyTrack
 from mimic.simulate.bottle import (
     BottleModel,
@@ -44,7 +45,6 @@ from mimic.simulate.human import (
 from mimic.simulate.transport import (
     TransportConfig,
     frame_times,
-    hemisphere_continuous,
     lost_frames,
     noisy_poses,
     record_times,
@@ -348,7 +348,7 @@ def simulate_session(
     arrival = record_times(rng, frames, transport)
     for j, (key, (pos, quat)) in enumerate(true.items()):
         topic = TOPICS[key]
-        quat = hemisphere_continuous(quat)
+        quat = continuous_hemisphere(quat)
         true_tracks[topic] = BodyTrack(topic, frames, pos, quat, topic=topic)
         lost = lost_frames(rng, frames, transport)
         if key == "object":

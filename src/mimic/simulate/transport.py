@@ -64,24 +64,9 @@ def noisy_poses(
     pos = positions + rng.normal(0.0, cfg.position_noise_m, (n, 3))
     dq = Rotation.from_rotvec(rng.normal(0.0, cfg.orientation_noise_rad, (n, 3)))
     q = (dq * Rotation.from_quat(quats)).as_quat()
-    return pos, hemisphere_continuous(q, reference=quats)
-
-
-def hemisphere_continuous(q: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
-    """Flip quaternion signs so consecutive samples (or each sample and ``reference``) lie in
-    one hemisphere (q and -q are the same rotation)."""
-    q = np.array(q, dtype=np.float64)
-    if reference is not None:
-        flip = np.einsum("ij,ij->i", q, reference) < 0
-        q[flip] *= -1
-        return q
-    if len(q) == 0:
-        return q
-    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
-    sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0, -1.0, 1.0))])
-    if q[0, 3] < 0:
-        sign = -sign
-    return q * sign[:, None]
+    flip = np.einsum("ij,ij->i", q, quats) < 0  # stay in the hemisphere of the true pose
+    q[flip] *= -1
+    return pos, q
 
 
 def lost_frames(rng: np.random.Generator, times: np.ndarray, cfg: TransportConfig) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Small quaternion helpers shared by the recording readers (x, y, z, w order, as SciPy)."""
+"""Quaternion helpers shared by every stage (x, y, z, w order, as SciPy and ROS)."""
 
 from __future__ import annotations
 
