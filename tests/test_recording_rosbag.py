@@ -567,3 +567,13 @@ def test_ros2_compressed(tmp_path: Path, storage: str, mode: str) -> None:
     assert_same_as_rosbags(rec, rosbags_reference(path))
     if storage == "mcap":
         read_bag(path, engine="fast")
+
+
+def test_garbage_bag_error_is_one_short_line(tmp_path: Path) -> None:
+    """A file of binary junk named .bag: the error names the file and stays readable."""
+    bad = tmp_path / "junk.bag"
+    bad.write_bytes(bytes(range(256)) * 12)
+    with pytest.raises(RecordingError) as info:
+        read_bag(bad)
+    text = str(info.value)
+    assert str(bad) in text and "\n" not in text and len(text) < 300

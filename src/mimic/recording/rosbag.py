@@ -167,11 +167,16 @@ def _with_source(p: Path, fmt: str, work: Callable[[Source], T], engine: str) ->
         gen.close()
 
 
+_MAX_REASON = 200
+
+
 def _describe(err: BaseException) -> str:
     """rosbags' error text on one line (its nested errors show up as tuple reprs)."""
     text = " ".join(str(a) for a in err.args) or type(err).__name__
     text = re.sub(r"\(['\"](.*?)['\"],\)", r"\1", text)
-    return " ".join(text.split()).strip().rstrip(".")
+    text = " ".join(text.split()).strip().rstrip(".")
+    # a decode error quotes the offending bytes: keep the message one readable line
+    return text if len(text) <= _MAX_REASON else f"{text[: _MAX_REASON - 15]}... (truncated)"
 
 
 def _listing(entries: list[TopicEntry]) -> str:
