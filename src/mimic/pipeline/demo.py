@@ -12,7 +12,6 @@ Steps (each prints what it wrote where; a failure names the step and the reason)
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,6 +24,7 @@ from rich.console import Console
 from rich.table import Table
 
 from mimic.errors import MimicError
+from mimic.io_utils import write_json_atomic
 
 
 class DemoStepFailed(MimicError):
@@ -287,8 +287,7 @@ def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
             traj_json = throw_dir / f"traj-{i}.json"
             write_trajectory_json(traj, traj_json)
             result = simulate_throw(traj_json)
-            with open(throw_dir / f"result-{i}.json", "w") as fh:
-                json.dump(result.to_dict(), fh, indent=2, default=float)
+            write_json_atomic(throw_dir / f"result-{i}.json", result.to_dict())
             landing = result.landing_point or [float("nan")] * 3
             row.update(
                 status=result.outcome,
