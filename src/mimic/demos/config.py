@@ -39,14 +39,28 @@ class ResampleConfig(StrictModel):
     method: Literal["linear", "ffill"] = "linear"
     #: Gaps in tracking longer than this are never bridged: the grid points in them are NaN.
     max_gap_s: float = Field(0.1, gt=0)
+    #: Stamp clock (mimic.demos.clock): "auto" replaces the stamps by the capture times of a
+    #: fitted camera lattice (arrival-time stamps lose their bursts and latency jitter, exposure
+    #: stamps their timing jitter) unless no lattice fits them; "capture" always snaps;
+    #: "stamps" keeps the stamps as recorded.
+    clock: Literal["auto", "capture", "stamps"] = "auto"
 
 
 class SplitConfig(StrictModel):
     """Eq. 9: a demonstration starts after the effector has rested in the datum box."""
 
-    datum_xy: Pair = (0.94, 0.32)
+    #: Where the tool rests before each demonstration (m, world), or "auto": the spot where the
+    #: effector dwells most often (at rest for ``dwell_s``) with a throw after it.
+    datum_xy: Pair | Literal["auto"] = "auto"
     tolerance_xy: Pair = (0.05, 0.05)
     dwell_s: float = Field(1.0, gt=0)
+
+    @field_validator("datum_xy", mode="before")
+    @classmethod
+    def _datum(cls, v: object) -> object:
+        if isinstance(v, str) and v != "auto":
+            raise ValueError('datum_xy must be [x, y] or "auto"')
+        return v
 
     @field_validator("tolerance_xy")
     @classmethod
@@ -83,6 +97,14 @@ class EventsConfig(StrictModel):
     freefall_skip_s: float = Field(0.03, ge=0)
     #: A free-fall segment shorter than this is no segment (s).
     min_freefall_s: float = Field(0.12, gt=0)
+    #: The free-fall search ends this long after the object passes the net (s): whatever
+    #: follows is the net's doing (a catch, a slide), never flight.
+    after_net_s: float = Field(0.5, ge=0)
+    #: A release is flagged when the fitted flight, traced back to the release time, is this
+    #: far from the object as held by the tool (m) ...
+    release_gap_m: float = Field(0.03, gt=0)
+    #: ... or when the refined time and the Eq. 13 estimate disagree by more than this (s).
+    release_disagree_s: float = Field(0.15, gt=0)
     gravity: float = Field(9.81, gt=0)
     #: A demonstration must have its release within this long after motion start (s).
     max_throw_s: float = Field(3.0, gt=0)
@@ -95,9 +117,15 @@ class TargetConfig(StrictModel):
     #: "drag": fit the quadratic-drag flight (initial state + drag coefficient) and integrate it
     #: to the plane; "parabola": the paper's x, y linear + z quadratic fit.
     method: Literal["drag", "parabola"] = "drag"
-    #: Drag coefficient k (1/m) in a = -g z - k |v| v; None: estimated per recording (median of
-    #: the per-demonstration fits, then every demonstration refitted with it).
+    #: Drag coefficient k (1/m) in a = -g z - k |v| v for every throw; None: estimated per throw
+    #: and shrunk toward the recording's estimate where the flight does not identify it
+    #: (mimic.demos.target.shrink_drag).
     drag_coefficient: float | None = Field(None, ge=0)
+    #: Physical range of the object's terminal speed sqrt(g / k) (m/s): bounds every k fit.
+    terminal_speed_range: Pair = (4.0, 30.0)
+    #: A flight fit leaving a larger RMS residual than this is rejected ("bad_flight_fit", m):
+    #: a few times the mocap noise; what is above it is not ballistic flight.
+    max_fit_rms: float = Field(0.01, gt=0)
     #: Longest extrapolation from the end of the free-fall segment to the plane (s).
     max_extrapolation_s: float = Field(3.0, gt=0)
 

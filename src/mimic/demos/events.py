@@ -9,8 +9,9 @@
   ``refine_release_flight`` (default, run by the pipeline once the flight is fitted: where the
   held object's velocity meets the fitted flight's) or by a hinge fit of the raw distance;
 * free fall (Eq. 14): the first run after release in which the object's acceleration stays within
-  ``freefall_accel_tol`` of gravity plus a drag deceleration along -v (the run ends where the
-  object is stopped by the net or lost);
+  ``freefall_accel_tol`` of gravity plus a drag deceleration along -v of a physical size (k within
+  the bounds of a terminal speed of 4-30 m/s); the search ends ``after_net_s`` after the net is
+  passed, so a catch, a slide down the net or a drop off it is never taken for flight;
 * net passed (Eq. 15): the object's coordinate along the throw axis passes the net's.
 
 Failures raise ``EventError`` with a short reason code (used in the summary table) and a detail.
@@ -159,15 +160,19 @@ def find_release(
     return t_r, sig
 
 
-def drag_deviation(acc: np.ndarray, vel: np.ndarray, gravity: float) -> np.ndarray:
-    """How far (m/s^2) accelerations [N, 3] are from free flight with air drag: the residual of
-    ``a + g e_z`` after removing its component against the velocity (drag only ever decelerates
-    along -v). A held object (hand acceleration instead of gravity) or an impact stands out."""
+def drag_deviation(
+    acc: np.ndarray, vel: np.ndarray, gravity: float, k_bounds: tuple[float, float]
+) -> np.ndarray:
+    """How far (m/s^2) accelerations [N, 3] are from free flight with air drag of a physical
+    size: ``min over k in k_bounds of |a + g e_z + k |v| v|`` (the best k has a closed form,
+    clipped to the bounds). A held object (hand acceleration instead of gravity), an impact, or
+    a slide down the net at constant speed (which only an absurd k would explain) stands out."""
     ad = acc + np.array([0.0, 0.0, gravity])
     with np.errstate(invalid="ignore", divide="ignore"):
-        vhat = vel / np.linalg.norm(vel, axis=1, keepdims=True)
-        along = np.minimum(np.einsum("ij,ij->i", ad, vhat), 0.0)
-    return np.linalg.norm(ad - along[:, None] * vhat, axis=1)
+        sp = np.linalg.norm(vel, axis=1)
+        k = np.clip(-np.einsum("ij,ij->i", ad, vel) / sp**3, *k_bounds)
+        k = np.where(np.isfinite(k), k, k_bounds[0])
+    return np.linalg.norm(ad + (k * sp)[:, None] * vel, axis=1)
 
 
 def refine_release_flight(
@@ -220,13 +225,15 @@ def find_freefall(
     stop: int,
     dt: float,
     cfg: EventsConfig,
+    k_bounds: tuple[float, float] = (0.0, np.inf),
 ) -> tuple[tuple[int, int], np.ndarray]:
-    """Eq. 14: the first free-fall run (half-open grid indices) after the release time."""
+    """Eq. 14: the first free-fall run (half-open grid indices) after the release time, before
+    grid index ``stop`` (the caller ends the search soon after the net passage)."""
     k = samples(cfg.derivative_s, dt)
     sm = rolling_mean(p_obj, samples(cfg.smooth_s, dt) | 1)
     acc = windowed_derivative(windowed_derivative(sm, dt, k), dt, k)
     vel = windowed_derivative(sm, dt, k)
-    dev = drag_deviation(acc, vel, cfg.gravity)
+    dev = drag_deviation(acc, vel, cfg.gravity, k_bounds)
     i0 = int(np.searchsorted(times, release_time + cfg.freefall_skip_s - 1e-9))
     i1 = min(stop, i0 + samples(cfg.max_throw_s, dt))
     with np.errstate(invalid="ignore"):

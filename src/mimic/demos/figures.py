@@ -124,12 +124,16 @@ def targets_figure(recs: list[RecordingAnalysis], config: SessionConfig, path: P
             ax.plot(og[:, 0], og[:, 1], ".", ms=3, color="0.5")
         if np.isfinite(rec.net_xyz).all():
             ax.plot(rec.net_xyz[0], rec.net_xyz[1], "s", color="tab:purple", label="net")
-    (dx, dy), (tx, ty) = config.split.datum_xy, config.split.tolerance_xy
-    ax.add_patch(
-        Rectangle(
-            (dx - tx, dy - ty), 2 * tx, 2 * ty, fill=False, color="tab:green", label="datum box"
+    tx, ty = config.split.tolerance_xy
+    for rec in recs:
+        if rec.datum_xy is None:
+            continue
+        dx, dy = rec.datum_xy
+        ax.add_patch(
+            Rectangle(
+                (dx - tx, dy - ty), 2 * tx, 2 * ty, fill=False, color="tab:green", label="datum box"
+            )
         )
-    )
     ax.set(
         xlabel="x (m)",
         ylabel="y (m)",

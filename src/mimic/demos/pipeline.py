@@ -24,7 +24,8 @@ from scipy.spatial.transform import Rotation
 
 from mimic.dataset import Dataset, DemoInfo, write_dataset
 from mimic.demos.assemble import assemble_features, split_train_val
-from mimic.demos.config import SessionConfig
+from mimic.demos.clock import ClockReport, recover_capture_clock
+from mimic.demos.config import EventsConfig, SessionConfig, TargetConfig
 from mimic.demos.events import (
     EventError,
     Events,
@@ -37,12 +38,22 @@ from mimic.demos.events import (
 )
 from mimic.demos.resample import Grid, clean_track, resample_bodies
 from mimic.demos.signals import samples
-from mimic.demos.split import Segment, split_at_datum
-from mimic.demos.target import FlightFit, TargetError, fit_drag_state, fit_flight, integrate_drag
+from mimic.demos.split import DwellSpot, Segment, dwell_spots, split_at_datum
+from mimic.demos.target import (
+    FlightFit,
+    TargetError,
+    drag_bounds,
+    fit_drag_state,
+    fit_flight,
+    integrate_drag,
+    shrink_drag,
+)
 from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
 from mimic.recording.model import BodyTrack
 
 ROLES = ("effector", "object", "net")
+#: Speed below which the effector counts as resting when the datum is searched (m/s).
+DWELL_SPEED = 0.05
 STEPS = ("read", "resample", "split", "events", "target", "assemble", "figures", "write")
 
 #: Called with a description and the fraction of the work done (0..1).
@@ -74,7 +85,11 @@ class RecordingAnalysis:
     net_xyz: np.ndarray
     demos: list[DemoAnalysis]
     warnings: list[str]
-    drag_coefficient: float | None
+    drag_coefficient: float | None  # the recording's estimate (1/m)
+    datum_xy: tuple[float, float] | None = None  # the datum used (configured or found)
+    clock: ClockReport | None = None
+    spots: list[DwellSpot] = field(default_factory=list)
+    drag_spread: float = 0.0  # between-throw standard deviation of k (1/m)
 
 
 @dataclass
@@ -143,21 +158,35 @@ def analyse_recording(
         clock = now
 
     warnings: list[str] = []
+    sorted_tracks = {}
+    for role in ROLES:  # sorted, duplicates and lost poses marked; bursts kept for the clock
+        sorted_tracks[role], w = clean_track(tracks[role], keep_bursts=rs.clock != "stamps")
+        warnings += [f"{source}: {m}" for m in w]
+        if not sorted_tracks[role].valid.any():
+            raise RecordingError(source, f"the {role} body {tracks[role].name!r} is never tracked")
+    on_clock, clock_report = recover_capture_clock(sorted_tracks, rs.clock)
+    if clock_report.kind != "exposure":
+        warnings.append(f"{source}: {clock_report.describe()}")
     cleaned = {}
     for role in ROLES:
-        cleaned[role], w = clean_track(tracks[role])
+        cleaned[role], w = clean_track(on_clock[role])
         warnings += [f"{source}: {m}" for m in w]
-        if not cleaned[role].valid.any():
-            raise RecordingError(source, f"the {role} body {tracks[role].name!r} is never tracked")
     grid = resample_bodies(cleaned, rs.rate_hz, rs.method, rs.max_gap_s)
     lap("resample")
     dt = 1.0 / rs.rate_hz
     times = grid.times
     pe, po, pn = (grid.positions[r] for r in ROLES)
     v = effector_speed(pe, dt, ev)
-    segments = split_at_datum(pe, dt, sp.datum_xy, sp.tolerance_xy, sp.dwell_s)
+    spots = dwell_spots(pe, v, dt, sp.dwell_s, max(ev.rest_speed, DWELL_SPEED))
+    datum: tuple[float, float] | None
+    if sp.datum_xy == "auto":
+        datum = spots[0].xy if spots and spots[0].throws else None
+    else:
+        datum = tuple(sp.datum_xy)  # type: ignore[assignment]
+    segments = split_at_datum(pe, dt, datum, sp.tolerance_xy, sp.dwell_s) if datum else []
     net_all = _nanmedian_rows(pn)
     stem = Path(source).stem
+    k_bounds = drag_bounds(tg.terminal_speed_range, ev.gravity)
     lap("split")
 
     demos: list[DemoAnalysis] = []
@@ -170,25 +199,8 @@ def analyse_recording(
         info.extra["rest_start"] = float(times[seg.rest_start])
         demo = DemoAnalysis(info=info, segment=seg, motion_start=ms)
         demos.append(demo)
-        # the event signals are computed on this segment only (local indices, offset a)
-        a, b = seg.rest_start, seg.end
-        t_seg, pe_seg, po_seg = times[a:b], pe[a:b], po[a:b]
         try:
-            demo.signal_offset = a
-            t_rel, sig = find_release(t_seg, pe_seg, po_seg, ms - a, b - a, dt, ev)
-            demo.signals = sig
-            info.release_time = t_rel
-            ff_loc, dev = find_freefall(t_seg, po_seg, t_rel, b - a, dt, ev)
-            ff = (ff_loc[0] + a, ff_loc[1] + a)
-            net_xyz = _nanmedian_rows(pn[a:b])
-            if not np.isfinite(net_xyz).all():
-                net_xyz = net_all
-            i_rel = int(np.searchsorted(times, t_rel - 1e-9))
-            ni_loc, nt = find_net_passed(t_seg, po_seg, net_xyz, i_rel - a, b - a, ev)
-            sig.update(freefall_deviation=dev)
-            demo.events = Events(ms, t_rel, i_rel, ff, ni_loc + a, nt, sig, signal_offset=a)
-            info.extra["net_passed_time"] = nt
-            info.extra["freefall"] = [float(times[ff[0]]), float(times[ff[1] - 1])]
+            _find_events(demo, times, pe, po, pn, net_all, dt, ev, k_bounds)
         except EventError as exc:
             demo.signals = demo.signals or exc.signals
             _reject(demo, exc.code, exc.detail, times, config)
@@ -196,25 +208,37 @@ def analyse_recording(
             progress(0.5 * len(demos) / max(1, len(segments)))
     lap("events")
 
-    # drag coefficient: given, or the median of free fits over this recording's flights
-    # (both methods are always fitted: the one not chosen is reported in extra for comparison)
-    k_rec = tg.drag_coefficient
-    warm: dict[
-        int, np.ndarray
-    ] = {}  # free-k fitted states: the refit with the median k starts there
-    if k_rec is None:
-        ks = []
-        for j, d in enumerate(demos):
-            if d.events is not None:
-                tau, p, _ = _flight_samples(d.events, times, po)
-                warm[j], k_j, _ = fit_drag_state(tau, p, gravity=ev.gravity)
-                ks.append(k_j)
-        k_rec = float(np.median(ks)) if ks else None
+    # flights: a free fit each (k within its physical bounds), the tail trimmed while the fit
+    # leaves more than the gate (a contact the event search did not see), then the rejections
+    free: dict[int, tuple[np.ndarray, float, float]] = {}  # j -> (state, k, k_std)
     for j, d in enumerate(demos):
         if d.events is None:
             continue
+        try:
+            free[j] = _fit_free_flight(d, times, po, ev, tg, k_bounds, dt)
+        except TargetError as exc:
+            _reject(d, exc.code, exc.detail, times, config)
+    # drag coefficient: given, or per throw shrunk toward the recording's estimate
+    if tg.drag_coefficient is not None:
+        k_of = dict.fromkeys(free, float(tg.drag_coefficient))
+        k_rec, k_spread = float(tg.drag_coefficient), 0.0
+    elif free:
+        idx = sorted(free)
+        shrunk, k_s, k_spread = shrink_drag(
+            np.array([free[j][1] for j in idx]), np.array([free[j][2] for j in idx]), k_bounds
+        )
+        k_of = {j: float(k) for j, k in zip(idx, shrunk, strict=True)}
+        k_rec = k_s
+        if k_s is None:
+            warnings.append(f"{source}: no flight identifies the drag; each throw keeps its fit")
+    else:
+        k_of, k_rec, k_spread = {}, None, 0.0
+    for j, d in enumerate(demos):
+        if j not in free or d.events is None:
+            continue
         tau, p, tau_min = _flight_samples(d.events, times, po)
         errors: dict[str, TargetError] = {}
+        d.info.extra["drag_coefficient_free"] = free[j][1]
         for method in ("parabola", "drag"):
             try:
                 d.fits[method] = fit_flight(
@@ -223,10 +247,10 @@ def analyse_recording(
                     p,
                     tg.plane_z,
                     gravity=ev.gravity,
-                    drag_coefficient=k_rec,
+                    drag_coefficient=k_of[j],
                     max_extrapolation_s=tg.max_extrapolation_s,
                     tau_min=tau_min,
-                    initial_state=warm.get(j) if method == "drag" else None,
+                    initial_state=free[j][0] if method == "drag" else None,
                 )
                 d.info.extra[f"target_{method}"] = d.fits[method].target.tolist()
             except TargetError as exc:
@@ -270,8 +294,100 @@ def analyse_recording(
         d.info.n_steps = len(feats)
         d.info.extra["release_step"] = release_step
         d.info.extra["target_relative"] = (np.asarray(d.info.target) - origin).tolist()
+    for d in demos:
+        for flag in d.info.extra.get("flags", []):
+            warnings.append(f"{d.info.id}: {flag}")
     lap("assemble")
-    return RecordingAnalysis(source, grid, v, net_all, demos, warnings, k_rec)
+    return RecordingAnalysis(
+        source,
+        grid,
+        v,
+        net_all,
+        demos,
+        warnings,
+        k_rec,
+        datum_xy=datum,
+        clock=clock_report,
+        spots=spots,
+        drag_spread=k_spread,
+    )
+
+
+def _find_events(
+    demo: DemoAnalysis,
+    times: np.ndarray,
+    pe: np.ndarray,
+    po: np.ndarray,
+    pn: np.ndarray,
+    net_all: np.ndarray,
+    dt: float,
+    ev: EventsConfig,
+    k_bounds: tuple[float, float],
+) -> None:
+    """Release (Eq. 13), net passage (Eq. 15), then free fall (Eq. 14) between them: the flight
+    search ends ``after_net_s`` after the net passage, so whatever the net does to the object
+    afterwards (catch, slide, drop) is never taken for flight. Raises EventError."""
+    seg, ms, info = demo.segment, demo.motion_start, demo.info
+    assert ms is not None
+    a, b = seg.rest_start, seg.end  # the event signals are segment-local (offset a)
+    t_seg, pe_seg, po_seg = times[a:b], pe[a:b], po[a:b]
+    demo.signal_offset = a
+    t_rel, sig = find_release(t_seg, pe_seg, po_seg, ms - a, b - a, dt, ev)
+    demo.signals = sig
+    info.release_time = t_rel
+    info.extra["release_eq13_time"] = t_rel
+    net_xyz = _nanmedian_rows(pn[a:b])
+    if not np.isfinite(net_xyz).all():
+        net_xyz = net_all
+    i_rel = int(np.searchsorted(times, t_rel - 1e-9))
+    ni_loc, nt = find_net_passed(t_seg, po_seg, net_xyz, i_rel - a, b - a, ev)
+    stop = min(b - a, ni_loc + samples(ev.after_net_s, dt))
+    ff_loc, dev = find_freefall(t_seg, po_seg, t_rel, stop, dt, ev, k_bounds)
+    ff = (ff_loc[0] + a, ff_loc[1] + a)
+    sig.update(freefall_deviation=dev)
+    demo.events = Events(ms, t_rel, i_rel, ff, ni_loc + a, nt, sig, signal_offset=a)
+    info.extra["net_passed_time"] = nt
+    info.extra["freefall"] = [float(times[ff[0]]), float(times[ff[1] - 1])]
+
+
+def _fit_free_flight(
+    d: DemoAnalysis,
+    times: np.ndarray,
+    po: np.ndarray,
+    ev: EventsConfig,
+    tg: TargetConfig,
+    k_bounds: tuple[float, float],
+    dt: float,
+) -> tuple[np.ndarray, float, float]:
+    """Free drag fit (state, k, k's standard error) of a demonstration's free-fall samples.
+
+    While the fit leaves an RMS residual above ``max_fit_rms`` the segment's end is cut back
+    (by a tenth at a time, never below ``min_freefall_s``): the samples closest to a contact
+    are the ones a smoothed acceleration test misses. A flight that never fits is rejected
+    ("bad_flight_fit"): kept, it would put the target where the net is.
+    """
+    e = d.events
+    assert e is not None
+    a, b = e.freefall
+    need = samples(ev.min_freefall_s, dt)
+    rms = np.inf
+    while True:
+        tau, p = times[a:b] - times[a], po[a:b]
+        state, k, rms, k_std = fit_drag_state(tau, p, gravity=ev.gravity, k_bounds=k_bounds)
+        if rms <= tg.max_fit_rms:
+            break
+        shorter = a + max(need, int((b - a) * 0.9))
+        if shorter >= b:
+            raise TargetError(
+                "bad_flight_fit",
+                f"the free-fall samples are not a drag flight (fit rms {100 * rms:.1f} cm > "
+                f"{100 * tg.max_fit_rms:.1f} cm over {(b - a) * dt:.2f} s)",
+            )
+        b = shorter
+    if b != e.freefall[1]:
+        e.freefall = (a, b)
+        d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
+    return state, k, k_std
 
 
 def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: SessionConfig) -> None:
@@ -287,6 +403,7 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
         return
     rot = Rotation.from_quat(qe[rest][ok])
     r_local = np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
+    d.info.extra["object_offset"] = r_local.tolist()  # object in the effector frame, held (m)
     f0 = e.freefall[0]
     lo = max(ms + 1, e.release_index - samples(0.25, dt))
     hi = min(len(times), f0 + samples(0.05, dt))
@@ -299,12 +416,32 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
         att[good] = pe[win][good] + Rotation.from_quat(qe[win][good]).apply(r_local)
     k = np.array([fit.drag_coefficient or 0.0])
     g = config.events.gravity
-    back = integrate_drag(fit.state[None], k, g, -dt, f0 - lo)[0, ::-1, 3:]  # lo .. f0
-    fwd = integrate_drag(fit.state[None], k, g, dt, hi - 1 - f0)[0, 1:, 3:]  # f0+1 .. hi-1
-    v_flight = np.vstack([back, fwd])
-    t_r = refine_release_flight(times[win], att, v_flight, dt, config.events)
+    back = integrate_drag(fit.state[None], k, g, -dt, f0 - lo)[0, ::-1]  # lo .. f0
+    fwd = integrate_drag(fit.state[None], k, g, dt, hi - 1 - f0)[0, 1:]  # f0+1 .. hi-1
+    flight = np.vstack([back, fwd])
+    t_r = refine_release_flight(times[win], att, flight[:, 3:], dt, config.events)
+    ev = config.events
+    flags = d.info.extra.setdefault("flags", [])
     if t_r is None or not times[lo] < t_r < times[f0]:
+        flags.append("release_unrefined: the held object and the fitted flight never meet")
         return
+    # evidence that agrees: at the refined time the flight traced back meets the held object
+    # in position too, and the distance-growth estimate (Eq. 13) follows it closely
+    t_w = times[win]
+    gap_xyz = [np.interp(t_r, t_w, flight[:, i] - att[:, i]) for i in range(3)]
+    gap = float(np.linalg.norm(gap_xyz))
+    lag = float(d.info.extra.get("release_eq13_time", t_r)) - t_r
+    d.info.extra["release_gap_m"] = gap
+    if not np.isfinite(gap) or gap > ev.release_gap_m:
+        flags.append(
+            f"release_inconsistent: the flight traced back to the release passes {100 * gap:.1f}"
+            f" cm from the held object (limit {100 * ev.release_gap_m:.1f} cm)"
+        )
+    if abs(lag) > ev.release_disagree_s:
+        flags.append(
+            f"release_inconsistent: Eq. 13 release {1000 * lag:+.0f} ms from the flight's "
+            f"(limit {1000 * ev.release_disagree_s:.0f} ms)"
+        )
     e.release_time = t_r
     e.release_index = int(np.searchsorted(times, t_r - 1e-9))
     d.info.release_time = t_r

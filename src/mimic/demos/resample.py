@@ -29,12 +29,15 @@ class Grid:
         return float(self.times[1] - self.times[0]) if len(self.times) > 1 else 0.0
 
 
-def clean_track(track: BodyTrack) -> tuple[BodyTrack, list[str]]:
+def clean_track(track: BodyTrack, keep_bursts: bool = False) -> tuple[BodyTrack, list[str]]:
     """Sorted, duplicate-free copy of ``track`` with zero/NaN poses marked lost, plus warnings.
 
     Drivers publish an all-zero pose (or a zero quaternion) when tracking is lost: those rows,
     and rows with a non-finite value, become NaN. Stamps out of order are sorted (stable), and of
     duplicated stamps the last sample is kept (the latest message for that instant).
+    ``keep_bursts``: only samples equal in stamp *and* pose are duplicates; samples sharing a
+    stamp with different poses are distinct frames delivered in one burst (arrival-time stamps)
+    and are kept in order for the clock model to tell apart.
     """
     warnings: list[str] = []
     t = np.asarray(track.times, dtype=np.float64)
@@ -50,6 +53,11 @@ def clean_track(track: BodyTrack) -> tuple[BodyTrack, list[str]]:
         t, p, q = t[order], p[order], q[order]
     if len(t) > 1:
         dup = np.concatenate([t[1:] == t[:-1], [False]])  # keep the last of equal stamps
+        if keep_bursts and dup.any():
+            same = np.ones(len(t) - 1, dtype=bool)
+            for a in (p, q):
+                same &= np.all((a[1:] == a[:-1]) | (np.isnan(a[1:]) & np.isnan(a[:-1])), axis=1)
+            dup &= np.concatenate([same, [False]])
         if dup.any():
             warnings.append(f"{track.name}: {int(dup.sum())} duplicate stamps (kept the last)")
             t, p, q = t[~dup], p[~dup], q[~dup]

@@ -62,3 +62,54 @@ def split_at_datum(
         end = rests[i + 1][0] if i + 1 < len(rests) else n
         segments.append(Segment(i, a, b, end, last=i + 1 == len(rests)))
     return segments
+
+
+@dataclass(frozen=True)
+class DwellSpot:
+    """A place where the effector rested for ``dwell_s`` or longer, ``count`` times."""
+
+    xy: tuple[float, float]
+    count: int
+    throws: int  # rests followed by fast motion (a candidate throw)
+
+    def describe(self) -> str:
+        return f"({self.xy[0]:.2f}, {self.xy[1]:.2f}) m: {self.count} rests, {self.throws} throws"
+
+
+def dwell_spots(
+    positions: np.ndarray,
+    speed: np.ndarray,
+    dt: float,
+    dwell_s: float,
+    rest_speed: float,
+    throw_speed: float = 1.5,
+    radius: float = 0.15,
+    follow_s: float = 3.0,
+) -> list[DwellSpot]:
+    """Where the effector rests: runs of at least ``dwell_s`` with its speed at most
+    ``rest_speed`` (m/s), grouped when their mean (x, y) lie within ``radius`` (m) of the group's
+    first; a rest counts as a throw when the speed exceeds ``throw_speed`` within ``follow_s``
+    after it. Spots with the most throws (then rests) first."""
+    need = max(1, int(round(dwell_s / dt)))
+    with np.errstate(invalid="ignore"):
+        still = speed <= rest_speed
+    rests = [(a, b) for a, b in runs(still) if b - a >= need]
+    groups: list[list[tuple[np.ndarray, bool]]] = []
+    follow = max(1, int(round(follow_s / dt)))
+    for a, b in rests:
+        xy = np.nanmedian(positions[a:b, :2], axis=0)
+        if not np.isfinite(xy).all():
+            continue
+        after = speed[b : b + follow]
+        thrown = bool(len(after) and np.nanmax(np.append(after, 0.0)) > throw_speed)
+        for g in groups:
+            if np.linalg.norm(g[0][0] - xy) <= radius:
+                g.append((xy, thrown))
+                break
+        else:
+            groups.append([(xy, thrown)])
+    spots = []
+    for g in groups:
+        xy = np.median(np.array([x for x, _ in g]), axis=0)
+        spots.append(DwellSpot((float(xy[0]), float(xy[1])), len(g), sum(t for _, t in g)))
+    return sorted(spots, key=lambda s: (-s.throws, -s.count))

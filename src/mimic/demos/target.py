@@ -113,10 +113,13 @@ def fit_drag_state(
     gravity: float = 9.81,
     drag_coefficient: float | None = None,
     initial_state: np.ndarray | None = None,
-) -> tuple[np.ndarray, float, float]:
+    k_bounds: tuple[float, float] = (0.0, 5.0),
+) -> tuple[np.ndarray, float, float, float]:
     """Least-squares fit of the quadratic-drag flight to positions ``p`` [n, 3] at uniformly spaced
     ``tau`` (starting at 0): the state (p, v) [6] at ``tau[0]``, the drag coefficient k (fitted
-    when ``drag_coefficient`` is None, bounded to [0, 5] 1/m) and the RMS residual (m).
+    when ``drag_coefficient`` is None, within ``k_bounds`` 1/m), the RMS residual (m) and the
+    standard error of k (from the Jacobian at the solution, Gauss-Newton covariance scaled by the
+    residual variance; inf when k is fixed, ends on a bound or is not identified).
     ``initial_state`` (p, v) starts the search (default: a per-axis quadratic fit)."""
     h = float(tau[1] - tau[0])
     n = len(tau) - 1
@@ -145,15 +148,65 @@ def fit_drag_state(
         return cache[x.tobytes()]
 
     guess = np.concatenate([cq[2], cq[1]]) if initial_state is None else np.asarray(initial_state)
-    x0 = np.concatenate([guess] + ([[0.15]] if fit_k else []))
+    lo_k, hi_k = k_bounds
+    x0 = np.concatenate([guess] + ([[float(np.clip(0.15, lo_k, hi_k))]] if fit_k else []))
     lower = np.full(len(x0), -np.inf)
     upper = np.full(len(x0), np.inf)
     if fit_k:
-        lower[6], upper[6] = 0.0, 5.0
+        lower[6], upper[6] = lo_k, hi_k
     res = least_squares(residuals, x0, jac=jacobian, bounds=(lower, upper), method="trf")
     rms = float(np.sqrt(np.mean(np.sum(res.fun.reshape(-1, 3) ** 2, axis=1))))
     k = float(res.x[6]) if fit_k else k_fixed
-    return res.x[:6], k, rms
+    k_std = np.inf
+    dof = res.fun.size - len(res.x)
+    span = hi_k - lo_k
+    if fit_k and dof > 0 and lo_k + 1e-3 * span < k < hi_k - 1e-3 * span:
+        jtj = res.jac.T @ res.jac
+        try:
+            cov = np.linalg.inv(jtj) * (float(res.fun @ res.fun) / dof)
+            k_std = float(np.sqrt(cov[6, 6])) if cov[6, 6] > 0 else np.inf
+        except np.linalg.LinAlgError:
+            pass
+    return res.x[:6], k, rms, k_std
+
+
+def drag_bounds(terminal_speed_range: tuple[float, float], gravity: float) -> tuple[float, float]:
+    """Physical range of k (1/m) from a range of terminal speeds ``v_t = sqrt(g / k)`` (m/s)."""
+    lo, hi = terminal_speed_range
+    return gravity / hi**2, gravity / lo**2
+
+
+def shrink_drag(
+    k: np.ndarray, k_std: np.ndarray, bounds: tuple[float, float]
+) -> tuple[np.ndarray, float | None, float]:
+    """Per-throw drag coefficients shrunk toward the session's (empirical Bayes).
+
+    Each throw's free fit gives ``k_i`` with standard error ``s_i`` (inf where the flight does
+    not identify k: too short or slow, or the fit ended on a bound). The session estimate
+    ``k_s`` is the median of the identified ``k_i``; the spread between throws ``tau`` is their
+    robust variance (1.4826 MAD squared) less the typical fit variance (median ``s_i^2``), at
+    least 0. Each throw then gets the precision-weighted mean
+    ``(k_i / s_i^2 + k_s / tau^2) / (1 / s_i^2 + 1 / tau^2)``: a well-identified throw keeps
+    its own k, a poorly identified one gets the session's, and with no real spread between
+    throws (tau = 0) all get ``k_s``. Returns (per-throw k, k_s, tau); with no identified
+    throw, k_s is None and the bounded free fits are returned as they are.
+    """
+    k = np.clip(np.asarray(k, dtype=np.float64), *bounds)
+    s = np.asarray(k_std, dtype=np.float64)
+    ident = np.isfinite(s) & (s > 0)
+    if not ident.any():
+        return k, None, 0.0
+    k_s = float(np.median(k[ident]))
+    if ident.sum() >= 3:
+        mad = 1.4826 * float(np.median(np.abs(k[ident] - k_s)))
+        tau2 = max(0.0, mad**2 - float(np.median(s[ident] ** 2)))
+    else:
+        tau2 = 0.0
+    out = np.full(len(k), k_s)
+    if tau2 > 0:
+        w = np.where(ident, tau2 / (tau2 + np.where(ident, s, 1.0) ** 2), 0.0)
+        out = w * k + (1.0 - w) * k_s
+    return np.clip(out, *bounds), k_s, float(np.sqrt(tau2))
 
 
 def fit_drag(
@@ -172,7 +225,7 @@ def fit_drag(
     ``tau`` must be uniformly spaced (the resampled grid) and start at 0. With
     ``drag_coefficient`` None, k (1/m) is fitted together with the initial state.
     """
-    x, k_fit, rms = fit_drag_state(
+    x, k_fit, rms, _ = fit_drag_state(
         tau, p, gravity=gravity, drag_coefficient=drag_coefficient, initial_state=initial_state
     )
     st = x[None, :]

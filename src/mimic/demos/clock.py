@@ -1,0 +1,262 @@
+"""The clock of a recording: were stamps taken at exposure or at arrival, and the capture clock.
+
+A mocap system exposes frame k at ``t0 + k T`` (camera period T). Drivers that stamp a message
+when it *arrives* (``ros::Time::now()`` in the callback) add the network latency, its jitter and,
+when the stream stalls, one stamp for a whole queue of frames: stamps then come in bursts a few
+microseconds apart, and velocities differentiated from them are noise. Stamps taken at exposure
+(Motive's Time column, C3D frames, drivers that copy the camera time) sit on the lattice.
+
+:func:`analyse_clock` fits the camera lattice to the stamps of every body (robust, see
+:func:`fit_lattice`) and classifies the clock; :func:`recover_capture_clock` replaces arrival
+stamps by the capture times of their frames. The estimator:
+
+1. period: the median gap between a body's consecutive stamps, refined by a least-squares line
+   of stamp against frame index (steps 2-3, twice), so a camera clock that drifts against the
+   recorder's (ppm) is followed;
+2. frame index of every sample: ``k_i = i + D_i`` where ``D_i`` (frames lost before sample i) is
+   the centred running median of ``(s_i - s_0) / T - i`` rounded: a dropout shifts it by one for
+   good, a stall only for the burst it holds back (the median ignores it);
+3. the line ``s = a + b k`` fitted to the samples whose residual is within 3 robust deviations
+   (bursts and late frames excluded); the capture time of sample i is ``a + b k_i``, on one line
+   shared by all bodies, so they stay aligned. ``a`` keeps the median latency (a constant offset
+   of a few ms that no stamp can reveal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from scipy.ndimage import median_filter
+
+from mimic.recording.model import BodyTrack
+
+#: Camera rates mocap systems run at; the nominal rate is the nearest within 2 %.
+COMMON_RATES_HZ = (30, 50, 60, 90, 100, 120, 144, 150, 180, 200, 240, 250, 300, 360, 480, 500)
+#: A gap shorter than this share of the period is a burst (two frames delivered at once).
+BURST_FRACTION = 0.25
+#: Arrival stamps are detected when at least this share of gaps are bursts ...
+ARRIVAL_BURST_SHARE = 0.001
+#: ... or the stamps scatter around the lattice by more than this share of the period (robust).
+ARRIVAL_JITTER_FRACTION = 0.04
+
+
+@dataclass
+class ClockReport:
+    """What the stamps of a recording say about its clock."""
+
+    kind: str  # "exposure" (on the camera lattice), "arrival" (bursty), "irregular", "unknown"
+    rate_hz: float | None  # camera rate fitted to the stamps (recorder's clock)
+    nominal_rate_hz: float | None  # nearest common camera rate
+    drift_ppm: float | None  # fitted rate against the nominal one, parts per million
+    burst_share: float  # share of gaps shorter than a quarter period
+    jitter_s: float | None  # robust scatter of the stamps around the lattice
+    dropped_frames: int  # frames missing between the first and the last sample (all bodies)
+    action: str = "stamps kept"  # what pre-processing did
+
+    def describe(self) -> str:
+        """One line for ``mimic inspect`` and the pre-processing summary."""
+        if self.rate_hz is None:
+            return f"clock {self.kind}: too few samples to fit a camera lattice ({self.action})"
+        jit = f"{1e3 * self.jitter_s:.2f} ms" if self.jitter_s is not None else "n/a"
+        return (
+            f"clock {self.kind}: {self.rate_hz:.4f} Hz fitted (nominal {self.nominal_rate_hz:g} Hz,"
+            f" {self.drift_ppm:+.0f} ppm), {100 * self.burst_share:.2f} % burst gaps, jitter {jit},"
+            f" {self.dropped_frames} frames dropped; {self.action}"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Lattice:
+    """A fitted camera lattice: sample i of body j was exposed as frame ``frames[j][i]``."""
+
+    a: float  # stamp of frame 0 (s, relative to ``t_ref``)
+    b: float  # period (s)
+    t_ref: float  # stamps are fitted relative to this (keeps epoch-sized stamps precise)
+    frames: list[np.ndarray]
+    residuals: list[np.ndarray]  # stamp minus lattice time (s), per body
+
+    def capture_times(self, j: int) -> np.ndarray:
+        return self.t_ref + self.a + self.b * self.frames[j]
+
+
+def _frame_indices(s: np.ndarray, period: float, window: int) -> np.ndarray:
+    """Step 2: frame index of every stamp (relative to the first), dropouts counted."""
+    n = len(s)
+    d = (s - s[0]) / period - np.arange(n)
+    # the first stamp's own latency must not decide the rounding: centre d on its typical phase
+    d -= np.angle(np.mean(np.exp(2j * np.pi * d))) / (2 * np.pi)
+    # the median ignores a stall's burst (late frames) but follows a dropout's lasting step
+    lost = np.rint(median_filter(d, size=min(window, n | 1), mode="nearest"))
+    lost = np.maximum.accumulate(np.maximum(lost, 0.0))  # frames are never un-dropped
+    # the median places a step only roughly when the jitter is a sizeable share of the period:
+    # move each step to the split that fits the levels on either side best
+    # (L1, capped so that the late frames of a stall's burst favour neither level)
+    steps = np.flatnonzero(np.diff(lost)) + 1
+    half = window // 2
+    for m, p in enumerate(steps):
+        lo = max(steps[m - 1] if m else 0, p - half)
+        hi = min(steps[m + 1] if m + 1 < len(steps) else n, p + half)
+        if hi - lo < 2:
+            continue
+        seg, l0, l1 = d[lo:hi], lost[p - 1], lost[p]
+        below = np.concatenate([[0.0], np.cumsum(np.minimum(np.abs(seg - l0), 0.6))])
+        above = np.cumsum(np.minimum(np.abs(seg - l1), 0.6)[::-1])[::-1]  # samples t.. at l1
+        j = lo + 1 + int(np.argmin(below[1:-1] + above[1:]))  # split strictly inside
+        lost[lo:j] = l0
+        lost[j:hi] = l1
+    return np.arange(n) + lost
+
+
+def _assign_frames(
+    stamps: list[np.ndarray], a: float, b: float, t_ref: float, window: int
+) -> list[np.ndarray]:
+    """Frame index of every stamp of every body on the lattice ``t_ref + a + b k``."""
+    frames = []
+    for s in stamps:
+        if len(s) < 2:
+            frames.append(np.rint((s - t_ref - a) / b))
+            continue
+        k = _frame_indices(s, b, window)
+        # the first sample's frame on the common lattice (bodies start at different frames)
+        k0 = np.median(np.rint((s - t_ref - a) / b - k))
+        frames.append(k + k0)
+    return frames
+
+
+def _robust_line(k: np.ndarray, s: np.ndarray) -> tuple[float, float]:
+    """Step 3: ``s = a + b k`` by least squares without the samples off by > 3 robust sigma."""
+    keep = np.ones(len(k), dtype=bool)
+    b, a = 0.0, 0.0
+    for _ in range(3):
+        b, a = np.polyfit(k[keep], s[keep], 1)
+        r = s - (a + b * k)
+        med = np.median(r[keep])
+        mad = 1.4826 * np.median(np.abs(r[keep] - med))
+        keep = np.abs(r - med) <= max(3 * mad, 1e-7)
+        if keep.sum() < 3:
+            break
+    return float(a), float(b)
+
+
+def fit_lattice(stamps: list[np.ndarray]) -> Lattice | None:
+    """Fit one camera lattice to the sorted stamps of several bodies (None: too few samples).
+
+    The period from the median gap is only good for a few hundred frames, so the fit starts on
+    the first seconds and quadruples its span until the whole recording is covered: each
+    refit's period error, extrapolated over four times the span, stays far below half a frame.
+    """
+    usable = [s for s in stamps if len(s) >= 20]
+    if not usable:
+        return None
+    gaps = np.concatenate([np.diff(s) for s in usable])
+    gaps = gaps[gaps > 0]
+    if not len(gaps) or not np.median(gaps) > 0:
+        return None
+    b = float(np.median(gaps))
+    t_ref = float(min(s[0] for s in usable))
+    t_end = float(max(s[-1] for s in usable)) - t_ref
+    window = 4 * max(8, int(round(0.04 / b))) + 1  # wider than a stall's burst
+    a = 0.0
+    span = 50 * b
+    while True:
+        sub = [s[s - t_ref <= span] for s in stamps]
+        frames = _assign_frames(sub, a, b, t_ref, window)
+        a, b = _robust_line(np.concatenate(frames), np.concatenate(sub) - t_ref)
+        if span >= t_end:
+            break
+        span *= 4
+    frames = _assign_frames(stamps, a, b, t_ref, window)
+    a, b = _robust_line(np.concatenate(frames), np.concatenate(stamps) - t_ref)
+    residuals = [s - t_ref - (a + b * k) for s, k in zip(stamps, frames, strict=True)]
+    return Lattice(a, b, t_ref, frames, residuals)
+
+
+def _nominal(rate: float) -> float:
+    best = min(COMMON_RATES_HZ, key=lambda r: abs(r - rate))
+    return float(best) if abs(best - rate) <= 0.02 * best else float(rate)
+
+
+def analyse_clock(tracks: list[BodyTrack]) -> tuple[ClockReport, Lattice | None]:
+    """Classify the stamps of a recording's bodies and fit their camera lattice."""
+    stamps = [np.sort(np.asarray(tr.times, dtype=np.float64)) for tr in tracks]
+    stamps = [s[np.isfinite(s)] for s in stamps]
+    lat = fit_lattice(stamps)
+    if lat is None:
+        return ClockReport("unknown", None, None, None, 0.0, None, 0), None
+    period = lat.b
+    gaps = np.concatenate([np.diff(s) for s in stamps if len(s) > 1])
+    burst = float(np.mean(gaps < BURST_FRACTION * period)) if len(gaps) else 0.0
+    r = np.concatenate(lat.residuals)
+    jitter = float(1.4826 * np.median(np.abs(r - np.median(r))))
+    # frames that overshoot half a period from their lattice point: the lattice does not hold
+    off = float(np.mean(np.abs(r - np.median(r)) > 0.5 * period))
+    rate = 1.0 / period
+    nominal = _nominal(rate)
+    drift = (rate / nominal - 1.0) * 1e6
+    dropped = int(sum(int(k[-1] - k[0] + 1 - len(k)) for k in lat.frames if len(k)))
+    if burst >= ARRIVAL_BURST_SHARE or jitter > max(ARRIVAL_JITTER_FRACTION * period, 3e-4):
+        kind = "arrival" if off < 0.2 else "irregular"
+    else:
+        kind = "exposure"
+    return ClockReport(kind, rate, nominal, drift, burst, jitter, dropped), lat
+
+
+def recover_capture_clock(
+    tracks: dict[str, BodyTrack], mode: str = "auto"
+) -> tuple[dict[str, BodyTrack], ClockReport]:
+    """Tracks with their stamps replaced by capture times where the clock calls for it.
+
+    ``mode``: "auto" replaces the stamps by the capture times of their frames when a camera
+    lattice explains them (arrival stamps: the bursts and latency jitter go; exposure stamps:
+    their timing jitter goes, which at throwing speed is a millimetre of position noise) and
+    keeps irregular stamps; "capture" always snaps to the fitted lattice; "stamps" keeps them.
+    """
+    names = list(tracks)
+    ordered = {}
+    for n in names:  # stable sort: bursts of equal stamps keep their arrival order
+        tr = tracks[n]
+        order = np.argsort(tr.times, kind="stable")
+        ordered[n] = tr if np.all(order == np.arange(len(order))) else _take(tr, order)
+    report, lat = analyse_clock([ordered[n] for n in names])
+    if mode == "stamps" or lat is None:
+        report.action = "stamps kept" + (" (as configured)" if mode == "stamps" else "")
+        return ordered, report
+    if mode == "auto" and report.kind not in ("arrival", "exposure"):
+        report.action = "stamps kept (no camera lattice fits them)"
+        return ordered, report
+    out = {}
+    for j, n in enumerate(names):
+        tr = ordered[n]
+        finite = np.isfinite(tr.times)
+        times = tr.times.copy()
+        times[finite] = lat.capture_times(j)
+        out[n] = _replace_times(tr, times)
+    report.action = "stamps replaced by the fitted capture clock"
+    return out, report
+
+
+def _take(tr: BodyTrack, idx: np.ndarray) -> BodyTrack:
+    return _replace_times(tr, tr.times[idx], tr.positions[idx], tr.orientations[idx])
+
+
+def _replace_times(
+    tr: BodyTrack,
+    times: np.ndarray,
+    positions: np.ndarray | None = None,
+    orientations: np.ndarray | None = None,
+) -> BodyTrack:
+    return BodyTrack(
+        name=tr.name,
+        times=times,
+        positions=tr.positions if positions is None else positions,
+        orientations=tr.orientations if orientations is None else orientations,
+        source=tr.source,
+        format=tr.format,
+        topic=tr.topic,
+        msgtype=tr.msgtype,
+    )
