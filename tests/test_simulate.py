@@ -265,7 +265,7 @@ def test_bad_options_are_config_errors():
     with pytest.raises(ConfigError, match="aborted_fraction"):
         simulate_session(1, 0, aborted_fraction=1.5)
     with pytest.raises(ConfigError, match="format"):
-        simulate_to_file("/tmp/x.bag", 1, 0, fmt="c3d")
+        simulate_to_file("/tmp/x.bag", 1, 0, fmt="hdf5")
 
 
 # --- files ------------------------------------------------------------------------------------

@@ -104,15 +104,23 @@ def inspect_cmd(
 
 # --- Simulated sessions (mimic.simulate) ------------------------------------------------------
 
-_SIM_SUFFIX_FORMATS = {".bag": "ros1", ".db3": "ros2", ".mcap": "ros2-mcap", ".csv": "motive-csv"}
+_SIM_SUFFIX_FORMATS = {
+    ".bag": "ros1",
+    ".db3": "ros2",
+    ".mcap": "ros2-mcap",
+    ".csv": "motive-csv",
+    ".c3d": "c3d",
+}
 
 
 @app.command("simulate")
 @friendly_errors
 def simulate_cmd(
+    ctx: typer.Context,
     out: Path = typer.Argument(
         ...,
-        help="Recording to write: .bag (ROS 1), a folder or .db3 (ROS 2), .mcap, .csv (Motive).",
+        help="Recording to write: .bag (ROS 1), a folder or .db3 (ROS 2), .mcap, .csv (Motive), "
+        ".c3d (markers).",
     ),
     demos: int = typer.Option(10, "--demos", "-n", min=1, help="Number of demonstrations."),
     seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same file)."),
@@ -124,8 +132,8 @@ def simulate_cmd(
     fmt: str | None = typer.Option(
         None,
         "--format",
-        help="ros1, ros2 (sqlite3), ros2-mcap or motive-csv (default: from OUT's suffix, "
-        "else ros1).",
+        help="ros1, ros2 (sqlite3), ros2-mcap, motive-csv or c3d (default: from OUT's suffix, "
+        "else the family's, else ros1).",
     ),
     aborted: float = typer.Option(
         0.0, "--aborted", min=0.0, max=1.0, help="Fraction of throws swung but never released."
@@ -146,15 +154,134 @@ def simulate_cmd(
         help="Bag message type: nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped or "
         "geometry_msgs/msg/TransformStamped.",
     ),
+    family: str | None = typer.Option(
+        None,
+        "--family",
+        help="Named session family (default, arrival, short-slide, rotated, fast; see "
+        "mimic.simulate.families); options given explicitly override the family's.",
+    ),
+    drag_k: str | None = typer.Option(
+        None,
+        "--drag-k",
+        help="Drag k (1/m, a = -g e_z - k|v|v) of every throw, or LO:HI drawn per throw; "
+        "within 0.05-0.30 (default: the bottle's 0.168).",
+    ),
+    net: str | None = typer.Option(
+        None,
+        "--net",
+        help="Catch net: flat (settles at once), slide (inclined, slides down at 0.8-2 m/s for "
+        "0.3-1 s) or drop (gives way, falls 8-30 cm). Default flat.",
+    ),
+    net_position: str | None = typer.Option(
+        None,
+        "--net-position",
+        help="X,Y,Z of the net's front edge in the throw frame (throws along -x; default "
+        "-0.06,0.32,0.4).",
+    ),
+    net_slope: float | None = typer.Option(
+        None,
+        "--net-slope",
+        help="Net slope in degrees: > 0 a backstop rising away from the thrower, < 0 a chute "
+        "falling away (default: 0, 35 for a slide net).",
+    ),
+    catch_delay: str | None = typer.Option(
+        None,
+        "--catch-delay",
+        help="LO:HI seconds after release the bottle must touch the net (short visible flights).",
+    ),
+    stamp_clock: str | None = typer.Option(
+        None,
+        "--stamp-clock",
+        help="Header stamps: exposure (camera time, default) or arrival (recorder's arrival "
+        "time: latency, stalls, bursts 20 us apart).",
+    ),
+    clock_drift: float | None = typer.Option(
+        None, "--clock-drift-ppm", help="Camera clock runs this many ppm fast (default 0)."
+    ),
+    marker_offset: float | None = typer.Option(
+        None,
+        "--marker-offset",
+        help="Distance (m) of the tracked pivots of bottle and tool from the bottle centre / "
+        "nominal tool point (random directions; default 0).",
+    ),
+    throw_axis: str | None = typer.Option(
+        None, "--throw-axis", help="World axis of the throws: -x (default), +x, +y or -y."
+    ),
+    datum: str | None = typer.Option(
+        None, "--datum", help="X,Y of the datum in the published world (default 0.94,0.32)."
+    ),
+    position_noise: float | None = typer.Option(
+        None, "--position-noise", min=0.0, help="Mocap position noise std per axis (m, 0.0002)."
+    ),
+    y_up: bool = typer.Option(
+        False, "--y-up", help="motive-csv: write Motive's default Y-up axes (read with z_up)."
+    ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
 ) -> None:
     """Simulate a throwing session as a mocap driver records it, plus OUT.truth.json (truth)."""
+    from dataclasses import replace
+
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from mimic.simulate import simulate_to_file, truth_path
+    from mimic.simulate import SessionGeometry, family_options, simulate_to_file, truth_path
 
+    def given(name: str) -> bool:
+        source = ctx.get_parameter_source(name)  # click's ParameterSource (typer vendors click)
+        return source is not None and getattr(source, "name", "") not in ("DEFAULT", "DEFAULT_MAP")
+
+    def numbers(text: str, n: int, sep: str, what: str) -> tuple[float, ...]:
+        try:
+            vals = tuple(float(x) for x in text.split(sep))
+        except ValueError:
+            vals = ()
+        if len(vals) != n:
+            raise MimicError(f"{what} must be {n} numbers separated by {sep!r}, got {text!r}")
+        return vals
+
+    opts = family_options(family) if family else {}
+    for name, key, value in (
+        ("style", "style", style),
+        ("aborted", "aborted_fraction", aborted),
+        ("occluded", "occluded_fraction", occluded),
+        ("camera_rate", "camera_rate_hz", camera_rate),
+        ("dropout", "dropout_rate", dropout),
+        ("occlusions", "occlusions_per_min", occlusions),
+        ("msgtype", "msgtype", msgtype),
+    ):
+        if family is None or given(name) or key not in opts:
+            opts[key] = value
+    if drag_k is not None:
+        opts["drag_k"] = numbers(drag_k, 2, ":", "--drag-k") if ":" in drag_k else float(drag_k)
+    for key, value in (
+        ("net", net),
+        ("stamp_clock", stamp_clock),
+        ("clock_drift_ppm", clock_drift),
+        ("marker_offset_m", marker_offset),
+        ("position_noise_m", position_noise),
+    ):
+        if value is not None:
+            opts[key] = value
+    geo_changes: dict[str, Any] = {}
+    if net_position is not None:
+        geo_changes["net_position"] = numbers(net_position, 3, ",", "--net-position")
+    if net_slope is not None:
+        geo_changes["net_slope_deg"] = net_slope
+    if catch_delay is not None:
+        geo_changes["catch_delay_s"] = numbers(catch_delay, 2, ":", "--catch-delay")
+    if throw_axis is not None:
+        geo_changes["throw_axis"] = throw_axis
+    if datum is not None:
+        geo_changes["world_datum_xy"] = numbers(datum, 2, ",", "--datum")
+    if geo_changes:
+        opts["geometry"] = replace(opts.get("geometry") or SessionGeometry(), **geo_changes)
     if fmt is None:
-        fmt = _SIM_SUFFIX_FORMATS.get(out.suffix.lower(), "ros2" if out.suffix == "" else "ros1")
+        fmt = _SIM_SUFFIX_FORMATS.get(out.suffix.lower())
+    if fmt is None:
+        fmt = "ros2" if out.suffix == "" else opts.get("fmt", "ros1")
+    opts["fmt"] = fmt
+    if y_up:
+        opts["y_up"] = True
+    style = opts["style"]
     if out.exists() and not force:
         raise MimicError(f"{out}: already exists (pass --force to overwrite it)")
     with Progress(
@@ -172,28 +299,17 @@ def simulate_cmd(
             if done == total:
                 bar.update(task, description=f"writing {fmt}")
 
-        truth = simulate_to_file(
-            out,
-            demos,
-            seed,
-            style=style,
-            fmt=fmt,
-            aborted_fraction=aborted,
-            occluded_fraction=occluded,
-            camera_rate_hz=camera_rate,
-            dropout_rate=dropout,
-            occlusions_per_min=occlusions,
-            msgtype=msgtype,
-            progress=advance,
-        )
+        truth = simulate_to_file(out, demos, seed, progress=advance, **opts)
     rows = truth["demos"]
     n_ab = sum(d["kind"] == "aborted" for d in rows)
     n_oc = sum(d["kind"] == "flight_occluded" for d in rows)
     duration = truth["duration_s"]
+    fam = f"family {family}, " if family else ""
     console.print(
         f"wrote {fmt} recording {out} and truth {truth_path(out)}: {len(rows)} demos "
-        f"({n_ab} aborted, {n_oc} flight occluded), style {style}, seed {seed}, "
-        f"{duration:.1f} s at {camera_rate:g} Hz",
+        f"({n_ab} aborted, {n_oc} flight occluded), {fam}style {style}, seed {seed}, "
+        f"{duration:.1f} s at {truth['camera_rate_hz']:g} Hz, {truth['net']['kind']} net, "
+        f"{truth['stamp_clock']} stamps, throws along {truth['throw_axis']}",
         highlight=False,
         soft_wrap=True,
     )
@@ -228,6 +344,7 @@ def preprocess_cmd(
     from rich.table import Table
 
     from mimic.demos import load_session_config, preprocess
+    from mimic.demos.pipeline import describe_file_summary
 
     cfg = load_session_config(config)
     with Progress(
@@ -262,9 +379,14 @@ def preprocess_cmd(
     table.add_row("kept", f"{s['kept']} (train {s['train']}, val {s['val']})")
     for reason, n in s["rejected"].items():
         table.add_row(f"rejected: {reason}", str(n))
+    if s.get("flagged"):
+        table.add_row("kept but flagged (see warnings)", str(s["flagged"]))
     bad = sum(f["status"] != "ok" for f in s["files"])
     table.add_row("files read", f"{len(s['files']) - bad} of {len(s['files'])}")
     console.print(table)
+    for f in s["files"]:
+        if f["status"] == "ok":
+            console.print(f"{f['path']}: {describe_file_summary(f)}", highlight=False)
     if result.dataset is not None:
         console.print(f"dataset {result.dataset.dataset_id} written to {out}")
 

@@ -187,3 +187,74 @@ def read_c3d(
             msgtype=MSGTYPE,
         )
     return recording
+
+
+#: default marker layout of a written rigid body (metres, body frame): an irregular tetrahedron
+#: whose centroid is the origin, so the reader's marker centroid is the body's pivot
+DEFAULT_MARKER_LAYOUT = np.array(
+    [[0.05, 0.0, 0.0], [-0.02, 0.04, 0.0], [-0.02, -0.03, 0.015], [-0.01, -0.01, -0.015]]
+)
+
+
+def write_c3d_bodies(
+    path: str | os.PathLike[str],
+    tracks: Sequence[BodyTrack],
+    rate: float,
+    layouts: Mapping[str, np.ndarray] | None = None,
+) -> None:
+    """Write rigid-body tracks as the markers of a C3D file (mm, z up), atomically.
+
+    All tracks share ``times`` (a frame grid at ``rate``, first time = first frame / rate). Each
+    body becomes markers ``<name>:m1..mK`` at ``position + R layout_i``, the layout (K >= 3, body
+    frame, metres; default :data:`DEFAULT_MARKER_LAYOUT`, per body from ``layouts``) centred so
+    that the markers' centroid is the track's position: :func:`read_c3d` gives back the
+    positions, and the orientations relative to the first fully visible frame. A NaN sample
+    writes its markers as 0 with residual -1 (not visible), as motion-capture exporters do.
+    """
+    import ezc3d
+
+    from mimic.io_utils import atomic_path
+
+    if not tracks:
+        raise ValueError("write_c3d_bodies needs at least one track")
+    if not rate > 0:
+        raise ValueError(f"rate must be positive, not {rate}")
+    times = np.asarray(tracks[0].times, dtype=np.float64)
+    for tr in tracks[1:]:
+        if not np.array_equal(np.asarray(tr.times), times):
+            raise ValueError(f"track {tr.name!r} does not share the first track's times")
+    first = int(round(times[0] * rate)) if len(times) else 0
+    labels: list[str] = []
+    columns: list[np.ndarray] = []
+    for tr in tracks:
+        given = None if layouts is None else layouts.get(tr.name)
+        layout = np.asarray(DEFAULT_MARKER_LAYOUT if given is None else given, dtype=np.float64)
+        if layout.ndim != 2 or layout.shape[1] != 3 or len(layout) < MIN_MARKERS:
+            raise ValueError(f"body {tr.name!r}: layout must be K x 3 with K >= {MIN_MARKERS}")
+        layout = layout - layout.mean(axis=0)
+        ok = np.isfinite(tr.positions).all(axis=1) & np.isfinite(tr.orientations).all(axis=1)
+        pts = np.full((len(times), len(layout), 3), np.nan)
+        if ok.any():
+            rot = Rotation.from_quat(tr.orientations[ok]).as_matrix()
+            pts[ok] = np.einsum("nij,kj->nki", rot, layout) + tr.positions[ok][:, None, :]
+        name = tr.name.strip("/").replace("/", "_")
+        labels += [f"{name}:m{i + 1}" for i in range(len(layout))]
+        columns.append(pts)
+    xyz = np.concatenate(columns, axis=1)  # frames x markers x 3, metres
+    hidden = ~np.isfinite(xyz).all(axis=2)
+    data = np.ones((4, xyz.shape[1], xyz.shape[0]))
+    data[:3] = np.transpose(np.where(hidden[..., None], 0.0, xyz * 1000.0), (2, 1, 0))
+    residuals = np.where(hidden, -1.0, 0.0).T[None]
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [float(rate)]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    c3d["data"]["points"] = data
+    c3d["data"]["meta_points"] = {
+        "residuals": residuals,
+        "camera_masks": np.zeros((7, *residuals.shape[1:]), dtype=bool),
+    }
+    if first:
+        c3d["header"]["points"]["first_frame"] = first
+    with atomic_path(path) as tmp:
+        c3d.write(str(tmp))

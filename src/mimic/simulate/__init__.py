@@ -1,13 +1,19 @@
 """Physically grounded simulator of mocap throwing sessions with ground truth.
 
 ``simulate_session`` returns the mocap output in memory; ``simulate_to_file`` writes it as a ROS 1/2
-bag or a Motive CSV export plus ``<out>.truth.json``.
+bag, a Motive CSV export (z or Y up) or a C3D marker file plus ``<out>.truth.json``. Sessions vary
+what real ones vary (per-throw drag, net kind and placement, stamp clock and drift, camera rate,
+marker offsets, datum and throw direction); ``families.FAMILIES`` names a few such sessions.
 """
 
 from mimic.simulate.bottle import BottleModel, simulate_flight, solve_release_velocity
+from mimic.simulate.families import FAMILIES, family_options
+from mimic.simulate.net import NET_KINDS
 from mimic.simulate.session import (
     FORMATS,
     MOTIVE_NAMES,
+    STAMP_CLOCKS,
+    THROW_AXES,
     TOPICS,
     SessionGeometry,
     SimulatedSession,
@@ -18,13 +24,18 @@ from mimic.simulate.session import (
 from mimic.simulate.transport import TransportConfig
 
 __all__ = [
+    "FAMILIES",
     "FORMATS",
     "MOTIVE_NAMES",
+    "NET_KINDS",
+    "STAMP_CLOCKS",
+    "THROW_AXES",
     "TOPICS",
     "BottleModel",
     "SessionGeometry",
     "SimulatedSession",
     "TransportConfig",
+    "family_options",
     "simulate_flight",
     "simulate_session",
     "simulate_to_file",

@@ -32,7 +32,8 @@ class BottleModel:
 
     ``drag_coefficient`` is Cd referred to ``reference_area`` (m^2); by default that area is the
     mean projected area of the tumbling cylinder (surface / 4), which gives a terminal speed of
-    about 7.6 m/s, within the 6-10 m/s measured for empty bottles.
+    about 7.6 m/s, within the 6-10 m/s measured for empty bottles. ``drag_k`` sets k (1/m)
+    directly (a per-throw draw of the session simulator).
     """
 
     mass: float = 0.025  # kg
@@ -41,6 +42,7 @@ class BottleModel:
     drag_coefficient: float = 0.45
     air_density: float = 1.204  # kg/m^3 at 20 degC
     area: float | None = None  # m^2; None -> mean projected area of the cylinder
+    drag_k: float | None = None  # 1/m; when set, k itself (overrides rho Cd A / (2 m))
 
     @property
     def reference_area(self) -> float:
@@ -53,7 +55,9 @@ class BottleModel:
 
     @property
     def drag_per_mass(self) -> float:
-        """k = rho Cd A / (2 m) in 1/m: the drag deceleration is k |v|^2."""
+        """k = rho Cd A / (2 m) in 1/m (or ``drag_k``): the drag deceleration is k |v|^2."""
+        if self.drag_k is not None:
+            return float(self.drag_k)
         return self.air_density * self.drag_coefficient * self.reference_area / (2.0 * self.mass)
 
     @property

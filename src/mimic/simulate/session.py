@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +26,6 @@ from mimic.recording.model import BodyTrack
 from mimic.simulate.bottle import (
     BottleModel,
     Flight,
-    NetCatch,
-    catch_on_net,
     simulate_flight,
     solve_release_velocity,
     tumble,
@@ -42,12 +40,14 @@ from mimic.simulate.human import (
     plan_swing,
     walk_duration,
 )
+from mimic.simulate.net import DEFAULT_SLOPE_DEG, NET_KINDS, Catch, NetPlane, catch_bottle
 from mimic.simulate.transport import (
     TransportConfig,
     frame_times,
     lost_frames,
     noisy_poses,
     record_times,
+    serialize_arrivals,
 )
 
 TOPICS = {
@@ -56,7 +56,11 @@ TOPICS = {
     "net": "/mocap_node/CatchNet/Odom",
 }
 MOTIVE_NAMES = {"effector": "TrashPickup", "object": "Bottle", "net": "CatchNet"}
-FORMATS = ("ros1", "ros2", "ros2-mcap", "motive-csv")
+FORMATS = ("ros1", "ros2", "ros2-mcap", "motive-csv", "c3d")
+STAMP_CLOCKS = ("exposure", "arrival")
+DRAG_K_RANGE = (0.05, 0.30)  # 1/m, allowed per-throw drag constants
+#: published throw axis -> yaw (deg) of the world transform from the throw frame (throws along -x)
+THROW_AXES = {"-x": 0.0, "+x": 180.0, "+y": -90.0, "-y": 90.0}
 
 # Bottle centre in the tool frame while gripped (small offset, so the bottle in the holder also
 # lies inside the datum box), and the bottle's orientation relative to the tool.
@@ -67,15 +71,48 @@ LYING = Rotation.from_euler("y", 90, degrees=True)  # bottle axis horizontal on 
 
 @dataclass(frozen=True)
 class SessionGeometry:
-    """Where things are in the mocap world frame (defaults of ../notes session conventions)."""
+    """Where things are (defaults of ../notes session conventions).
+
+    ``datum_xy``, ``net_position`` etc. are in the *throw frame*, where throws go along -x (today's
+    lab). The published world is that frame rotated about the datum by the yaw that turns -x into
+    ``throw_axis`` ("-x", "+x", "+y", "-y") and shifted so the datum lies at ``world_datum_xy``
+    (default: where it is): ``p_world = Rz(yaw) (p - datum) + world_datum``. Everything published
+    and the truth are in the world frame. ``net_slope_deg`` tilts the net (rising away from the
+    thrower, < 0 a chute falling away; None: the net kind's default, 0 flat / 35 slide / 0 drop);
+    ``net_length`` runs along the net from its front edge; ``catch_delay_s`` keeps only
+    throws whose bottle touches the net that many seconds after release (short visible flights).
+    """
 
     datum_xy: tuple[float, float] = (0.94, 0.32)
     datum_tolerance_xy: tuple[float, float] = (0.05, 0.05)
     datum_z: float = 1.0  # height of the tool resting in its holder
     plane_z: float = 0.0  # target plane (floor)
     net_position: tuple[float, float, float] = (-0.06, 0.32, 0.4)  # front edge, surface height
-    net_length: float = 4.0  # along -x from the front edge
+    net_length: float = 4.0  # along the net (-x when flat) from the front edge
     net_half_width: float = 1.5  # in y
+    net_slope_deg: float | None = None
+    catch_delay_s: tuple[float, float] | None = None
+    throw_axis: str = "-x"
+    world_datum_xy: tuple[float, float] | None = None
+
+    def world_transform(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(yaw rad, rotation matrix M, offset o) with p_world = M p + o."""
+        if self.throw_axis not in THROW_AXES:
+            raise ConfigError(
+                f"unknown throw_axis {self.throw_axis!r} (choose from {', '.join(THROW_AXES)})"
+            )
+        yaw = math.radians(THROW_AXES[self.throw_axis])
+        c, s = round(math.cos(yaw)), round(math.sin(yaw))  # multiples of 90 deg: exact
+        m = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=np.float64)
+        datum = np.array([*self.datum_xy, 0.0])
+        world = np.array([*(self.world_datum_xy or self.datum_xy), 0.0])
+        return yaw, m, world - m @ datum
+
+    def net_plane(self, kind: str = "flat") -> NetPlane:
+        """The net's plane in the throw frame for net ``kind``."""
+        slope = self.net_slope_deg if self.net_slope_deg is not None else DEFAULT_SLOPE_DEG[kind]
+        x, y, z = self.net_position
+        return NetPlane(x, y, z, math.radians(slope), self.net_length, self.net_half_width)
 
 
 @dataclass
@@ -86,7 +123,10 @@ class SimulatedSession:
     ``record_times`` the recorder's arrival time of each of those samples; ``frame_times`` the
     camera exposure grid and ``frame_index[topic]`` each delivered sample's frame number, from
     which :meth:`frame_grid_tracks` rebuilds a Motive-style export (NaN where lost).
-    ``true_tracks`` are the noise-free poses on the frame grid (for tests and figures).
+    ``true_tracks`` are the noise-free published poses (pivots, world frame) at the true frame
+    times (for tests and figures). ``frame_times`` are on the true clock (that of the truth);
+    ``frame_stamps`` are the same frames on the camera's clock (k / rate from the first frame:
+    differs only with a clock drift), the Time of a Motive / C3D export.
     """
 
     tracks: dict[str, BodyTrack]
@@ -95,6 +135,7 @@ class SimulatedSession:
     frame_times: np.ndarray
     frame_index: dict[str, np.ndarray]
     true_tracks: dict[str, BodyTrack] = field(default_factory=dict)
+    frame_stamps: np.ndarray | None = None
 
     def frame_grid_tracks(self, names: Mapping[str, str] | None = None) -> list[BodyTrack]:
         """Tracks on the shared camera frame grid (exact frame times), NaN rows where lost;
@@ -104,6 +145,7 @@ class SimulatedSession:
             names = {t: MOTIVE_NAMES.get(rev.get(t, ""), t) for t in self.tracks}
         out = []
         n = len(self.frame_times)
+        grid = self.frame_times if self.frame_stamps is None else self.frame_stamps
         for topic, tr in self.tracks.items():
             pos = np.full((n, 3), np.nan)
             quat = np.full((n, 4), np.nan)
@@ -114,7 +156,7 @@ class SimulatedSession:
             out.append(
                 BodyTrack(
                     name=name,
-                    times=self.frame_times.copy(),
+                    times=grid.copy(),
                     positions=pos,
                     orientations=quat,
                     topic=name,
@@ -136,7 +178,8 @@ class _Demo:
     start_yaw: float
     release_time: float | None = None
     flight: Flight | None = None
-    catch: NetCatch | None = None
+    catch: Catch | None = None
+    drag_k: float | None = None
     grasp_time: float | None = None
     lift_time: float | None = None
     omega: np.ndarray | None = None
@@ -179,40 +222,96 @@ def _sample_throw(
     geo: SessionGeometry,
     start: np.ndarray,
     bottle: BottleModel,
-) -> tuple[np.ndarray, np.ndarray, Flight, NetCatch]:
+    *,
+    net_kind: str = "flat",
+    xrng: np.random.Generator | None = None,
+    drag_k: float | tuple[float, float] | None = None,
+) -> tuple[np.ndarray, np.ndarray, Flight, Catch, float]:
     """Target first, then a human release point and elevation, then the release velocity whose
-    drag flight crosses the target plane at the target; resample until the flight passes the
-    net's front edge, lands on the net and the speed is human-like (2.5-6.5 m/s)."""
-    net = np.asarray(geo.net_position)
-    d = float(rng.uniform(*style.distance))
-    lateral = float(rng.uniform(-style.lateral, style.lateral))
-    target = np.array([start[0] - d, start[1] + lateral, geo.plane_z])
-    for _ in range(200):
-        p_rel = np.array(
-            [
-                start[0] - rng.uniform(0.05, style.release_ahead),
-                start[1] + lateral * rng.uniform(0.0, 0.15) + rng.uniform(-0.05, 0.05),
-                rng.uniform(1.05, 1.5),
-            ]
-        )
-        elevation = float(rng.uniform(*style.elevation))
-        v = solve_release_velocity(p_rel, target, elevation, bottle, geo.plane_z)
-        speed = float(np.linalg.norm(v))
-        if not 2.5 <= speed <= 6.5:
-            continue
-        flight = simulate_flight(p_rel, v, bottle, geo.plane_z)
-        catch = catch_on_net(
-            flight,
-            net[0],
-            net[2],
-            geo.net_length,
-            geo.net_half_width,
-            net[1],
-            bottle.diameter / 2,
-        )
-        if catch is not None and catch.caught_time < flight.crossing_time:
-            return p_rel, v, flight, catch
+    drag flight (this throw's k) crosses the target plane at the target; resample until the flight
+    passes the net's front edge, lands on the net (within ``geo.catch_delay_s`` of release) and
+    the speed is human-like (2.5-6.5 m/s). Returns (release point, velocity, flight, catch, k).
+
+    The per-throw k and the net's slide / drop parameters come from ``xrng`` (a second stream),
+    so the default session (one k, flat net) draws exactly what it always did from ``rng``; when
+    no throw reaches a target, a new target (and k) is drawn.
+    """
+    net = geo.net_plane(net_kind)
+    window = geo.catch_delay_s
+    xrng = xrng if xrng is not None else np.random.default_rng(0)
+    for attempt in range(12):
+        d = float(rng.uniform(*style.distance))
+        lateral = float(rng.uniform(-style.lateral, style.lateral))
+        target = np.array([start[0] - d, start[1] + lateral, geo.plane_z])
+        model = bottle
+        if drag_k is not None:
+            k = float(xrng.uniform(*drag_k)) if isinstance(drag_k, tuple) else float(drag_k)
+            model = replace(bottle, drag_k=k)
+        for _ in range(200 if attempt == 0 else 100):
+            p_rel = np.array(
+                [
+                    start[0] - rng.uniform(0.05, style.release_ahead),
+                    start[1] + lateral * rng.uniform(0.0, 0.15) + rng.uniform(-0.05, 0.05),
+                    rng.uniform(1.05, 1.5),
+                ]
+            )
+            elevation = float(rng.uniform(*style.elevation))
+            v = solve_release_velocity(p_rel, target, elevation, model, geo.plane_z)
+            speed = float(np.linalg.norm(v))
+            if not 2.5 <= speed <= 6.5:
+                continue
+            flight = simulate_flight(p_rel, v, model, geo.plane_z)
+            catch = catch_bottle(net_kind, flight, net, bottle.diameter / 2, xrng)
+            if catch is None or catch.caught_time >= flight.crossing_time:
+                continue
+            if window is not None and not window[0] <= catch.caught_time <= window[1]:
+                continue
+            return p_rel, v, flight, catch, model.drag_per_mass
     raise MimicError(f"no human-like throw reaches target {target.round(3).tolist()}")
+
+
+def _check_options(
+    drag_k: float | tuple[float, float] | None,
+    net: str,
+    stamp_clock: str,
+    clock_drift_ppm: float,
+    marker_offset_m: float,
+    geo: SessionGeometry,
+) -> float | tuple[float, float] | None:
+    """Validate the session-variation options (ConfigError); return ``drag_k`` normalized."""
+    lo, hi = DRAG_K_RANGE
+    if drag_k is not None:
+        if isinstance(drag_k, (tuple, list)):
+            if len(drag_k) != 2:
+                raise ConfigError(f"drag_k must be a float or a (lo, hi) pair, got {drag_k!r}")
+            drag_k = (float(drag_k[0]), float(drag_k[1]))
+            ks = drag_k
+            if drag_k[0] > drag_k[1]:
+                raise ConfigError(f"drag_k range {drag_k} must have lo <= hi")
+        else:
+            drag_k = float(drag_k)
+            ks = (drag_k,)
+        if not all(lo <= k <= hi for k in ks):
+            raise ConfigError(f"drag_k must lie in [{lo}, {hi}] 1/m, got {drag_k}")
+    if net not in NET_KINDS:
+        raise ConfigError(f"unknown net {net!r} (choose from {', '.join(NET_KINDS)})")
+    slope = geo.net_slope_deg
+    if net == "slide" and slope is not None and not 5.0 <= abs(slope) <= 80.0:
+        raise ConfigError(f"a slide net needs a slope of 5-80 deg (either sign), got {slope}")
+    if slope is not None and not abs(slope) <= 80.0:
+        raise ConfigError(f"net_slope_deg must lie in [-80, 80], got {slope}")
+    if stamp_clock not in STAMP_CLOCKS:
+        raise ConfigError(
+            f"unknown stamp_clock {stamp_clock!r} (choose from {', '.join(STAMP_CLOCKS)})"
+        )
+    if not abs(clock_drift_ppm) <= 1000.0:
+        raise ConfigError(f"clock_drift_ppm must lie in [-1000, 1000], got {clock_drift_ppm}")
+    if not 0.0 <= marker_offset_m <= 0.1:
+        raise ConfigError(f"marker_offset_m must lie in [0, 0.1] m, got {marker_offset_m}")
+    geo.world_transform()  # ConfigError on an unknown throw axis
+    if geo.catch_delay_s is not None and not 0 < geo.catch_delay_s[0] < geo.catch_delay_s[1]:
+        raise ConfigError(f"catch_delay_s must be (lo, hi) with 0 < lo < hi: {geo.catch_delay_s}")
+    return drag_k
 
 
 def simulate_session(
@@ -230,11 +329,34 @@ def simulate_session(
     epoch: float = 1_700_000_000.0,
     geometry: SessionGeometry | None = None,
     bottle: BottleModel | None = None,
+    drag_k: float | tuple[float, float] | None = None,
+    net: str = "flat",
+    stamp_clock: str = "exposure",
+    clock_drift_ppm: float = 0.0,
+    marker_offset_m: float = 0.0,
+    topics: Mapping[str, str] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> SimulatedSession:
     """Simulate ``n_demos`` demonstrations of ``style`` ("compact" or "wide") with ``seed``.
 
     Returns the mocap output after transport plus the truth dict (schema of the truth file).
+    Session variations (defaults: today's session):
+
+    - ``drag_k``: k (1/m, of a = -g e_z - k|v|v) of every throw (a float) or drawn uniformly per
+      throw from a ``(lo, hi)`` range, within 0.05-0.30; None: ``bottle``'s k (0.168).
+    - ``net``: "flat" (caught, settles in ~0.1 s), "slide" (an inclined net; slides down at
+      0.8-2 m/s for 0.3-1 s, then rests) or "drop" (gives way: braked fall 8-30 cm, rests);
+      the net's placement, slope and the allowed catch delay are in ``geometry``.
+    - ``stamp_clock``: "exposure" (camera time + 0.2 ms jitter) or "arrival" (header stamp =
+      the recorder's arrival time: latency, stalls, bursts 20 us apart); ``clock_drift_ppm``:
+      the camera clock runs that fast, frames are 1 / (rate (1 + drift)) apart on the true clock.
+    - ``marker_offset_m``: the tracked pivots of bottle and tool sit that far from the bottle
+      centre / nominal tool point (fixed body-frame vectors, random directions per session).
+    - ``geometry.throw_axis`` / ``world_datum_xy``: the published world frame.
+    - ``topics``: topic per body key ("effector", "object", "net"; default :data:`TOPICS`).
+
+    The session's motion draws come from ``seed``'s generator in the same order whatever the
+    stamp clock, so two sessions differing only in ``stamp_clock`` share their motion exactly.
     ``progress(done, total)`` is called after each demonstration.
     """
     if style not in STYLES:
@@ -250,12 +372,22 @@ def simulate_session(
             raise ConfigError(f"{name} must lie in [0, 1], got {f}")
     if aborted_fraction + occluded_fraction > 1.0:
         raise ConfigError("aborted_fraction + occluded_fraction must not exceed 1")
-    if camera_rate_hz <= 0:
-        raise ConfigError("camera_rate_hz must be positive")
+    if not 10.0 <= camera_rate_hz <= 1000.0:
+        raise ConfigError(f"camera_rate_hz must lie in [10, 1000], got {camera_rate_hz}")
     geo = geometry or SessionGeometry()
+    drag_k = _check_options(drag_k, net, stamp_clock, clock_drift_ppm, marker_offset_m, geo)
+    topic_of = dict(TOPICS)
+    if topics is not None:
+        unknown = set(topics) - set(TOPICS)
+        if unknown:
+            raise ConfigError(f"unknown body keys in topics: {sorted(unknown)} ({list(TOPICS)})")
+        topic_of.update(topics)
+        if len(set(topic_of.values())) != len(topic_of):
+            raise ConfigError(f"topics must be distinct: {topic_of}")
     bottle = bottle or BottleModel()
     sty = STYLES[style]
     rng = np.random.default_rng(seed)
+    xrng = np.random.default_rng([seed, 1])  # session variations: a second, independent stream
     transport = TransportConfig(
         camera_rate_hz=camera_rate_hz,
         dropout_rate=dropout_rate,
@@ -280,7 +412,10 @@ def simulate_session(
         path.hold(float(rng.uniform(1.2, 3.0)))
         start_eff, _ = _effector_pose(path, np.array([path.end_time]))
         demo = _Demo(i, str(kinds[i]), rest_start, path.end_time, start_eff[0], float(state[3]))
-        p_rel, v_rel, flight, catch = _sample_throw(rng, sty, geo, start_eff[0], bottle)
+        p_rel, v_rel, flight, catch, k = _sample_throw(
+            rng, sty, geo, start_eff[0], bottle, net_kind=net, xrng=xrng, drag_k=drag_k
+        )
+        demo.drag_k = k
         rel_euler = np.array(
             [state[3] * rng.uniform(0.2, 0.5), rng.uniform(0.15, 0.5), rng.uniform(-0.1, 0.1)]
         )
@@ -335,19 +470,30 @@ def simulate_session(
     t_end = path.end_time + 0.2
     path.hold(0.2)
 
-    frames = frame_times(epoch, t_end, camera_rate_hz)
-    true = _true_poses(path, demos, frames, geo)
+    # camera frames on the true clock; a drifting camera clock runs rate * (1 + drift) fast
+    true_rate = camera_rate_hz * (1.0 + clock_drift_ppm * 1e-6)
+    frames = frame_times(epoch, t_end, true_rate)
+    cam_stamps = frames if clock_drift_ppm == 0 else epoch + np.arange(len(frames)) / camera_rate_hz
+    offsets = _marker_offsets(xrng, marker_offset_m)
+    true = _true_poses(path, demos, frames, geo, net, offsets)
     truth = _truth(seed, style, n_demos, geo, bottle, camera_rate_hz, demos)
     truth["start_time"] = float(frames[0])
     truth["duration_s"] = float(frames[-1] - frames[0])
+    truth["topics"] = dict(topic_of)
+    _variation_truth(truth, geo, net, drag_k, stamp_clock, clock_drift_ppm, true_rate, offsets)
+    yaw, m, o = geo.world_transform()
+    if yaw != 0.0 or o.any():
+        true = {key: _to_world(pos, quat, yaw, m, o) for key, (pos, quat) in true.items()}
+        _truth_to_world(truth, yaw, m, o)
 
     tracks: dict[str, BodyTrack] = {}
     rec: dict[str, np.ndarray] = {}
     index: dict[str, np.ndarray] = {}
     true_tracks: dict[str, BodyTrack] = {}
     arrival = record_times(rng, frames, transport)
+    samples = {}
     for j, (key, (pos, quat)) in enumerate(true.items()):
-        topic = TOPICS[key]
+        topic = topic_of[key]
         quat = continuous_hemisphere(quat)
         true_tracks[topic] = BodyTrack(topic, frames, pos, quat, topic=topic)
         lost = lost_frames(rng, frames, transport)
@@ -356,26 +502,64 @@ def simulate_session(
                 if d.kind == "flight_occluded":
                     lost |= (frames >= d.release_time) & (frames <= d.catch.caught_time)
         npos, nquat = noisy_poses(rng, pos, quat, transport)
-        stamps = frames + rng.normal(0.0, transport.stamp_jitter_s, len(frames))
+        stamps = cam_stamps + rng.normal(0.0, transport.stamp_jitter_s, len(frames))
         keep = np.nonzero(~lost)[0]
+        samples[topic] = (stamps[keep], npos[keep], nquat[keep])
+        rec[topic] = arrival[keep] + j * transport.burst_spacing_s
+        index[topic] = keep
+    if stamp_clock == "arrival":
+        names = list(samples)
+        serial = serialize_arrivals(
+            [rec[t] for t in names], [index[t] for t in names], transport.burst_spacing_s
+        )
+        for topic, t_arr in zip(names, serial, strict=True):
+            rec[topic] = t_arr
+            samples[topic] = (t_arr.copy(), *samples[topic][1:])
+    for topic, (stamps, npos, nquat) in samples.items():
         tracks[topic] = BodyTrack(
             topic,
-            stamps[keep],
-            npos[keep],
-            nquat[keep],
+            stamps,
+            npos,
+            nquat,
             topic=topic,
             msgtype="nav_msgs/msg/Odometry",
             format="simulated",
         )
-        rec[topic] = arrival[keep] + j * transport.burst_spacing_s
-        index[topic] = keep
-    return SimulatedSession(tracks, rec, truth, frames, index, true_tracks)
+    return SimulatedSession(
+        tracks, rec, truth, frames, index, true_tracks, None if cam_stamps is frames else cam_stamps
+    )
+
+
+def _marker_offsets(rng: np.random.Generator, d: float) -> dict[str, np.ndarray]:
+    """Body-frame vectors of length ``d`` from bottle centre / nominal tool point to the tracked
+    pivot (random directions; zero vectors, drawing nothing, when ``d`` is 0)."""
+    out = {}
+    for key in ("effector", "object"):
+        if d > 0:
+            u = rng.normal(size=3)
+            out[key] = d * u / np.linalg.norm(u)
+        else:
+            out[key] = np.zeros(3)
+    return out
+
+
+def _to_world(
+    pos: np.ndarray, quat: np.ndarray, yaw: float, m: np.ndarray, o: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Poses in the throw frame -> the published world frame (p' = M p + o, R' = Rz(yaw) R)."""
+    return pos @ m.T + o, (Rotation.from_euler("z", yaw) * Rotation.from_quat(quat)).as_quat()
 
 
 def _true_poses(
-    path: ToolPath, demos: list[_Demo], t: np.ndarray, geo: SessionGeometry
+    path: ToolPath,
+    demos: list[_Demo],
+    t: np.ndarray,
+    geo: SessionGeometry,
+    net_kind: str = "flat",
+    offsets: Mapping[str, np.ndarray] | None = None,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Noise-free poses of effector, bottle and net at the (sorted) frame times."""
+    """Noise-free poses of the tracked pivots of effector, bottle and net at the (sorted) frame
+    times, in the throw frame (pivot = body point + R ``offsets[key]``)."""
     state = path.evaluate(t)
     r_eff = euler_to_rotation(state[:, 3:])
     eff_pos = state[:, :3] - r_eff.apply(GRIP_OFFSET)
@@ -407,8 +591,14 @@ def _true_poses(
         m = window(d.grasp_time, d.lift_time)
         s = _smoothstep((t[m] - d.grasp_time) / (d.lift_time - d.grasp_time))
         b_q[m] = _slerp_towards(d.rest_rotation, r_hand[m], s).as_quat()
+    for key, pos, q in (("effector", eff_pos, eff_q), ("object", b_pos, b_q)):
+        off = None if offsets is None else offsets.get(key)
+        if off is not None and np.any(off):
+            pos += Rotation.from_quat(q).apply(off)
     net = np.broadcast_to(np.asarray(geo.net_position, dtype=np.float64), (len(t), 3)).copy()
-    net_q = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
+    slope = geo.net_plane(net_kind).slope
+    q_net = [0.0, 0.0, 0.0, 1.0] if slope == 0 else Rotation.from_euler("y", slope).as_quat()
+    net_q = np.tile(q_net, (len(t), 1))
     return {"effector": (eff_pos, eff_q), "object": (b_pos, b_q), "net": (net, net_q)}
 
 
@@ -461,7 +651,13 @@ def _truth(
             "caught_position": _vec(d.catch.caught_position) if thrown else None,
             "flight_time_to_target": d.flight.crossing_time if thrown else None,
             "grasp_time": d.grasp_time,
+            "drag_k": d.drag_k,
+            "settled_time": d.catch.caught_time + d.catch.settle_time if thrown else None,
+            "rest_position": _vec(d.catch.rest_position) if thrown else None,
         }
+        if thrown and hasattr(d.catch, "speed"):
+            row["slide_speed"] = d.catch.speed
+            row["slide_time"] = d.catch.slide_time
         rows.append(row)
     return {
         "format": "mimic-truth",
@@ -484,6 +680,71 @@ def _truth(
     }
 
 
+def _variation_truth(
+    truth: dict[str, Any],
+    geo: SessionGeometry,
+    net: str,
+    drag_k: float | tuple[float, float] | None,
+    stamp_clock: str,
+    clock_drift_ppm: float,
+    true_rate: float,
+    offsets: Mapping[str, np.ndarray],
+) -> None:
+    """Session-level truth of the variations (throw frame; :func:`_truth_to_world` maps it)."""
+    plane = geo.net_plane(net)
+    truth["net"] = {
+        "kind": net,
+        "slope_deg": math.degrees(plane.slope),
+        "normal": _vec(plane.normal),
+        "downhill": _vec(plane.downhill) if plane.slope else None,
+        "catch_delay_s": None if geo.catch_delay_s is None else list(geo.catch_delay_s),
+    }
+    truth["drag_k"] = list(drag_k) if isinstance(drag_k, tuple) else drag_k
+    truth["stamp_clock"] = stamp_clock
+    truth["clock_drift_ppm"] = float(clock_drift_ppm)
+    truth["camera_rate_true_hz"] = float(true_rate)
+    truth["marker_offsets"] = {k: _vec(v) for k, v in offsets.items()}
+    yaw, _, o = geo.world_transform()
+    truth["world"] = {"yaw_deg": math.degrees(yaw), "offset": _vec(o)}
+
+
+_POINTS = (
+    "release_position",
+    "target",
+    "start_position",
+    "effector_release_position",
+    "caught_position",
+    "rest_position",
+)
+_VECTORS = ("release_velocity", "effector_release_velocity")
+
+
+def _truth_to_world(truth: dict[str, Any], yaw: float, m: np.ndarray, o: np.ndarray) -> None:
+    """Map the truth's positions, velocities, yaws and axes from the throw frame to the world."""
+
+    def point(v: list[float] | None) -> list[float] | None:
+        return None if v is None else _vec(m @ np.asarray(v) + o)
+
+    def vector(v: list[float] | None) -> list[float] | None:
+        return None if v is None else _vec(m @ np.asarray(v))
+
+    for d in truth["demos"]:
+        for key in _POINTS:
+            d[key] = point(d[key])
+        for key in _VECTORS:
+            d[key] = vector(d[key])
+        d["start_yaw"] = math.remainder(d["start_yaw"] + yaw, 2 * math.pi)
+    truth["datum_xy"] = point([*truth["datum_xy"], 0.0])[:2]
+    if abs(m[0, 1]) == 1.0:  # a quarter turn swaps the x and y tolerances
+        truth["datum_tolerance_xy"] = truth["datum_tolerance_xy"][::-1]
+    truth["net_position"] = point(truth["net_position"])
+    truth["net"]["normal"] = vector(truth["net"]["normal"])
+    truth["net"]["downhill"] = vector(truth["net"]["downhill"])
+    truth["throw_axis"] = {(-1, 0): "-x", (1, 0): "+x", (0, 1): "+y", (0, -1): "-y"}[
+        tuple(int(round(x)) for x in m[:2, :2] @ np.array([-1.0, 0.0]))
+    ]
+
+
 def truth_path(out: str | Path) -> Path:
     """``<out>.truth.json`` beside the recording (a bag folder's name without trailing slash)."""
     p = Path(out)
@@ -497,31 +758,46 @@ def simulate_to_file(
     style: str = "compact",
     fmt: str = "ros1",
     msgtype: str = "nav_msgs/msg/Odometry",
+    *,
+    y_up: bool = False,
     **options: Any,
 ) -> dict[str, Any]:
-    """Simulate a session and write it as ``fmt`` ("ros1", "ros2", "ros2-mcap", "motive-csv")
-    to ``out``, plus ``<out>.truth.json``; return the truth dict.
+    """Simulate a session and write it as ``fmt`` ("ros1", "ros2", "ros2-mcap", "motive-csv",
+    "c3d") to ``out``, plus ``<out>.truth.json``; return the truth dict.
 
-    Bags get one nav_msgs/Odometry message per delivered sample (lost frames are not
-    published) with the transport's record times; a Motive CSV export has every body on the
-    shared frame grid with empty cells where tracking was lost. ``msgtype`` picks the bag message
-    type (nav_msgs/msg/Odometry as mocap_optitrack, geometry_msgs/msg/PoseStamped, ...);
-    ``options`` go to :func:`simulate_session`.
+    Bags get one message of ``msgtype`` (nav_msgs/msg/Odometry as mocap_optitrack,
+    geometry_msgs/msg/PoseStamped, ...) per delivered sample (lost frames are not published) with
+    the transport's record times. A Motive CSV export has every body on the shared frame grid
+    (the camera's clock) with empty cells where tracking was lost; ``y_up=True`` writes it with
+    Motive's default Y-up axes (read it with ``z_up=True``). A C3D file has four markers
+    ``<Body>:m1..m4`` per rigid body, centred on the published pivot, on the same frame grid
+    (hidden where lost). Frame-grid formats ignore ``stamp_clock``. ``options`` go to
+    :func:`simulate_session`.
     """
     from mimic.io_utils import write_json_atomic
 
     if fmt not in FORMATS:
         raise ConfigError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    if y_up and fmt != "motive-csv":
+        raise ConfigError("y_up applies to the motive-csv format only")
     out = Path(out)
-    if fmt == "motive-csv":
+    grid = fmt in ("motive-csv", "c3d")
+    if grid:
         options.setdefault("epoch", 0.0)  # Motive's Time column counts from the take's start
     session = simulate_session(n_demos, seed, style, **options)
     truth = session.truth
+    if grid:
+        names = {truth["topics"][k]: MOTIVE_NAMES[k] for k in TOPICS}
+        tracks = session.frame_grid_tracks(names)
+        truth["topics"] = {k: MOTIVE_NAMES[k] for k in TOPICS}
     if fmt == "motive-csv":
         from mimic.recording.motive_csv import write_motive_csv
 
-        write_motive_csv(out, session.frame_grid_tracks(), frame_rate=truth["camera_rate_hz"])
-        truth["topics"] = {k: MOTIVE_NAMES[k] for k in TOPICS}
+        write_motive_csv(out, tracks, frame_rate=truth["camera_rate_hz"], y_up=y_up)
+    elif fmt == "c3d":
+        from mimic.recording.c3d import write_c3d_bodies
+
+        write_c3d_bodies(out, tracks, rate=truth["camera_rate_hz"])
     else:
         from mimic.recording.rosbag_write import write_bag
 
@@ -533,7 +809,12 @@ def simulate_to_file(
             record_times=session.record_times,
         )
     truth["recording"] = {"path": out.name, "format": fmt}
-    if fmt != "motive-csv":
+    if grid:
+        truth["recording"]["stamps"] = "camera frame grid"
+    else:
         truth["recording"]["msgtype"] = msgtype
+        truth["recording"]["stamps"] = truth["stamp_clock"]
+    if fmt == "motive-csv":
+        truth["recording"]["y_up"] = bool(y_up)
     write_json_atomic(truth_path(out), truth)
     return truth

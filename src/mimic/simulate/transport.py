@@ -7,6 +7,12 @@ stamp is the exposure time plus a little timing jitter. All bodies of one frame 
 stalls for tens of milliseconds and the frames queued meanwhile arrive at once. Frames are lost
 at random (dropouts) and, optionally, over longer occlusion intervals; a lost frame is simply not
 published (bags) or an empty cell (Motive CSV).
+
+Two stamp clocks (``simulate_session(stamp_clock=...)``): ``exposure`` (above; the camera's
+clock, which may run ``clock_drift_ppm`` fast, so frames are ``1 / (rate (1 + drift))`` apart on
+the true clock) and ``arrival`` (a driver that stamps on receipt: the header stamp is the
+recorder's arrival time, :func:`serialize_arrivals`, so a frame's bodies and the frames queued
+during a stall come in bursts ~20 us apart).
 """
 
 from __future__ import annotations
@@ -80,3 +86,20 @@ def lost_frames(rng: np.random.Generator, times: np.ndarray, cfg: TransportConfi
         for s, d in zip(starts, lengths, strict=True):
             lost |= (times >= s) & (times < s + d)
     return lost
+
+
+def serialize_arrivals(
+    arrivals: list[np.ndarray], frames: list[np.ndarray], spacing: float
+) -> list[np.ndarray]:
+    """Arrival times of the messages of several bodies (``arrivals[j]`` of the frames
+    ``frames[j]``) made strictly sequential: in frame-major, body-minor order each message
+    reaches the recorder at least ``spacing`` after the previous one, so a frame's bodies and the
+    frames released together after a stall come in bursts ``spacing`` apart."""
+    t = np.concatenate(arrivals)
+    f = np.concatenate(frames)
+    j = np.concatenate([np.full(len(a), i) for i, a in enumerate(arrivals)])
+    order = np.lexsort((j, f))
+    i = np.arange(len(t), dtype=np.float64) * spacing
+    out = np.empty_like(t)
+    out[order] = np.maximum.accumulate(t[order] - i) + i
+    return np.split(out, np.cumsum([len(a) for a in arrivals])[:-1])

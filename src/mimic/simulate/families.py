@@ -1,0 +1,101 @@
+"""Named families of simulated sessions: the variations real sessions have, for benchmarks.
+
+Each family is a dict of :func:`mimic.simulate.simulate_to_file` keywords (``style``, ``fmt``,
+``msgtype`` and :func:`mimic.simulate.simulate_session` options), so
+``simulate_to_file(out, n, seed, **family_options("arrival"))`` writes one (and
+``mimic simulate OUT --family arrival`` from the command line; explicit options override the
+family's). Every family gives physically valid throws (truth targets exact on the drag ODE).
+
+- ``default``: today's session (ROS 1 Odometry at 120 Hz, exposure stamps, one k = 0.168 1/m,
+  flat net at z = 0.4 settling in ~0.1 s, datum (0.94, 0.32), throws along -x).
+- ``arrival``: like the session that broke pre-processing once: ROS 1 PoseStamped at 120 Hz,
+  header stamps at arrival (bursts 20 us apart, stalls), per-throw k 0.10-0.16, a chute net
+  (front edge at z = 0.85, falling away at 20 deg) catching the bottle before the target plane,
+  which then slides down it at 0.8-2 m/s for 0.3-1 s.
+- ``short-slide``: 240 Hz ROS 2 (sqlite3) Odometry, arrival stamps, k 0.05-0.30, a steep (75 deg)
+  backstop close to the thrower, so visible flights last only 0.15-0.3 s, then a slide down.
+- ``rotated``: datum at (-1.2, 2.0), throws along +y, 60 Hz ROS 2 MCAP Odometry, 1 cm marker
+  offsets, 1 mm position noise, k 0.05-0.30, wide style, a net that gives way (drop).
+- ``fast``: 360 Hz ROS 1 PoseStamped, arrival stamps with a camera clock 50 ppm fast,
+  k 0.05-0.30.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from mimic.errors import ConfigError
+from mimic.simulate.session import SessionGeometry
+
+POSE = "geometry_msgs/msg/PoseStamped"
+ODOM = "nav_msgs/msg/Odometry"
+#: mocap_optitrack's PoseStamped topics
+POSE_TOPICS = {
+    "effector": "/mocap_node/TrashPickup/pose",
+    "object": "/mocap_node/Bottle/pose",
+    "net": "/mocap_node/CatchNet/pose",
+}
+
+FAMILIES: dict[str, dict[str, Any]] = {
+    "default": {"style": "compact", "fmt": "ros1", "msgtype": ODOM},
+    "arrival": {
+        "style": "compact",
+        "fmt": "ros1",
+        "msgtype": POSE,
+        "topics": POSE_TOPICS,
+        "camera_rate_hz": 120.0,
+        "stamp_clock": "arrival",
+        "drag_k": (0.10, 0.16),
+        "net": "slide",
+        "geometry": SessionGeometry(
+            net_position=(0.0, 0.32, 0.85), net_slope_deg=-20.0, net_length=2.4
+        ),
+    },
+    "short-slide": {
+        "style": "compact",
+        "fmt": "ros2",
+        "msgtype": ODOM,
+        "camera_rate_hz": 240.0,
+        "stamp_clock": "arrival",
+        "drag_k": (0.05, 0.30),
+        "net": "slide",
+        "geometry": SessionGeometry(
+            net_position=(0.5, 0.32, 0.3),
+            net_slope_deg=75.0,
+            net_length=3.0,
+            catch_delay_s=(0.15, 0.3),
+        ),
+    },
+    "rotated": {
+        "style": "wide",
+        "fmt": "ros2-mcap",
+        "msgtype": ODOM,
+        "camera_rate_hz": 60.0,
+        "marker_offset_m": 0.01,
+        "position_noise_m": 0.001,
+        "drag_k": (0.05, 0.30),
+        "net": "drop",
+        "geometry": SessionGeometry(throw_axis="+y", world_datum_xy=(-1.2, 2.0)),
+    },
+    "fast": {
+        "style": "compact",
+        "fmt": "ros1",
+        "msgtype": POSE,
+        "topics": POSE_TOPICS,
+        "camera_rate_hz": 360.0,
+        "stamp_clock": "arrival",
+        "clock_drift_ppm": 50.0,
+        "drag_k": (0.05, 0.30),
+    },
+}
+
+
+def family_options(name: str) -> dict[str, Any]:
+    """A copy of family ``name``'s :func:`simulate_to_file` keywords (ConfigError if unknown)."""
+    try:
+        return copy.deepcopy(FAMILIES[name])
+    except KeyError:
+        raise ConfigError(
+            f"unknown session family {name!r} (choose from {', '.join(FAMILIES)})"
+        ) from None
