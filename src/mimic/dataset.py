@@ -171,6 +171,11 @@ def load_dataset(path: str | os.PathLike[str]) -> Dataset:
         raise DatasetError(f"{meta_file}: not a mimic dataset (format {meta.get('format')!r})")
     if list(meta.get("features", [])) != list(FEATURES):
         raise DatasetError(f"{meta_file}: feature columns {meta.get('features')} differ")
+    if meta.get("rate_hz") != RATE_HZ:
+        raise DatasetError(
+            f"{meta_file}: rate_hz {meta.get('rate_hz')!r}; policies and plans step at "
+            f"{RATE_HZ:g} Hz, so this dataset would replay at the wrong speed"
+        )
     if not steps_file.is_file():
         raise DatasetError(f"{path}: steps.parquet is missing")
     try:

@@ -12,6 +12,7 @@ from typing import Literal
 from pydantic import Field, field_validator
 
 from mimic.config import StrictModel, load_toml_model
+from mimic.features import RATE_HZ
 
 Pair = tuple[float, float]
 
@@ -33,13 +34,26 @@ class BodiesConfig(StrictModel):
 class ResampleConfig(StrictModel):
     """Eq. 8: every body onto one common time grid."""
 
+    #: Grid rate (Hz). Policies, rollouts and plans step at ``mimic.features.RATE_HZ`` (100 Hz),
+    #: so any other rate is refused: a dataset at 50 Hz would replay at twice the speed.
     rate_hz: float = Field(100.0, gt=0)
+
+    @field_validator("rate_hz")
+    @classmethod
+    def _one_rate(cls, v: float) -> float:
+        if v != RATE_HZ:
+            raise ValueError(
+                f"must be {RATE_HZ:g}: policies, rollouts and plans step at {1 / RATE_HZ:g} s "
+                f"(mimic.features.RATE_HZ); a {v:g} Hz dataset would replay at the wrong speed"
+            )
+        return v
+
     #: "linear": linear position + SLERP orientation between the bracketing samples;
     #: "ffill": the paper's forward fill (last sample held).
     method: Literal["linear", "ffill"] = "linear"
     #: Gaps in tracking longer than this are never bridged: the grid points in them are NaN.
     max_gap_s: float = Field(0.1, gt=0)
-    #: Stamp clock (mimic.demos.clock): "auto" replaces the stamps by the capture times of a
+    #: Stamp clock (mimic.recording.clock): "auto" replaces the stamps by the capture times of a
     #: fitted camera lattice (arrival-time stamps lose their bursts and latency jitter, exposure
     #: stamps their timing jitter) unless no lattice fits them; "capture" always snaps;
     #: "stamps" keeps the stamps as recorded.

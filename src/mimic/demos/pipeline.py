@@ -24,7 +24,6 @@ from scipy.spatial.transform import Rotation
 
 from mimic.dataset import Dataset, DemoInfo, write_dataset
 from mimic.demos.assemble import assemble_features, split_train_val
-from mimic.demos.clock import ClockReport, recover_capture_clock
 from mimic.demos.config import EventsConfig, SessionConfig, TargetConfig
 from mimic.demos.events import (
     EventError,
@@ -49,6 +48,7 @@ from mimic.demos.target import (
     shrink_drag,
 )
 from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
+from mimic.recording.clock import ClockReport, recover_capture_clock
 from mimic.recording.model import BodyTrack
 
 ROLES = ("effector", "object", "net")
@@ -108,11 +108,15 @@ def _name_candidates(name: str) -> list[str]:
     return [name] + [s for s in name.split("/") if s and s != name]
 
 
-def read_bodies(path: str | os.PathLike[str], config: SessionConfig) -> dict[str, BodyTrack]:
+def read_bodies(
+    path: str | os.PathLike[str], config: SessionConfig, notes: list[str] | None = None
+) -> dict[str, BodyTrack]:
     """Read the effector, object and net tracks of one recording (role -> BodyTrack).
 
     The configured names are tried first; if one is missing, the file's bodies are matched by the
-    names' path segments (a bag topic config then also reads the session's Motive CSV export).
+    names' path segments (a bag topic config then also reads the session's Motive CSV export);
+    failing that, the roles are inferred from the motion (:func:`infer_roles`) and what was
+    chosen is appended to ``notes``.
     """
     from mimic.recording import read_recording
 
@@ -129,9 +133,70 @@ def read_bodies(path: str | os.PathLike[str], config: SessionConfig) -> dict[str
         for role, n in names.items():
             hit = next((c for c in _name_candidates(n) if c in rec.bodies), None)
             if hit is None:
-                raise first from None
+                break
             out[role] = rec.bodies[hit]
-        return out
+        else:
+            return out
+        roles = infer_roles(rec.bodies, config.events.gravity)
+        if roles is None:
+            raise RecordingError(
+                path,
+                f"{first.args[-1] if first.args else first}; the roles could not be inferred "
+                "from the motion either: set [bodies] effector, object and net",
+            ) from None
+        if notes is not None:
+            chosen = ", ".join(f"{role} = {roles[role]!r}" for role in ROLES)
+            notes.append(
+                f"{path}: configured bodies not found; inferred from the motion: {chosen} "
+                "(set [bodies] to choose)"
+            )
+        return {role: rec.bodies[roles[role]] for role in ROLES}
+
+
+def infer_roles(bodies: dict[str, BodyTrack], gravity: float = 9.81) -> dict[str, str] | None:
+    """Which body plays which role, from how it moves (None when fewer than three bodies move
+    or rest as needed): the net is the most static body (smallest spread of its positions),
+    the object the one that falls freely most often (samples whose acceleration is within
+    3 m/s^2 of gravity at a speed above 1 m/s), the effector the remaining body that stays
+    closest to the object (median distance)."""
+    stats = {}
+    for name, tr in bodies.items():
+        ok = tr.valid
+        if ok.sum() < 50:
+            continue
+        t, p = tr.times[ok], tr.positions[ok]
+        spread = float(np.linalg.norm(np.std(p, axis=0)))
+        dt = np.diff(t)
+        good = dt > 1e-4
+        if good.sum() < 10:
+            continue
+        v = np.diff(p, axis=0)[good] / dt[good, None]
+        tv = 0.5 * (t[1:] + t[:-1])[good]
+        dtv = np.diff(tv)
+        fine = dtv > 1e-4
+        acc = np.diff(v, axis=0)[fine] / dtv[fine, None]
+        sp = np.linalg.norm(v[1:][fine], axis=1)
+        falling = np.linalg.norm(acc + [0.0, 0.0, gravity], axis=1) < 3.0
+        stats[name] = (spread, float(np.mean(falling & (sp > 1.0))), tr)
+    if len(stats) < 3:
+        return None
+    net = min(stats, key=lambda n: stats[n][0])
+    movers = [n for n in stats if n != net]
+    obj = max(movers, key=lambda n: stats[n][1])
+    rest = [n for n in movers if n != obj]
+    to = stats[obj][2]
+
+    def median_distance(n: str) -> float:
+        tr = stats[n][2]
+        ok = tr.valid
+        p = np.column_stack(
+            [np.interp(to.times, tr.times[ok], tr.positions[ok, i]) for i in range(3)]
+        )
+        d = np.linalg.norm(p - to.positions, axis=1)
+        return float(np.nanmedian(d))
+
+    eff = min(rest, key=median_distance)
+    return {"effector": eff, "object": obj, "net": net}
 
 
 def _nanmedian_rows(x: np.ndarray) -> np.ndarray:
@@ -526,7 +591,7 @@ def preprocess(
                 progress(f"reading {Path(src).name}", i / n)
             clock = time.perf_counter()
             try:
-                tracks = read_bodies(src, config)
+                tracks = read_bodies(src, config, warnings)
                 timings["read"] += time.perf_counter() - clock
                 rec = analyse_recording(tracks, config, src, timings, report)
             except MimicError as exc:
@@ -545,6 +610,10 @@ def preprocess(
                     "found": len(rec.demos),
                     "kept": kept,
                     "drag_coefficient": rec.drag_coefficient,
+                    "drag_spread": rec.drag_spread,
+                    "datum_xy": rec.datum_xy,
+                    "clock": rec.clock.to_dict() if rec.clock else None,
+                    "dwell_spots": [sp.describe() for sp in rec.spots[:5]],
                 }
             )
             if fig_dir is not None:
@@ -566,6 +635,10 @@ def preprocess(
         demos = [d for rec in analyses for d in rec.demos]
         infos = [d.info for d in demos]
         kept = [d for d in demos if d.info.ok]
+        if not kept:
+            raise MimicError(
+                "no demonstration kept: " + "; ".join(_no_demo_reason(r, config) for r in analyses)
+            )
         splits = split_train_val([d.info.id for d in kept], val_fraction, seed)
         for d in kept:
             d.info.split = splits[d.info.id]
@@ -576,6 +649,7 @@ def preprocess(
             "rejected": dict(sorted(reasons.items())),
             "train": sum(d.info.split == "train" for d in kept),
             "val": sum(d.info.split == "val" for d in kept),
+            "flagged": sum(bool(d.info.extra.get("flags")) for d in kept),
             "files": files,
             "warnings": warnings,
             "timings_s": timings,
@@ -614,6 +688,50 @@ def preprocess(
     finally:
         if fig_dir is not None and fig_dir.exists():
             shutil.rmtree(fig_dir, ignore_errors=True)
+
+
+def describe_file_summary(f: dict[str, Any]) -> str:
+    """One line on what pre-processing found in a file: datum, clock, drag."""
+    parts = []
+    if f.get("datum_xy") is not None:
+        parts.append(f"datum ({f['datum_xy'][0]:.2f}, {f['datum_xy'][1]:.2f}) m")
+    if f.get("clock"):
+        c = f["clock"]
+        rate = f", {c['rate_hz']:.3f} Hz" if c.get("rate_hz") else ""
+        parts.append(f"{c['kind']} stamps{rate} ({c['action']})")
+    if f.get("drag_coefficient") is not None:
+        parts.append(
+            f"drag k {f['drag_coefficient']:.3f} 1/m, between throws +-{f['drag_spread']:.3f}"
+        )
+    return "; ".join(parts)
+
+
+def _no_demo_reason(rec: RecordingAnalysis, config: SessionConfig) -> str:
+    """Why a recording gave no demonstration: what it holds and which key to set."""
+    spots = ", ".join(sp.describe() for sp in rec.spots[:4]) or "none"
+    head = f"{rec.source}: dwell spots {spots}"
+    if rec.datum_xy is None:
+        return (
+            f"{head}; no rest spot is followed by a throw: set [split] datum_xy = [x, y] (where "
+            "the tool rests before each throw) or check [bodies] effector"
+        )
+    datum = f"({rec.datum_xy[0]:.2f}, {rec.datum_xy[1]:.2f})"
+    if not rec.demos:
+        return (
+            f"{head}; no rest of {config.split.dwell_s:g} s at the datum {datum} is followed by a "
+            "motion: set [split] datum_xy (or dwell_s, tolerance_xy)"
+        )
+    reasons = Counter(d.code for d in rec.demos)
+    listed = ", ".join(f"{c} x{n}" for c, n in reasons.most_common())
+    hint = {
+        "no_release": "[bodies] object (is it the thrown body?) or [events] release_distance",
+        "flight_occluded": "[events] freefall_accel_tol or min_freefall_s",
+        "bad_flight_fit": "[target] max_fit_rms",
+        "net_not_passed": "[bodies] net or [events] throw_axis",
+        "no_plane_crossing": "[target] plane_z",
+    }.get(reasons.most_common(1)[0][0], "the [events] thresholds")
+    n = len(rec.demos)
+    return f"{head}; {n} candidate throws at {datum}, all rejected ({listed}): check {hint}"
 
 
 def _jsonable(obj: Any) -> Any:

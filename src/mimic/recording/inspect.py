@@ -3,8 +3,11 @@ rich table.
 
 For each body/topic: message type, sample count, mean rate ((N - 1) / duration over all samples),
 duration, the largest gap between consecutive *tracked* samples (seconds, and where it starts,
-relative to the track's first sample), and the number of NaN (occluded / lost) samples. Bags also
-list their other (non-pose) topics; C3D files also summarise their raw markers.
+relative to the track's first sample), and the number of NaN (occluded / lost) samples; for the
+file, which clock its stamps are on (``mimic.recording.clock``: exposure, arrival or irregular,
+the fitted camera rate and drift, burst gaps, jitter, dropped frames) and what ``mimic
+preprocess`` does about it. Bags also list their other (non-pose) topics; C3D files also
+summarise their raw markers.
 """
 
 from __future__ import annotations
@@ -96,8 +99,18 @@ def summarize_recording(
     else:
         rec = read_recording(path, bodies=bodies, z_up=z_up)
     if rec is not None:
+        from mimic.recording.clock import analyse_clock
+
         out["format"] = rec.format
         out["bodies"] = [summarize_track(tr) for tr in rec.bodies.values()]
+        if rec.bodies:
+            report, _ = analyse_clock(list(rec.bodies.values()))
+            report.action = {
+                "arrival": "preprocess recovers the capture clock",
+                "exposure": "preprocess snaps the stamps to the lattice",
+            }.get(report.kind.split()[0], "preprocess keeps the stamps")
+            out["clock"] = report.to_dict()
+            out["clock"]["summary"] = report.describe()
     if kind == "bag":
         out["other_topics"] = _other_topics(path, rec)
     elif kind == "motive-csv":
@@ -154,6 +167,8 @@ def print_summary(summary: dict[str, Any], console: Any) -> None:
             nan,
         )
     console.print(table)
+    if summary.get("clock"):
+        console.print(f"  {summary['clock']['summary']}", highlight=False)
     if summary.get("header"):
         console.print(
             "  header: " + ", ".join(f"{k}={v}" for k, v in summary["header"].items()),

@@ -181,13 +181,26 @@ def _nominal(rate: float) -> float:
     return float(best) if abs(best - rate) <= 0.02 * best else float(rate)
 
 
-def analyse_clock(tracks: list[BodyTrack]) -> tuple[ClockReport, Lattice | None]:
-    """Classify the stamps of a recording's bodies and fit their camera lattice."""
-    stamps = [np.sort(np.asarray(tr.times, dtype=np.float64)) for tr in tracks]
-    stamps = [s[np.isfinite(s)] for s in stamps]
-    lat = fit_lattice(stamps)
+def _clock_groups(stamps: list[np.ndarray]) -> list[list[int]]:
+    """Bodies of one camera system share its period: group bodies whose median gaps agree
+    within 2 % (a recording may mix devices, e.g. a 200 Hz odometry and 50 Hz mocap)."""
+    groups: list[tuple[float, list[int]]] = []
+    for j, s in enumerate(stamps):
+        g = np.diff(s)
+        g = g[g > 0]
+        period = float(np.median(g)) if len(g) else np.nan
+        for p, members in groups:
+            if np.isfinite(period) and abs(period - p) <= 0.02 * p:
+                members.append(j)
+                break
+        else:
+            groups.append((period, [j]))
+    return [m for _, m in groups]
+
+
+def _report(stamps: list[np.ndarray], lat: Lattice | None) -> ClockReport:
     if lat is None:
-        return ClockReport("unknown", None, None, None, 0.0, None, 0), None
+        return ClockReport("unknown", None, None, None, 0.0, None, 0)
     period = lat.b
     gaps = np.concatenate([np.diff(s) for s in stamps if len(s) > 1])
     burst = float(np.mean(gaps < BURST_FRACTION * period)) if len(gaps) else 0.0
@@ -203,7 +216,26 @@ def analyse_clock(tracks: list[BodyTrack]) -> tuple[ClockReport, Lattice | None]
         kind = "arrival" if off < 0.2 else "irregular"
     else:
         kind = "exposure"
-    return ClockReport(kind, rate, nominal, drift, burst, jitter, dropped), lat
+    return ClockReport(kind, rate, nominal, drift, burst, jitter, dropped)
+
+
+def analyse_clock(
+    tracks: list[BodyTrack],
+) -> tuple[ClockReport, list[tuple[list[int], Lattice | None, ClockReport]]]:
+    """Classify the stamps of a recording's bodies and fit a camera lattice per clock (bodies
+    of one camera system share one). Returns the report of the first body's clock (noting any
+    further clocks) and, per clock, its body indices, lattice and report."""
+    stamps = [np.sort(np.asarray(tr.times, dtype=np.float64)) for tr in tracks]
+    stamps = [s[np.isfinite(s)] for s in stamps]
+    fits = []
+    for members in _clock_groups(stamps):
+        sub = [stamps[j] for j in members]
+        lat = fit_lattice(sub)
+        fits.append((members, lat, _report(sub, lat)))
+    main = fits[0][2] if fits else _report([], None)
+    if len(fits) > 1:
+        main.kind += f" (+{len(fits) - 1} other clocks)"
+    return main, fits
 
 
 def recover_capture_clock(
@@ -222,21 +254,28 @@ def recover_capture_clock(
         tr = tracks[n]
         order = np.argsort(tr.times, kind="stable")
         ordered[n] = tr if np.all(order == np.arange(len(order))) else _take(tr, order)
-    report, lat = analyse_clock([ordered[n] for n in names])
-    if mode == "stamps" or lat is None:
-        report.action = "stamps kept" + (" (as configured)" if mode == "stamps" else "")
+    report, fits = analyse_clock([ordered[n] for n in names])
+    if mode == "stamps":
+        report.action = "stamps kept (as configured)"
         return ordered, report
-    if mode == "auto" and report.kind not in ("arrival", "exposure"):
-        report.action = "stamps kept (no camera lattice fits them)"
-        return ordered, report
-    out = {}
-    for j, n in enumerate(names):
-        tr = ordered[n]
-        finite = np.isfinite(tr.times)
-        times = tr.times.copy()
-        times[finite] = lat.capture_times(j)
-        out[n] = _replace_times(tr, times)
-    report.action = "stamps replaced by the fitted capture clock"
+    out = dict(ordered)
+    snapped = 0
+    for members, lat, rep in fits:
+        if lat is None or (mode == "auto" and rep.kind not in ("arrival", "exposure")):
+            continue
+        for i, j in enumerate(members):
+            tr = ordered[names[j]]
+            times = tr.times.copy()
+            times[np.isfinite(times)] = lat.capture_times(i)
+            out[names[j]] = _replace_times(tr, times)
+            snapped += 1
+    report.action = (
+        "stamps replaced by the fitted capture clock"
+        if snapped == len(names)
+        else f"capture clock for {snapped} of {len(names)} bodies, stamps kept for the rest"
+        if snapped
+        else "stamps kept (no camera lattice fits them)"
+    )
     return out, report
 
 
