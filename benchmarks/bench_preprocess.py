@@ -2,7 +2,12 @@
 plus the accuracy of both target methods and of the release time against the simulator's truth.
 
     .venv/bin/python benchmarks/bench_preprocess.py                 # 150 demos, timing + accuracy
-    .venv/bin/python benchmarks/bench_preprocess.py --demos 150 --figures --accuracy 50
+    .venv/bin/python benchmarks/bench_preprocess.py --demos 0 --accuracy 30   # accuracy only
+    .venv/bin/python benchmarks/bench_preprocess.py --families arrival,fast --seed 3
+
+Accuracy runs every session family of ``mimic.simulate.families`` (arrival-time stamps, nets that
+catch before the plane, per-throw drag, other datum and throw direction, 60-360 Hz), each written
+to a real file and pre-processed with no config, as a new user would.
 """
 
 from __future__ import annotations
@@ -10,13 +15,16 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
-from mimic.demos import SessionConfig, preprocess
-from mimic.demos.pipeline import analyse_recording
-from mimic.simulate import simulate_session, simulate_to_file
+from mimic.demos import preprocess
+from mimic.demos.pipeline import describe_file_summary
+from mimic.errors import MimicError
+from mimic.simulate import simulate_to_file
+from mimic.simulate.families import FAMILIES, family_options
 
 
 def timing(n: int, seed: int, figures: bool) -> None:
@@ -43,56 +51,112 @@ def timing(n: int, seed: int, figures: bool) -> None:
         print(f"  {step:9s} {sec:7.3f} s  {100 * sec / total:5.1f} %")
 
 
-def accuracy(n: int, seed: int) -> None:
-    for style in ("compact", "wide"):
-        sess = simulate_session(n, seed=seed, style=style)
-        tracks = {r: sess.tracks[sess.truth["topics"][r]] for r in ("effector", "object", "net")}
-        rec = analyse_recording(tracks, SessionConfig(), f"{style}.bag")
-        errs: dict[str, list[float]] = {"drag": [], "parabola": []}
-        rel = []
-        for d in rec.demos:
-            t = min(sess.truth["demos"], key=lambda x: abs(x["motion_start"] - d.info.start_time))
-            if not d.info.ok:
-                print(f"  {style} {d.info.id} rejected: {d.info.reason}")
-                continue
-            rel.append(abs(d.info.release_time - t["release_time"]))
-            for m in errs:
-                errs[m].append(
-                    float(
-                        np.linalg.norm(
-                            np.subtract(d.info.extra[f"target_{m}"][:2], t["target"][:2])
-                        )
-                    )
-                )
-        kept = len(rel)
+SUFFIX = {"ros1": ".bag", "ros2": "", "ros2-mcap": ".mcap", "motive-csv": ".csv", "c3d": ".c3d"}
+
+
+def _stats(x: list[float], scale: float) -> str:
+    if not x:
+        return "      -"
+    a = np.abs(np.asarray(x)) * scale
+    return f"{np.median(a):6.1f} / {np.max(a):6.1f}"
+
+
+def family_accuracy(family: str, n: int, seed: int, bad_fraction: float) -> dict[str, object]:
+    """Simulate ``family`` (n throws, some aborted/occluded), write it, run ``preprocess`` with
+    no config (auto datum, roles from the file) and compare every demonstration with the truth."""
+    opts = family_options(family)
+    fmt = opts.get("fmt", "ros1")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{family}{SUFFIX[fmt]}"
+        if fmt == "ros2":
+            path = Path(tmp) / family
+        truth = simulate_to_file(
+            path, n, seed=seed, aborted_fraction=bad_fraction, occluded_fraction=bad_fraction,
+            **opts,
+        )  # fmt: skip
+        try:
+            res = preprocess([path], figures=False)
+        except MimicError as exc:
+            return {"family": family, "error": str(exc)}
+    infos = res.demos
+    rows = truth["demos"]
+    errs: dict[str, list[float]] = {"drag": [], "parabola": [], "final": [], "release": []}
+    kept_invalid, lost_valid, reasons = 0, 0, Counter()
+    for t in rows:
+        d = min(infos, key=lambda x: abs(x.start_time - t["motion_start"]), default=None)
+        if d is None or abs(d.start_time - t["motion_start"]) > 0.3:
+            lost_valid += t["kind"] == "ok"
+            reasons["not found"] += 1
+            continue
+        if not d.ok:
+            reasons[d.extra.get("reason_code", "?")] += 1
+            lost_valid += t["kind"] == "ok"
+            continue
+        if t["kind"] != "ok":
+            kept_invalid += 1
+            continue
+        errs["release"].append(d.release_time - t["release_time"])
+        for m in ("drag", "parabola"):
+            if d.extra.get(f"target_{m}") is not None:
+                errs[m].append(float(np.linalg.norm(np.subtract(d.extra[f"target_{m}"][:2],
+                                                                t["target"][:2]))))  # fmt: skip
+        errs["final"].append(float(np.linalg.norm(np.subtract(d.target[:2], t["target"][:2]))))
+    kinds = Counter(t["kind"] for t in rows)
+    return {
+        "family": family,
+        "throws": len(rows),
+        "valid": kinds["ok"],
+        "kept": sum(d.ok for d in infos),
+        "kept_invalid": kept_invalid,
+        "lost_valid": lost_valid,
+        "rejected": dict(reasons),
+        "errs": errs,
+        "flagged": res.summary.get("flagged", 0),
+        "file": res.summary["files"][0],
+    }
+
+
+def accuracy(families: list[str], n: int, seed: int, bad_fraction: float) -> None:
+    print(
+        f"\npreprocess accuracy against the truth, {n} throws per family, seed {seed}, "
+        f"{100 * bad_fraction:.0f} % aborted + {100 * bad_fraction:.0f} % flight-occluded, "
+        "no config (auto datum, roles from the file)"
+    )
+    head = (
+        f"{'family':12s} {'kept':>9s} {'bad kept':>8s} {'lost':>4s} "
+        f"{'drag cm med/worst':>18s} {'parabola cm':>16s} {'final cm':>16s} {'release ms':>16s}"
+    )
+    print(head)
+    for fam in families:
+        r = family_accuracy(fam, n, seed, bad_fraction)
+        if "error" in r:
+            print(f"{fam:12s} ERROR {r['error']}")
+            continue
+        e = r["errs"]
         print(
-            f"{style}: {kept}/{len(sess.truth['demos'])} kept, "
-            f"session drag k = {rec.drag_coefficient:.4f} "
-            f"(truth {sess.truth['bottle']['drag_per_mass']:.4f} 1/m)"
+            f"{fam:12s} {r['kept']:>3d} of {r['valid']:>2d} {r['kept_invalid']:>8d} "
+            f"{r['lost_valid']:>4d} {_stats(e['drag'], 100):>18s} {_stats(e['parabola'], 100):>16s}"
+            f" {_stats(e['final'], 100):>16s} {_stats(e['release'], 1000):>16s}"
         )
-        print(
-            f"  release |error|: median {1000 * np.median(rel):.1f} ms, "
-            f"worst {1000 * np.max(rel):.1f} ms"
-        )
-        for m, e in errs.items():
-            print(
-                f"  target {m:8s}: median {100 * np.median(e):.2f} cm, "
-                f"worst {100 * np.max(e):.2f} cm"
-            )
+        print(f"{'':12s} rejected: {r['rejected']}; flagged {r['flagged']}")
+        print(f"{'':12s} {describe_file_summary(r['file'])}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--demos", type=int, default=150)
+    ap.add_argument("--demos", type=int, default=150, help="demos of the timing run (0: skip)")
     ap.add_argument(
-        "--accuracy", type=int, default=50, help="demos per style for accuracy (0: skip)"
+        "--accuracy", type=int, default=30, help="throws per family for accuracy (0: skip)"
     )
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--families", default=",".join(FAMILIES), help="comma-separated families")
+    ap.add_argument("--bad", type=float, default=0.07, help="aborted and occluded share each")
+    ap.add_argument("--seed", type=int, default=100, help="judge on seeds >= 100 (tuned on 0-9)")
     ap.add_argument("--figures", action="store_true", help="include the per-demo figures")
     a = ap.parse_args()
-    timing(a.demos, a.seed, a.figures)
+    if a.demos:
+        timing(a.demos, a.seed, a.figures)
     if a.accuracy:
-        accuracy(a.accuracy, a.seed)
+        accuracy(a.families.split(","), a.accuracy, a.seed, a.bad)
 
 
 if __name__ == "__main__":

@@ -87,7 +87,9 @@ class SplitConfig(StrictModel):
 class EventsConfig(StrictModel):
     """Eq. 10-15: smoothing, derivatives and the thresholds of the events, in physical units."""
 
-    throw_axis: Literal["x", "-x", "y", "-y"] = "-x"
+    #: World axis the object is thrown along (Eq. 15 compares the object's coordinate on it
+    #: with the net's); "auto": the one closest to the direction from the datum to the net.
+    throw_axis: Literal["auto", "x", "-x", "y", "-y"] = "auto"
     #: Width of the centred rolling mean applied before differentiating (s).
     smooth_s: float = Field(0.05, ge=0)
     #: Half-width of the windowed derivative estimator of Eq. 11 (s).
@@ -109,8 +111,11 @@ class EventsConfig(StrictModel):
     freefall_accel_tol: float = Field(5.0, gt=0)
     #: Samples this long after release are skipped (the hand still touches the object, s).
     freefall_skip_s: float = Field(0.03, ge=0)
+    #: The free-fall search starts this long before the Eq. 13 release (which lags the true
+    #: release by tens of ms; held samples fail the drag test anyway), s.
+    freefall_lookback_s: float = Field(0.08, ge=0)
     #: A free-fall segment shorter than this is no segment (s).
-    min_freefall_s: float = Field(0.12, gt=0)
+    min_freefall_s: float = Field(0.1, gt=0)
     #: The free-fall search ends this long after the object passes the net (s): whatever
     #: follows is the net's doing (a catch, a slide), never flight.
     after_net_s: float = Field(0.5, ge=0)

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from mimic.demos.config import EventsConfig
 from mimic.demos.signals import rolling_mean, samples, speed, windowed_derivative
@@ -218,6 +219,27 @@ def refine_release_flight(
     return float(times[i0] + t_star)
 
 
+def local_quadratic_derivatives(
+    p: np.ndarray, dt: float, window: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration [N, 3] from a local quadratic fit over ``window`` samples
+    (Savitzky-Golay, ``scipy.signal.savgol_filter``). Its support is half that of a smoothed
+    double Eq. 11 derivative, so a short flight before a catch keeps most of its samples.
+    Outputs whose window touches a NaN sample are NaN."""
+    window = max(5, window | 1)
+    bad = ~np.isfinite(p).all(axis=1)
+    if len(p) < window:
+        nan = np.full(p.shape, np.nan)
+        return nan, nan.copy()
+    filled = np.where(bad[:, None], 0.0, p)
+    vel = savgol_filter(filled, window, 2, deriv=1, delta=dt, axis=0, mode="interp")
+    acc = savgol_filter(filled, window, 2, deriv=2, delta=dt, axis=0, mode="interp")
+    touched = np.convolve(bad.astype(float), np.ones(window), mode="same") > 0
+    vel[touched] = np.nan
+    acc[touched] = np.nan
+    return vel, acc
+
+
 def find_freefall(
     times: np.ndarray,
     p_obj: np.ndarray,
@@ -229,10 +251,7 @@ def find_freefall(
 ) -> tuple[tuple[int, int], np.ndarray]:
     """Eq. 14: the first free-fall run (half-open grid indices) after the release time, before
     grid index ``stop`` (the caller ends the search soon after the net passage)."""
-    k = samples(cfg.derivative_s, dt)
-    sm = rolling_mean(p_obj, samples(cfg.smooth_s, dt) | 1)
-    acc = windowed_derivative(windowed_derivative(sm, dt, k), dt, k)
-    vel = windowed_derivative(sm, dt, k)
+    vel, acc = local_quadratic_derivatives(p_obj, dt, 2 * samples(cfg.derivative_s, dt) + 1)
     dev = drag_deviation(acc, vel, cfg.gravity, k_bounds)
     i0 = int(np.searchsorted(times, release_time + cfg.freefall_skip_s - 1e-9))
     i1 = min(stop, i0 + samples(cfg.max_throw_s, dt))

@@ -87,7 +87,7 @@ def demo_figure(
             a.axvline(e.net_passed_time - t0, color="tab:purple", lw=1)
 
     ax = axs[1, 1]
-    axis = AXES[ev.throw_axis]
+    axis = AXES[rec.throw_axis]
     ax.plot(po @ axis, po[:, 2], ".", ms=2, color="0.6", label="object")
     if e is not None:
         ff = rec.grid.positions["object"][e.freefall[0] : e.freefall[1]]
@@ -103,7 +103,7 @@ def demo_figure(
         ax.axvline(net, color="tab:purple", lw=1, label="net (Eq. 15)")
     ax.axhline(config.target.plane_z, color="k", lw=0.8, label="target plane")
     ax.set(
-        xlabel=f"along throw axis {ev.throw_axis} (m)",
+        xlabel=f"along throw axis {rec.throw_axis} (m)",
         ylabel="z (m)",
         title="Fig. 4: flight and target",
     )

@@ -26,6 +26,7 @@ from mimic.dataset import Dataset, DemoInfo, write_dataset
 from mimic.demos.assemble import assemble_features, split_train_val
 from mimic.demos.config import EventsConfig, SessionConfig, TargetConfig
 from mimic.demos.events import (
+    AXES,
     EventError,
     Events,
     effector_speed,
@@ -87,6 +88,7 @@ class RecordingAnalysis:
     warnings: list[str]
     drag_coefficient: float | None  # the recording's estimate (1/m)
     datum_xy: tuple[float, float] | None = None  # the datum used (configured or found)
+    throw_axis: str = "-x"  # the throw axis used (configured or found)
     clock: ClockReport | None = None
     spots: list[DwellSpot] = field(default_factory=list)
     drag_spread: float = 0.0  # between-throw standard deviation of k (1/m)
@@ -250,6 +252,10 @@ def analyse_recording(
         datum = tuple(sp.datum_xy)  # type: ignore[assignment]
     segments = split_at_datum(pe, dt, datum, sp.tolerance_xy, sp.dwell_s) if datum else []
     net_all = _nanmedian_rows(pn)
+    axis = ev.throw_axis
+    if axis == "auto":
+        axis = _throw_axis(datum, net_all)
+        ev = ev.model_copy(update={"throw_axis": axis})
     stem = Path(source).stem
     k_bounds = drag_bounds(tg.terminal_speed_range, ev.gravity)
     lap("split")
@@ -326,7 +332,11 @@ def analyse_recording(
             _reject(d, exc.code, exc.detail, times, config)
             continue
         if ev.refine_release == "flight" and "drag" in d.fits:
-            _refine_release(d, times, grid, config)
+            try:
+                _refine_release(d, times, grid, config)
+            except TargetError as exc:
+                _reject(d, exc.code, exc.detail, times, config)
+                continue
         fit = d.fits[tg.method]
         d.info.target = fit.target.tolist()
         d.info.extra["fit_rms"] = fit.rms
@@ -372,10 +382,19 @@ def analyse_recording(
         warnings,
         k_rec,
         datum_xy=datum,
+        throw_axis=axis,
         clock=clock_report,
         spots=spots,
         drag_spread=k_spread,
     )
+
+
+def _throw_axis(datum: tuple[float, float] | None, net: np.ndarray) -> str:
+    """The world axis (x, -x, y, -y) closest to the direction from the datum to the net."""
+    if datum is None or not np.isfinite(net[:2]).all():
+        return "-x"
+    d = net[:2] - np.asarray(datum)
+    return max(("x", "-x", "y", "-y"), key=lambda a: float(AXES[a][:2] @ d))
 
 
 def _find_events(
@@ -401,13 +420,24 @@ def _find_events(
     demo.signals = sig
     info.release_time = t_rel
     info.extra["release_eq13_time"] = t_rel
+    # the object must be seen leaving the hand: untracked just before the distance grew, what
+    # follows is whatever happened after the unseen flight (a catch, a drop), not a release
+    i13 = int(np.searchsorted(t_seg, t_rel))
+    before = po_seg[max(ms - a, i13 - samples(0.2, dt)) : i13 + 1]
+    if len(before) and np.mean(~np.isfinite(before).all(axis=1)) > 0.3:
+        raise EventError(
+            "flight_occluded", f"object not tracked as it leaves the effector (t={t_rel:.3f} s)"
+        )
     net_xyz = _nanmedian_rows(pn[a:b])
     if not np.isfinite(net_xyz).all():
         net_xyz = net_all
     i_rel = int(np.searchsorted(times, t_rel - 1e-9))
     ni_loc, nt = find_net_passed(t_seg, po_seg, net_xyz, i_rel - a, b - a, ev)
     stop = min(b - a, ni_loc + samples(ev.after_net_s, dt))
-    ff_loc, dev = find_freefall(t_seg, po_seg, t_rel, stop, dt, ev, k_bounds)
+    # the Eq. 13 release lags the true one by tens of ms: the search starts before it (held
+    # samples fail the drag test anyway), which short flights before a catch need
+    t_from = max(float(t_seg[ms - a]), t_rel - ev.freefall_lookback_s)
+    ff_loc, dev = find_freefall(t_seg, po_seg, t_from, stop, dt, ev, k_bounds)
     ff = (ff_loc[0] + a, ff_loc[1] + a)
     sig.update(freefall_deviation=dev)
     demo.events = Events(ms, t_rel, i_rel, ff, ni_loc + a, nt, sig, signal_offset=a)
@@ -436,20 +466,27 @@ def _fit_free_flight(
     a, b = e.freefall
     need = samples(ev.min_freefall_s, dt)
     rms = np.inf
-    while True:
-        tau, p = times[a:b] - times[a], po[a:b]
-        state, k, rms, k_std = fit_drag_state(tau, p, gravity=ev.gravity, k_bounds=k_bounds)
-        if rms <= tg.max_fit_rms:
-            break
-        shorter = a + max(need, int((b - a) * 0.9))
-        if shorter >= b:
+
+    def fit(lo: int, hi: int) -> tuple[np.ndarray, float, float, float]:
+        return fit_drag_state(times[lo:hi] - times[lo], po[lo:hi], gravity=ev.gravity,
+                              k_bounds=k_bounds)  # fmt: skip
+
+    state, k, rms, k_std = fit(a, b)
+    while rms > tg.max_fit_rms:
+        cut = max(1, (b - a) // 10)
+        if b - a - cut < need:
             raise TargetError(
                 "bad_flight_fit",
                 f"the free-fall samples are not a drag flight (fit rms {100 * rms:.1f} cm > "
                 f"{100 * tg.max_fit_rms:.1f} cm over {(b - a) * dt:.2f} s)",
             )
-        b = shorter
-    if b != e.freefall[1]:
+        # cut the end that fits worse: the tail near a contact, or the head near the hand
+        head, tail = fit(a + cut, b), fit(a, b - cut)
+        if head[2] < tail[2]:
+            a, (state, k, rms, k_std) = a + cut, head
+        else:
+            b, (state, k, rms, k_std) = b - cut, tail
+    if (a, b) != e.freefall:
         e.freefall = (a, b)
         d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
     return state, k, k_std
@@ -488,8 +525,10 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
     ev = config.events
     flags = d.info.extra.setdefault("flags", [])
     if t_r is None or not times[lo] < t_r < times[f0]:
-        flags.append("release_unrefined: the held object and the fitted flight never meet")
-        return
+        raise TargetError(
+            "release_unexplained",
+            "the fitted flight never meets the object as held by the effector (no release)",
+        )
     # evidence that agrees: at the refined time the flight traced back meets the held object
     # in position too, and the distance-growth estimate (Eq. 13) follows it closely
     t_w = times[win]
