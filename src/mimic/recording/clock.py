@@ -157,7 +157,12 @@ def fit_lattice(stamps: list[np.ndarray]) -> Lattice | None:
     gaps = gaps[gaps > 0]
     if not len(gaps) or not np.median(gaps) > 0:
         return None
+    # the median gap is exact on exposure stamps but biased where latency jitter is a sizeable
+    # share of the period; the mean gap (span / count) is off only by the share of drops
     b = float(np.median(gaps))
+    mean = float(np.median([(s[-1] - s[0]) / (len(s) - 1) for s in usable]))
+    if abs(b - mean) > 0.005 * mean:
+        b = mean
     t_ref = float(min(s[0] for s in usable))
     t_end = float(max(s[-1] for s in usable)) - t_ref
     window = 4 * max(8, int(round(0.04 / b))) + 1  # wider than a stall's burst
