@@ -5,8 +5,18 @@ Each demonstration: the tool rests in its holder at the datum (1-3 s), the demon
 the sampled target (drag flight), follows through, walks to the net to pick the bottle up and
 brings tool and bottle back to the datum. Aborted demonstrations swing without releasing; in
 flight-occluded ones the bottle is not tracked from release until the net catches it.
-Every random draw comes from one ``numpy.random.Generator(seed)``: the same seed gives the same
-bits.
+Every random draw comes from ``numpy.random.Generator(seed)`` (the motion, the transport) and a
+second generator seeded by ``[seed, 1]`` (the session variations: per-throw drag, net slide /
+drop parameters, marker offset directions): the same seed gives the same bits, and the default
+session draws exactly what it did before the variations existed.
+
+Session variations (keywords of :func:`simulate_session`, see its docstring and the README):
+per-throw drag ``drag_k``; the net kind ``net`` ("flat", "slide", "drop", :mod:`.net`) with its
+placement, slope and catch delay in :class:`SessionGeometry`; ``stamp_clock`` ("exposure" or
+"arrival") and ``clock_drift_ppm``; camera rates 10-1000 Hz (60-360 tested); ``marker_offset_m``;
+the published world (``SessionGeometry.throw_axis``, ``world_datum_xy``: a yaw by a multiple of
+90 deg about the datum plus a shift). The simulation runs in the throw frame (throws along -x)
+and everything published, and the truth, is mapped to the world frame at the end.
 """
 
 from __future__ import annotations
@@ -234,7 +244,8 @@ def _sample_throw(
 
     The per-throw k and the net's slide / drop parameters come from ``xrng`` (a second stream),
     so the default session (one k, flat net) draws exactly what it always did from ``rng``; when
-    no throw reaches a target, a new target (and k) is drawn.
+    no throw reaches a target, a new target (and k) is drawn: far targets with a high k are
+    slightly rarer than uniform draws would make them.
     """
     net = geo.net_plane(net_kind)
     window = geo.catch_delay_s
@@ -247,7 +258,9 @@ def _sample_throw(
         if drag_k is not None:
             k = float(xrng.uniform(*drag_k)) if isinstance(drag_k, tuple) else float(drag_k)
             model = replace(bottle, drag_k=k)
-        for _ in range(200 if attempt == 0 else 100):
+        # today's session keeps its 200 tries; with a k range, a far target and a high k may be
+        # out of reach of a human throw: redraw both sooner
+        for _ in range(200 if attempt == 0 and not isinstance(drag_k, tuple) else 40):
             p_rel = np.array(
                 [
                     start[0] - rng.uniform(0.05, style.release_ahead),
