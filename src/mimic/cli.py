@@ -132,8 +132,8 @@ def simulate_cmd(
     fmt: str | None = typer.Option(
         None,
         "--format",
-        help="ros1, ros2 (sqlite3), ros2-mcap, motive-csv or c3d (default: from OUT's suffix, "
-        "else the family's, else ros1).",
+        help="ros1, ros2 (sqlite3), ros2-mcap, motive-csv or c3d (default: from OUT's suffix; "
+        "a folder: ros2 or the family's ROS 2 storage; else the family's, else ros1).",
     ),
     aborted: float = typer.Option(
         0.0, "--aborted", min=0.0, max=1.0, help="Fraction of throws swung but never released."
@@ -276,8 +276,10 @@ def simulate_cmd(
         opts["geometry"] = replace(opts.get("geometry") or SessionGeometry(), **geo_changes)
     if fmt is None:
         fmt = _SIM_SUFFIX_FORMATS.get(out.suffix.lower())
+    if fmt is None and out.suffix == "":  # a ROS 2 bag folder
+        fmt = opts["fmt"] if opts.get("fmt") in ("ros2", "ros2-mcap") else "ros2"
     if fmt is None:
-        fmt = "ros2" if out.suffix == "" else opts.get("fmt", "ros1")
+        fmt = opts.get("fmt", "ros1")
     opts["fmt"] = fmt
     if y_up:
         opts["y_up"] = True
