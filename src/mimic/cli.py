@@ -11,6 +11,7 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape as rich_escape
 
 from mimic import __version__
 from mimic.errors import MimicError
@@ -36,7 +37,9 @@ def friendly_errors(func: F) -> F:
         try:
             return func(*args, **kwargs)
         except (MimicError, FileNotFoundError) as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            err_console.print(
+                f"[bold red]error:[/] {rich_escape(str(exc))}", highlight=False, soft_wrap=True
+            )
             raise typer.Exit(1) from None
 
     return wrapper  # type: ignore[return-value]
@@ -90,7 +93,9 @@ def inspect_cmd(
             summary = summarize_recording(path, z_up=z_up)
         except MimicError as exc:
             failed += 1
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            err_console.print(
+                f"[bold red]error:[/] {rich_escape(str(exc))}", highlight=False, soft_wrap=True
+            )
             results.append({"path": str(path), "error": str(exc)})
             continue
         results.append(summary)

@@ -162,23 +162,21 @@ def infer_roles(bodies: dict[str, BodyTrack], gravity: float = 9.81) -> dict[str
     3 m/s^2 of gravity at a speed above 1 m/s), the effector the remaining body that stays
     closest to the object (median distance)."""
     stats = {}
+    h = 0.04  # s: differences over this baseline are immune to stamp jitter and bursts
     for name, tr in bodies.items():
         ok = tr.valid
         if ok.sum() < 50:
             continue
         t, p = tr.times[ok], tr.positions[ok]
         spread = float(np.linalg.norm(np.std(p, axis=0)))
-        dt = np.diff(t)
-        good = dt > 1e-4
-        if good.sum() < 10:
+        grid = np.arange(t[0], t[-1], h)
+        if len(grid) < 5:
             continue
-        v = np.diff(p, axis=0)[good] / dt[good, None]
-        tv = 0.5 * (t[1:] + t[:-1])[good]
-        dtv = np.diff(tv)
-        fine = dtv > 1e-4
-        acc = np.diff(v, axis=0)[fine] / dtv[fine, None]
-        sp = np.linalg.norm(v[1:][fine], axis=1)
+        q = np.column_stack([np.interp(grid, t, p[:, i]) for i in range(3)])
+        v = (q[2:] - q[:-2]) / (2 * h)
+        acc = (q[2:] - 2 * q[1:-1] + q[:-2]) / h**2
         falling = np.linalg.norm(acc + [0.0, 0.0, gravity], axis=1) < 3.0
+        sp = np.linalg.norm(v, axis=1)
         stats[name] = (spread, float(np.mean(falling & (sp > 1.0))), tr)
     if len(stats) < 3:
         return None
