@@ -23,7 +23,7 @@ ROLES = ("effector", "object", "net")
 #: for the drag fit (default) and the paper's parabola (which drag makes land too far).
 RELEASE_TOL_S = 0.020
 DRAG_TOL_M = 0.01
-PARABOLA_TOL_M = 0.30
+PARABOLA_TOL_M = 0.35  # the flight now ends before the net: the parabola extrapolates further
 
 
 def _match(demos, truth):
