@@ -285,7 +285,12 @@ def find_net_passed(
     cfg: EventsConfig,
 ) -> tuple[int, float]:
     """Eq. 15: first grid index (and interpolated time) where the object passes the net."""
-    axis = AXES[cfg.throw_axis]
+    if cfg.throw_axis == "auto":  # the pipeline resolves it; standalone: toward the net
+        first = p_obj[start:stop][np.isfinite(p_obj[start:stop]).all(axis=1)][:1]
+        d = (net_xyz - first[0])[:2] if len(first) else np.array([-1.0, 0.0])
+        axis = max(AXES.values(), key=lambda a: float(a[:2] @ d))
+    else:
+        axis = AXES[cfg.throw_axis]
     s = p_obj[start:stop] @ axis
     s_net = float(net_xyz @ axis)
     with np.errstate(invalid="ignore"):
