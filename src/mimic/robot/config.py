@@ -80,14 +80,22 @@ class PlacementConfig(StrictModel):
 
 
 class LimitsConfig(StrictModel):
-    """Joint limits. Defaults: UR5e data sheet (+-360 deg; elbow +-180 deg; 180 deg/s)."""
+    """Joint and tool limits. Defaults: UR5e data sheet (+-360 deg; elbow +-180 deg; 180 deg/s).
+
+    Acceleration is an assumption: UR publishes no joint acceleration limits, and Universal
+    Robots' forum advises staying at or below 300 deg/s^2 for a loaded arm in regular use (the
+    controller accepts more, at the cost of torque and wear); 300 deg/s^2 = 5.24 rad/s^2 on every
+    joint is the default. The throw's run-up with 180 deg/s joints needs no more.
+    """
 
     position_lower_deg: Vec6 = (-360.0, -360.0, -180.0, -360.0, -360.0, -360.0)
     position_upper_deg: Vec6 = (360.0, 360.0, 180.0, 360.0, 360.0, 360.0)
     velocity_deg_s: Vec6 = (180.0, 180.0, 180.0, 180.0, 180.0, 180.0)
-    #: UR does not publish joint acceleration limits; these are conservative for a 5 kg arm
-    #: throwing a light bottle (the controller's own limit is higher).
-    acceleration_deg_s2: Vec6 = (800.0, 800.0, 800.0, 1000.0, 1000.0, 1000.0)
+    #: Assumed joint acceleration limits (see the class docstring: UR forum, <= 300 deg/s^2).
+    acceleration_deg_s2: Vec6 = (300.0, 300.0, 300.0, 300.0, 300.0, 300.0)
+    #: TCP speed limit (m/s), checked densely: UR's safety system limits the tool speed and
+    #: 5 m/s is the most it can be set to.
+    tool_speed: float = Field(5.0, gt=0)
     #: TOPP-RA enforces velocity and acceleration limits only at its grid points: it plans with
     #: the limits scaled by this factor, and the result is checked densely against the full limits.
     margin: float = Field(0.95, gt=0, le=1)
@@ -145,6 +153,19 @@ class WorkspaceConfig(StrictModel):
         return self
 
 
+class CollisionConfig(StrictModel):
+    """Table and self-collision clearances (capsule model, see :mod:`mimic.robot.collision`)."""
+
+    #: Height of the table top the robot is mounted on, in the base frame (m).
+    table_z: float = 0.0
+    #: Smallest distance of any moving link, the gripper or the bottle from the table top (m).
+    table_clearance: float = Field(0.02, ge=0)
+    #: Smallest distance between the surfaces of non-adjacent link capsules (m).
+    self_clearance: float = Field(0.005, ge=0)
+    #: Check retime / exact trajectories too (throw trajectories always are).
+    check_all_methods: bool = True
+
+
 class ReleaseConfig(StrictModel):
     """Release trigger (paper Section 5.4)."""
 
@@ -157,13 +178,66 @@ class ReleaseConfig(StrictModel):
 class TimingConfig(StrictModel):
     """Time parametrization."""
 
-    method: Literal["retime", "exact"] = "retime"
+    method: Literal["retime", "exact", "throw"] = "retime"
     #: ``retime``: stretch the time-optimal trajectory to the demonstrated duration when that is
     #: slower (the paper's choice); False keeps the time-optimal one.
     match_duration: bool = True
     #: ``exact``: when the demonstrated timing breaks a limit, slow it down uniformly by the
     #: smallest factor that fits instead of refusing.
     scale_to_fit: bool = False
+
+
+class ThrowConfig(StrictModel):
+    """Throw-aware execution (``--method throw``, :mod:`mimic.robot.throw`).
+
+    The policy's start pose, backswing and release region/time are kept; the release velocity is
+    set by the drag ballistics for the commanded target; the release joint state is searched
+    near the plan's release waypoint; run-up and braking are jerk-limited (ruckig).
+    """
+
+    #: Release positions are searched within this distance of the plan's release point (m).
+    search_radius: float = Field(0.45, gt=0)
+    #: Largest rotation of the tool at release away from the plan's release orientation (deg).
+    tilt_max_deg: float = Field(90.0, ge=0, le=180)
+    #: Joint-speed margin at release: every joint at most (1 - margin) of its speed limit, for
+    #: the exact release velocity (the min-max LP), not only for the speed bound.
+    speed_margin: float = Field(0.1, ge=0, lt=1)
+    #: Launch elevations searched (deg above horizontal) and the grid step.
+    elevation_deg: tuple[float, float] = (10.0, 60.0)
+    elevation_step_deg: float = Field(5.0, gt=0)
+    #: Joint jerk limits of the run-up and braking (deg/s^3): an assumption (UR publishes none);
+    #: 3000 deg/s^3 ramps to the 300 deg/s^2 acceleration limit in 0.1 s.
+    jerk_deg_s3: Vec6 = (3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0)
+    #: Candidate release poses sampled in the search ball (plus the plan's own release pose).
+    candidates: int = Field(1500, ge=1)
+    #: Candidates tried for a run-up and braking that keep every limit, nearest first.
+    max_attempts: int = Field(40, ge=1)
+    #: Run-up no faster than the plan's backswing -> release time (keeps the release time).
+    keep_release_time: bool = True
+    #: Drag coefficient k (1/m) of a = -g e_z - k |v| v; None: the dataset's (median of the kept
+    #: demonstrations' fitted k), else :data:`mimic.robot.throw.DEFAULT_DRAG_K` (0.17, an empty
+    #: 0.5 l PET bottle).
+    drag_coefficient: float | None = Field(None, ge=0)
+    gravity: float = Field(9.81, gt=0)
+    #: RK4 step of the ballistic search (s); the chosen release is re-solved at a tenth of it.
+    flight_step_s: float = Field(0.004, gt=0)
+    #: Gripper opening delay (s) the trigger compensates: it fires this long before the release.
+    gripper_delay_s: float = Field(0.03, ge=0)
+    #: Seed of the candidate sampling (same seed, same plan).
+    seed: int = 0
+
+    @model_validator(mode="after")
+    def _range(self) -> ThrowConfig:
+        lo, hi = self.elevation_deg
+        if not -80 <= lo <= hi <= 85:
+            raise ValueError("elevation_deg must be [low, high] with -80 <= low <= high <= 85")
+        if min(self.jerk_deg_s3) <= 0:
+            raise ValueError("jerk limits must be positive")
+        return self
+
+    @property
+    def jerk(self) -> np.ndarray:
+        return np.deg2rad(self.jerk_deg_s3)
 
 
 class ControllerConfig(StrictModel):
@@ -190,8 +264,10 @@ class RobotConfig(StrictModel):
     placement: PlacementConfig = PlacementConfig()
     limits: LimitsConfig = LimitsConfig()
     workspace: WorkspaceConfig = WorkspaceConfig()
+    collision: CollisionConfig = CollisionConfig()
     release: ReleaseConfig = ReleaseConfig()
     timing: TimingConfig = TimingConfig()
+    throw: ThrowConfig = ThrowConfig()
     controller: ControllerConfig = ControllerConfig()
 
     def start_joints(self) -> np.ndarray:

@@ -114,15 +114,22 @@ def plan_trajectory(
     config: RobotConfig | None = None,
     method: str | None = None,
     scale_to_fit: bool | None = None,
+    **throw_options: Any,
 ) -> JointTrajectory:
     """Turn a Cartesian plan into a checked, timed UR5e joint trajectory.
 
-    ``method`` ("retime" | "exact") and ``scale_to_fit`` default to ``config.timing``. Raises
+    ``method`` ("retime" | "exact" | "throw") and ``scale_to_fit`` default to ``config.timing``;
+    ``throw`` goes to :func:`mimic.robot.throw.plan_throw` with ``throw_options`` (``drag_k``,
+    ``object_offset``, ``dataset``). Raises
     :class:`~mimic.errors.PlanningError` (naming waypoint and reason) for a plan the arm cannot
     execute safely; :class:`~mimic.robot.timing.LimitExceeded` carries the slow-down that fits.
     """
     config = config or RobotConfig()
     method = method or config.timing.method
+    if method == "throw":
+        from mimic.robot.throw import plan_throw
+
+        return plan_throw(plan, config, **throw_options)
     placed: PlacedPlan = place_plan(plan, config)
     path = solve_path(placed, config)
     if method == "retime":
@@ -130,7 +137,9 @@ def plan_trajectory(
     elif method == "exact":
         timed = exact(path, config, scale_to_fit=scale_to_fit)
     else:
-        raise PlanningError(f"unknown timing method {method!r} (use 'retime' or 'exact')")
+        raise PlanningError(
+            f"unknown timing method {method!r} (use 'retime', 'exact' or 'throw')"
+        )
     release = find_release(placed.release, path, timed, config)
     notes = list(timed.notes)
     if release is None:

@@ -32,9 +32,20 @@ class ReleaseTrigger:
     tool_velocity: np.ndarray  # [3] TCP velocity at ``time``
     waypoint_tool_velocity: np.ndarray  # [3] TCP velocity at ``waypoint_time``
     max_joint_error: float  # rad, max |q(time) - positions| (<= tolerance)
+    #: Gripper opening delay the trigger compensates (s): the trigger fires at ``time``, the
+    #: gripper is open at ``open_time``; ``tool_position`` / ``tool_velocity`` are then those at
+    #: ``open_time``. 0 for ``retime`` / ``exact`` (the paper's trigger).
+    gripper_delay: float = 0.0
+
+    @property
+    def open_time(self) -> float:
+        """When the gripper is open (the bottle leaves): trigger time + compensated delay."""
+        return self.time + self.gripper_delay
 
     def to_json(self) -> dict:
         return {
+            "gripper_delay": self.gripper_delay,
+            "open_time": self.open_time,
             "positions": self.positions.tolist(),
             "tolerance": self.tolerance,
             "time": self.time,

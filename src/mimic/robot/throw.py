@@ -1,0 +1,833 @@
+"""Throw-aware execution (``mimic plan --method throw``): the bottle lands on the commanded target.
+
+``retime`` and ``exact`` copy the human's tool path and timing; a UR5e cannot follow it fast
+enough, so their bottle lands short. A throw needs only the right release *position and velocity*,
+not the human's tool rotation. This planner keeps what the policy learned and lets physics set the
+rest:
+
+1. **Keep** the plan's start pose, its backswing (waypoints from the start to the point farthest
+   back along the throw direction before release, timed with TOPP-RA as ``retime`` does, ending
+   at rest), its release region (the bottle's release point: the plan's release waypoint plus the
+   tool-to-object offset measured in the demonstrations) and, where the arm can, its release time.
+2. **Search the release state** among poses within ``throw.search_radius`` of that point and
+   ``throw.tilt_max_deg`` of the plan's release orientation (the plan's pose first, then a seeded
+   random sample), on the approach's IK branch, with every limit and clearance of a real arm
+   kept. For each candidate and each launch elevation in ``throw.elevation_deg`` the drag
+   ballistics (:mod:`mimic.robot.ballistics`, the model and ``k`` of pre-processing) give the
+   speed that lands on the target; the **velocity LP** bounds how fast the TCP can move along
+   that direction within the joint-speed limits. Candidates are tried nearest first.
+3. **Solve the release joint velocity** ``qd`` with ``J_v(q) qd = v_release`` and the smallest
+   largest joint-speed ratio (an LP, HiGHS); it must leave ``throw.speed_margin``.
+4. **Run-up and braking** with ruckig (jerk-limited, time-optimal or no faster than the plan's
+   backswing -> release time): from rest at the end of the backswing to (q_rel, qd_rel) with zero
+   acceleration (a late or early release then sees the same velocity), then to rest.
+5. **Check densely** (1 kHz plus the segment ends): joint positions/speeds/accelerations, the
+   table, self-collision of the link capsules and the tool speed (:mod:`mimic.robot.collision`).
+   A candidate that breaks one is skipped; when none is left the plan is refused, naming why.
+6. **Trigger**: the gripper needs ``throw.gripper_delay_s`` to open, so the trigger fires that much
+   before the release; its joint state is chosen so that the *measured* joints first come within
+   ``release.tolerance`` of it exactly then (the URScript compares
+   ``get_actual_joint_positions()``).
+
+The LP. With ``J_v`` the TCP's linear Jacobian and ``w`` the joint-speed limits, the fastest TCP
+velocity along a unit direction ``u`` with the other components free is the LP
+``max u^T J_v qd  s.t. |qd_j| <= w_j``, solved in closed form by ``qd_j = w_j sign((J_v^T u)_j)``:
+``S_ub(u) = sum_j w_j |(J_v^T u)_j|``. It bounds the speed exactly along ``u``
+(``max s s.t. J_v qd = s u``), which is the reciprocal of the min-max ratio LP of step 3; the
+bound ranks candidates, the exact LP decides.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial.transform import Rotation
+
+from mimic.errors import MimicError, PlanningError
+from mimic.plan import CartesianPlan
+from mimic.robot import ur5e
+from mimic.robot.ballistics import fly_to_plane, launch_direction, release_velocity, required_speed
+from mimic.robot.collision import (
+    check_clearance,
+    clearance_problem,
+    clearance_report,
+    clearances,
+)
+from mimic.robot.config import RobotConfig
+from mimic.robot.ik_path import JointPath, joint_limit_problem, solve_path
+from mimic.robot.placement import PlacedPlan, place_plan
+from mimic.robot.timing import (
+    LimitExceeded,
+    TimedTrajectory,
+    check_trajectory,
+    dense_times,
+    retime,
+)
+from mimic.robot.trigger import ReleaseTrigger, tool_velocity
+
+#: Drag coefficient k (1/m) when neither the dataset nor the user gives one: an empty 0.5 l PET
+#: bottle (Cd 0.45 on the mean projected area of a tumbling cylinder; terminal speed 7.6 m/s), the
+#: bottle of the simulated sessions and of the MuJoCo scene.
+DEFAULT_DRAG_K = 0.17
+#: Cost of tilting the tool at release, in metres of release offset per radian of tilt.
+TILT_COST_M_PER_RAD = 0.1
+#: Rate of the exported points (Hz): the streaming controller interpolates them (cubic Hermite).
+POINT_RATE_HZ = 250.0
+
+
+# --- The velocity LPs ---------------------------------------------------------------------------
+
+
+def max_speed_bound(jv: np.ndarray, u: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+    """Closed-form optimum of ``max u^T J_v qd s.t. |qd_j| <= vmax_j``: ``sum_j vmax_j
+    |(J_v^T u)_j|``, for ``jv`` [B, 3, 6] and ``u`` [B, 3] (or single [3, 6], [3])."""
+    g = np.einsum("...ij,...i->...j", jv, u)
+    return np.sum(np.abs(g) * vmax, axis=-1)
+
+
+def max_speed_lp(jv: np.ndarray, u: np.ndarray, vmax: np.ndarray) -> float:
+    """The bound LP solved by linprog (for tests): ``max u^T J_v qd, |qd_j| <= vmax_j``."""
+    res = linprog(-(jv.T @ u), bounds=list(zip(-vmax, vmax, strict=True)), method="highs")
+    if not res.success:
+        raise PlanningError(f"velocity LP failed: {res.message}")
+    return float(-res.fun)
+
+
+def max_speed_exact(jv: np.ndarray, u: np.ndarray, vmax: np.ndarray) -> float:
+    """Fastest TCP speed exactly along ``u``: ``max s s.t. J_v qd = s u, |qd_j| <= vmax_j``."""
+    c = np.zeros(7)
+    c[6] = -1.0
+    a_eq = np.column_stack([jv, -u])
+    bounds = [*zip(-vmax, vmax, strict=True), (0, None)]
+    res = linprog(c, A_eq=a_eq, b_eq=np.zeros(3), bounds=bounds, method="highs")
+    if not res.success:
+        raise PlanningError(f"velocity LP failed: {res.message}")
+    return float(res.x[6])
+
+
+def min_ratio_velocity(
+    jv: np.ndarray, v: np.ndarray, vmax: np.ndarray, least_motion: bool = True
+) -> tuple[np.ndarray, float]:
+    """Joint velocity with ``J_v qd = v`` and the smallest ``max_j |qd_j| / vmax_j`` (LP over
+    ``(qd, r)``: min r s.t. J_v qd = v, -r vmax <= qd <= r vmax). Returns (qd [6], r); r = inf
+    when ``v`` is not in the range of ``J_v``."""
+    n = jv.shape[1]
+    c = np.zeros(n + 1)
+    c[n] = 1.0
+    eye = np.eye(n)
+    a_ub = np.vstack(
+        [np.column_stack([eye, -vmax]), np.column_stack([-eye, -vmax])]
+    )
+    res = linprog(
+        c,
+        A_ub=a_ub,
+        b_ub=np.zeros(2 * n),
+        A_eq=np.column_stack([jv, np.zeros(3)]),
+        b_eq=v,
+        bounds=[(None, None)] * n + [(0, None)],
+        method="highs",
+    )
+    if not res.success:
+        return np.zeros(n), float("inf")
+    r = float(res.x[n])
+    if not least_motion:
+        return res.x[:n], r
+    # second stage: among the min-max solutions the one with the least total joint motion
+    # (sum |qd_j| / vmax_j), so joints that do not move the TCP (the last wrist) stay still
+    ws = vmax * r * (1 + 1e-9) + 1e-12
+    res2 = linprog(
+        np.concatenate([1 / vmax, 1 / vmax]),
+        A_eq=np.column_stack([jv, -jv]),
+        b_eq=v,
+        bounds=[(0, w) for w in ws] * 2,
+        method="highs",
+    )
+    if res2.success:
+        return res2.x[:n] - res2.x[n:], r
+    return res.x[:n], r
+
+
+# --- Dataset knowledge: drag and the bottle's offset --------------------------------------------
+
+
+@dataclass
+class ThrowPhysics:
+    """What the planner knows about the thrown object."""
+
+    drag_k: float  # 1/m
+    drag_source: str  # where k came from
+    object_offset: np.ndarray | None  # [3] m, object centre in the effector frame (demos)
+    offset_source: str
+
+
+def physics_from_dataset(path: str | os.PathLike[str]) -> tuple[float | None, np.ndarray | None]:
+    """Median drag coefficient and object offset over a dataset's kept demonstrations
+    (``dataset.json``: each kept demo's ``drag_coefficient``, ``object_offset``); None when
+    absent. ``path`` is the dataset folder (or its dataset.json) or a run folder whose
+    ``run.json`` names its ``dataset_path``."""
+    p = Path(path)
+    if (p / "run.json").is_file():
+        run = json.loads((p / "run.json").read_text())
+        ds = run.get("dataset_path")
+        if not ds:
+            raise MimicError(f"{p / 'run.json'}: names no dataset_path")
+        p = Path(ds)
+    meta = p if p.name == "dataset.json" else p / "dataset.json"
+    if not meta.is_file():
+        raise MimicError(f"{meta}: no dataset.json (needed for the drag coefficient)")
+    data = json.loads(meta.read_text())
+    demos = [d for d in data.get("demos", []) if d.get("status", "ok") == "ok"]
+    ks = [float(d["drag_coefficient"]) for d in demos if d.get("drag_coefficient") is not None]
+    offs = [d["object_offset"] for d in demos if d.get("object_offset") is not None]
+    k = float(np.median(ks)) if ks else None
+    off = np.median(np.asarray(offs, dtype=np.float64), axis=0) if offs else None
+    return k, off
+
+
+def resolve_physics(
+    config: RobotConfig,
+    drag_k: float | None = None,
+    object_offset: np.ndarray | None = None,
+    source: str | os.PathLike[str] | None = None,
+) -> ThrowPhysics:
+    """k: explicit > ``throw.drag_coefficient`` > the dataset's (``source``) > 0.17 1/m."""
+    ds_k = ds_off = None
+    if source is not None:
+        ds_k, ds_off = physics_from_dataset(source)
+    if drag_k is not None:
+        k, ks = float(drag_k), "given"
+    elif config.throw.drag_coefficient is not None:
+        k, ks = float(config.throw.drag_coefficient), "robot config throw.drag_coefficient"
+    elif ds_k is not None:
+        k, ks = ds_k, f"dataset median ({source})"
+    else:
+        k, ks = DEFAULT_DRAG_K, "default (empty 0.5 l PET bottle)"
+    if object_offset is not None:
+        off, os_ = np.asarray(object_offset, dtype=np.float64), "given"
+    elif ds_off is not None:
+        off, os_ = ds_off, f"dataset median ({source})"
+    else:
+        off, os_ = None, "none (bottle at the tracked tool point)"
+    return ThrowPhysics(k, ks, off, os_)
+
+
+# --- Trajectory pieces --------------------------------------------------------------------------
+
+
+class _Piecewise:
+    """A joint trajectory made of consecutive pieces, each evaluated on its own clock."""
+
+    def __init__(self) -> None:
+        self.starts: list[float] = []
+        self.pieces: list[Any] = []  # callables (t [M], order) -> [M, 6]
+        self.duration = 0.0
+
+    def add(self, duration: float, func: Any) -> None:
+        self.starts.append(self.duration)
+        self.pieces.append(func)
+        self.duration += duration
+
+    @property
+    def knots(self) -> np.ndarray:
+        return np.array([*self.starts, self.duration])
+
+    def __call__(self, t: np.ndarray, order: int = 0) -> np.ndarray:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=np.float64)), 0.0, self.duration)
+        idx = np.clip(np.searchsorted(self.starts, t, side="right") - 1, 0, len(self.pieces) - 1)
+        out = np.empty((len(t), 6))
+        for i, func in enumerate(self.pieces):
+            m = idx == i
+            if m.any():
+                out[m] = func(t[m] - self.starts[i], order)
+        return out
+
+
+def _ruckig_piece(traj: Any) -> Any:
+    """Evaluator of a ruckig Trajectory (vectorized over times by a loop; ~1 us per sample)."""
+
+    def evaluate(t: np.ndarray, order: int = 0) -> np.ndarray:
+        out = np.empty((len(t), 6))
+        dur = traj.duration
+        for i, ti in enumerate(t):
+            out[i] = traj.at_time(min(max(float(ti), 0.0), dur))[order]
+        return out
+
+    return evaluate
+
+
+def _hold(q: np.ndarray) -> Any:
+    def evaluate(t: np.ndarray, order: int = 0) -> np.ndarray:
+        return np.tile(q if order == 0 else np.zeros(6), (len(t), 1))
+
+    return evaluate
+
+
+def _ruckig(
+    q0: np.ndarray,
+    v0: np.ndarray,
+    a0: np.ndarray,
+    config: RobotConfig,
+    q1: np.ndarray | None = None,
+    v1: np.ndarray | None = None,
+    min_duration: float | None = None,
+    phase: bool = False,
+) -> Any:
+    """Jerk-limited time-optimal trajectory (ruckig) to (q1, v1, 0); q1 None: velocity control to
+    v1 (default rest); ``phase``: phase synchronization (a straight line in joint space when start
+    and target states are collinear). Returns the ruckig Trajectory; raises PlanningError with
+    ruckig's result."""
+    from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
+
+    inp = InputParameter(6)
+    inp.current_position = list(q0)
+    inp.current_velocity = list(v0)
+    inp.current_acceleration = list(a0)
+    inp.max_velocity = list(config.limits.velocity * 0.999)
+    inp.max_acceleration = list(config.limits.acceleration * 0.999)
+    inp.max_jerk = list(config.throw.jerk)
+    inp.target_velocity = list(np.zeros(6) if v1 is None else v1)
+    inp.target_acceleration = [0.0] * 6
+    if q1 is None:
+        inp.control_interface = ControlInterface.Velocity
+    else:
+        inp.target_position = list(q1)
+    if min_duration is not None and min_duration > 0:
+        inp.minimum_duration = float(min_duration)
+    if phase:
+        inp.synchronization = Synchronization.Phase
+    traj = Trajectory(6)
+    result = Ruckig(6).calculate(inp, traj)
+    if result not in (Result.Working, Result.Finished):
+        raise PlanningError(f"ruckig found no trajectory ({result})")
+    return traj
+
+
+# --- The planner --------------------------------------------------------------------------------
+
+
+@dataclass
+class ReleaseCandidate:
+    """A release pose the search considers."""
+
+    q: np.ndarray  # [6] joints
+    position: np.ndarray  # [3] TCP (the bottle), base frame
+    offset: float  # m from the plan's release point
+    tilt: float  # rad from the plan's release orientation
+    cost: float
+
+
+def _sample_poses(
+    centre: np.ndarray, rot: np.ndarray, config: RobotConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate TCP poses: the centre itself, then ``throw.candidates`` uniform in the search
+    ball with tool rotations uniform in the tilt cone (rotation axis at random)."""
+    tc = config.throw
+    rng = np.random.default_rng(tc.seed)
+    n = tc.candidates
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    r = tc.search_radius * rng.random(n) ** (1 / 3)
+    pos = np.vstack([centre, centre + d * r[:, None]])
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    ang = np.radians(tc.tilt_max_deg) * rng.random(n) ** (1 / 3)
+    rots = Rotation.from_rotvec(axis * ang[:, None]) * Rotation.from_matrix(rot)
+    mats = np.concatenate([rot[None], rots.as_matrix()])
+    poses = np.zeros((n + 1, 4, 4))
+    poses[:, :3, :3] = mats
+    poses[:, :3, 3] = pos
+    poses[:, 3, 3] = 1.0
+    return poses, np.concatenate([[0.0], ang])
+
+
+def _state_problems(q: np.ndarray, poses: np.ndarray, config: RobotConfig) -> np.ndarray:
+    """True where a candidate joint state breaks the workspace, singularity, joint-limit or
+    clearance rules."""
+    ws = config.workspace
+    p = poses[:, :3, 3]
+    bad = np.any((p < ws.min_xyz) | (p > ws.max_xyz), axis=1)
+    meas = ur5e.singularity_measures(q)
+    bad |= meas["wrist"] < 2 * ws.wrist_min
+    bad |= meas["elbow"] < 2 * ws.elbow_min
+    bad |= meas["shoulder"] < 2 * ws.shoulder_min
+    lo, hi = config.limits.lower, config.limits.upper
+    bad |= np.any((q < lo) | (q > hi), axis=1)
+    table, self_d = clearances(q, config)
+    bad |= table < config.collision.table_clearance
+    bad |= self_d < config.collision.self_clearance
+    return bad
+
+
+@dataclass
+class ThrowPlan:
+    """The pieces of a throw, for the JointTrajectory's summary."""
+
+    evaluate: _Piecewise
+    approach: TimedTrajectory | None
+    approach_path: JointPath
+    backswing: int
+    release_waypoint: int
+    release_time: float
+    q_release: np.ndarray
+    qd_release: np.ndarray
+    v_release: np.ndarray
+    elevation: float
+    candidate: ReleaseCandidate
+    ratio: float
+    runup_duration: float
+    brake_duration: float
+    demo_runup: float
+    attempts: int
+    notes: list[str]
+
+
+def _approach(
+    placed: PlacedPlan, b: int, config: RobotConfig
+) -> tuple[JointPath, TimedTrajectory | None]:
+    """IK of the backswing (waypoints 0..b) and its TOPP-RA timing (None: it does not move)."""
+    n = max(b, 1) + 1
+    sub = PlacedPlan(
+        times=placed.times[:n],
+        poses=placed.poses[:n],
+        release=np.zeros(n),
+        target=placed.target,
+    )
+    path = solve_path(sub, config)
+    moves = np.abs(np.diff(path.q, axis=0)).max() > 1e-4 if n > 1 else False
+    if b < 3 or not moves:
+        return path, None
+    return path, retime(path, config)
+
+
+def plan_throw_motion(
+    plan: CartesianPlan, config: RobotConfig, physics: ThrowPhysics
+) -> tuple[ThrowPlan, PlacedPlan]:
+    """Search the release state and build approach + run-up + braking (module docstring)."""
+    tc = config.throw
+    placed = place_plan(plan, config)
+    if placed.target is None:
+        raise PlanningError("--method throw needs the plan's target (the tx, ty, tz columns)")
+    r = plan.release_index(config.release.threshold)
+    if r is None:
+        raise PlanningError(
+            f"the release output never reaches {config.release.threshold}: nothing to throw"
+        )
+    target = placed.target
+    c = config.placement.rotation()
+    centre = placed.poses[r, :3, 3].copy()
+    if physics.object_offset is not None:
+        quat = np.asarray(plan.orientations[r], dtype=np.float64)
+        world = Rotation.from_quat(quat / np.linalg.norm(quat)).apply(physics.object_offset)
+        centre = centre + c.apply(world)
+    rot = placed.poses[r, :3, :3]
+    d_h = target[:2] - centre[:2]
+    if np.linalg.norm(d_h) < 1e-6:
+        raise PlanningError("the target lies straight below the release point")
+    d_h /= np.linalg.norm(d_h)
+    along = (placed.poses[: r + 1, :2, 3] - centre[:2]) @ d_h
+    b = int(np.argmin(along))
+    path, approach = _approach(placed, b, config)
+    q_b = path.q[-1] if approach is not None else path.q[0]
+    t_b = approach.duration if approach is not None else 0.0
+    demo_runup = float(placed.times[r] - placed.times[b if approach is not None else 0])
+
+    # candidates on the approach's branch, continuous with the end of the backswing
+    poses, tilt = _sample_poses(centre, rot, config)
+    flange = poses @ np.linalg.inv(config.tool.matrix())
+    sols, valid = ur5e.ik_all(flange)
+    q = sols[:, path.branch]
+    ok = valid[:, path.branch]
+    q = q + 2 * np.pi * np.round((q_b - q) / (2 * np.pi))
+    ok &= ~_state_problems(q, poses, config)
+    if not ok.any():
+        raise PlanningError(
+            f"no release pose within {tc.search_radius:.2f} m and {tc.tilt_max_deg:.0f} deg of "
+            "the plan's release is reachable on the start branch within the joint limits, "
+            "singularity margins and clearances"
+        )
+    idx = np.flatnonzero(ok)
+    q, poses, tilt = q[idx], poses[idx], tilt[idx]
+    pos = poses[:, :3, 3]
+    offset = np.linalg.norm(pos - centre, axis=1)
+    cost = offset + TILT_COST_M_PER_RAD * tilt
+
+    # ballistics for every candidate x elevation, and the LP bound
+    lo, hi = np.radians(tc.elevation_deg)
+    elev = np.arange(lo, hi + 1e-9, np.radians(tc.elevation_step_deg))
+    if len(elev) == 0:
+        elev = np.array([lo])
+    m, ne = len(q), len(elev)
+    p_rep = np.repeat(pos, ne, axis=0)
+    e_rep = np.tile(elev, m)
+    speed = required_speed(
+        p_rep, target, e_rep, physics.drag_k, tc.gravity, tc.flight_step_s
+    ).reshape(m, ne)
+    u = launch_direction(p_rep, target, e_rep).reshape(m, ne, 3)
+    jv = ur5e.jacobian(q, tool=config.tool.matrix())[:, :3, :]  # [m, 3, 6]
+    vmax = config.limits.velocity
+    bound = max_speed_bound(jv[:, None], u, vmax)  # [m, ne]
+    ratio_lb = np.where(np.isfinite(speed), speed / np.maximum(bound, 1e-12), np.inf)
+    allowed = 1.0 - tc.speed_margin
+    possible = ratio_lb.min(axis=1) <= allowed
+    if not possible.any():
+        best = float(np.nanmin(ratio_lb))
+        raise PlanningError(
+            f"no release pose near the plan's release can throw to the target within "
+            f"{100 * allowed:.0f}% of the joint-speed limits (best: {100 * best:.0f}% even by "
+            f"the LP bound; search radius {tc.search_radius:.2f} m, tilt {tc.tilt_max_deg:.0f} "
+            f"deg, elevation {tc.elevation_deg[0]:.0f}-{tc.elevation_deg[1]:.0f} deg)"
+        )
+    order = [int(i) for i in np.argsort(cost) if possible[i]]
+    reasons: list[str] = []
+    attempts = 0
+    notes: list[str] = []
+    lp_refused = 0
+    for i in order:
+        if attempts >= tc.max_attempts:
+            break
+        # exact LP on the elevations the bound ranks best; keep the lowest true ratio
+        best: tuple[float, int, np.ndarray] | None = None
+        for j in np.argsort(ratio_lb[i])[:3]:
+            if ratio_lb[i, j] > allowed:
+                break
+            qd, rr = min_ratio_velocity(jv[i], speed[i, j] * u[i, j], vmax, least_motion=False)
+            if rr <= allowed and (best is None or rr < best[0]):
+                best = (rr, int(j), qd)
+        if best is None:
+            lp_refused += 1
+            continue
+        _, j, _ = best
+        # cheap geometric screen of the throw line before any timing (see _build)
+        qd0, _ = min_ratio_velocity(jv[i], speed[i, j] * u[i, j], vmax)
+        why = _line_problem(q_b, q[i], qd0, config)
+        if why is not None:
+            reasons.append(why)
+            continue
+        attempts += 1
+        v_rel = release_velocity(pos[i], target, float(elev[j]), physics.drag_k, tc.gravity)
+        if v_rel is None:
+            reasons.append("no ballistic solution")
+            continue
+        qd, rr = min_ratio_velocity(jv[i], v_rel, vmax)
+        if rr > allowed + 1e-6:
+            reasons.append("joint speeds at release beyond the margin")
+            continue
+        cand = ReleaseCandidate(q[i], pos[i], float(offset[i]), float(tilt[i]), float(cost[i]))
+        try:
+            built = _build(
+                q_b, t_b, approach, cand, qd, demo_runup, config
+            )
+        except PlanningError as exc:
+            reasons.append(str(exc))
+            continue
+        evaluate, t_run, t_brake = built
+        if attempts > 1:
+            notes.append(
+                f"release pose {attempts} of the candidates (nearest first) was the first whose "
+                f"run-up and braking keep every limit; first refusal: {reasons[0]}"
+            )
+        return (
+            ThrowPlan(
+                evaluate=evaluate,
+                approach=approach,
+                approach_path=path,
+                backswing=b,
+                release_waypoint=r,
+                release_time=t_b + t_run,
+                q_release=q[i],
+                qd_release=qd,
+                v_release=v_rel,
+                elevation=float(elev[j]),
+                candidate=cand,
+                ratio=rr,
+                runup_duration=t_run,
+                brake_duration=t_brake,
+                demo_runup=demo_runup,
+                attempts=attempts,
+                notes=notes,
+            ),
+            placed,
+        )
+    if not reasons:
+        raise PlanningError(
+            f"no release pose within {tc.search_radius:.2f} m and {tc.tilt_max_deg:.0f} deg of "
+            f"the plan's release can throw to the target with every joint within "
+            f"{100 * allowed:.0f}% of its speed limit ({lp_refused} poses solved by the exact "
+            "velocity LP)"
+        )
+    common = max(set(reasons), key=reasons.count)
+    raise PlanningError(
+        f"no throw within the limits: {attempts} release poses fast enough for the target "
+        f"(nearest the plan's release first) tried, each refused by the run-up or braking "
+        f"(most often: {common})"
+    )
+
+
+def runup_distance(qd: np.ndarray, config: RobotConfig) -> float:
+    """Length (joint-space, rad) of the shortest straight run-up from rest to ``qd`` (zero final
+    acceleration) under the per-joint acceleration and jerk limits: along the unit direction
+    ``e = qd / |qd|`` the scalar limits are ``a = min_j a_j / |e_j|``, ``j = min_j j_j / |e_j|``;
+    a time-optimal ramp to speed ``v`` lasts ``v / a + a / j`` (or ``2 sqrt(v / j)`` when ``a`` is
+    not reached) and, symmetric, covers ``v T / 2``. Braking from ``qd`` to rest needs the same."""
+    v = float(np.linalg.norm(qd))
+    if v < 1e-12:
+        return 0.0
+    e = np.abs(qd) / v
+    with np.errstate(divide="ignore"):
+        a = float(np.min(np.where(e > 1e-12, config.limits.acceleration * 0.999 / e, np.inf)))
+        j = float(np.min(np.where(e > 1e-12, config.throw.jerk / e, np.inf)))
+    t = v / a + a / j if v >= a * a / j else 2.0 * np.sqrt(v / j)
+    return 0.5 * v * t
+
+
+def _line_problem(
+    q_b: np.ndarray, q_rel: np.ndarray, qd: np.ndarray, config: RobotConfig, n: int = 25
+) -> str | None:
+    """Why the straight throw line through ``q_rel`` along ``qd`` (wind-up to stop, see
+    :func:`_build`) or the reposition to its start (sampled as a straight line) would break a
+    joint limit or a clearance; None when the samples keep them all."""
+    d = runup_distance(qd, config)
+    e = qd / max(float(np.linalg.norm(qd)), 1e-12)
+    s = np.linspace(-d, d, n)
+    q_w = q_rel - d * e
+    qs = np.vstack([q_rel + s[:, None] * e, q_b + np.linspace(0, 1, 10)[:, None] * (q_w - q_b)])
+    lim = joint_limit_problem(qs, config)
+    if lim is not None:
+        return f"throw line: {lim[1]}"
+    rep = clearance_report(np.zeros(len(qs)), qs, np.zeros_like(qs), config)
+    why = clearance_problem(rep, config)
+    return None if why is None else "throw line: " + why.split(": ", 1)[1]
+
+
+def _build(
+    q_b: np.ndarray,
+    t_b: float,
+    approach: TimedTrajectory | None,
+    cand: ReleaseCandidate,
+    qd: np.ndarray,
+    demo_runup: float,
+    config: RobotConfig,
+) -> tuple[_Piecewise, float, float]:
+    """Approach, then the throw as one straight line in joint space through the release state:
+    reposition (ruckig, rest to rest) from the end of the backswing to the wind-up state
+    ``q_rel - d e``, run-up along the line to (q_rel, qd) and braking along it to rest (ruckig,
+    phase-synchronized). A straight line keeps the whole swing in the plane of the release
+    velocity's joint direction, where the checks below can vouch for it; checked densely."""
+    zero = np.zeros(6)
+    d = runup_distance(qd, config) * 1.0005
+    e = qd / max(float(np.linalg.norm(qd)), 1e-12)
+    q_w = cand.q - d * e
+    move = _ruckig(q_b, zero, zero, config, q_w, zero)
+    run = _ruckig(q_w, zero, zero, config, cand.q, qd, phase=True)
+    brake = _ruckig(cand.q, qd, zero, config, cand.q + d * e, zero, phase=True)
+    ev = _Piecewise()
+    if approach is not None:
+        ev.add(approach.duration, approach.evaluate)
+    t_b = ev.duration
+    if move.duration > 1e-6:
+        ev.add(move.duration, _ruckig_piece(move))
+    ev.add(run.duration, _ruckig_piece(run))
+    ev.add(brake.duration, _ruckig_piece(brake))
+    q_end = np.asarray(brake.at_time(brake.duration)[0])
+    ev.add(0.05, _hold(q_end))  # settle: the stream ends at rest
+    try:
+        check_trajectory(ev, ev.duration, config, ev.knots)
+    except LimitExceeded as exc:
+        raise PlanningError(str(exc)) from None
+    t = np.union1d(dense_times(ev.duration, config.limits.check_rate_hz), ev.knots)
+    qs = ev(t, 0)
+    lim = joint_limit_problem(qs, config)
+    if lim is not None:
+        raise PlanningError(f"t = {t[lim[0]]:.3f} s: {lim[1]}")
+    # (no singularity check on the run-up and braking: they are planned in joint space, with no
+    # inverse kinematics to blow up; the release state itself keeps the singularity margins)
+    rep = clearance_report(t, qs, ev(t, 1), config)
+    why = clearance_problem(rep, config)
+    if why is not None:
+        t_rel = t_b + move.duration + run.duration
+        when = {"table": rep.table_time, "self": rep.self_time}.get(
+            "table" if "table" in why else "self" if "self" in why else "", rep.tool_speed_time
+        )
+        phase = (
+            "backswing"
+            if when < t_b
+            else "wind-up"
+            if when < t_b + move.duration
+            else "run-up"
+            if when < t_rel
+            else "braking"
+        )
+        raise PlanningError(f"{phase}: {why}")
+    return ev, move.duration + run.duration, brake.duration
+
+
+def _first_entry(q: np.ndarray, ref: np.ndarray, tol: float) -> int | None:
+    inside = np.all(np.abs(q - ref) <= tol, axis=1)
+    return int(np.argmax(inside)) if inside.any() else None
+
+
+def throw_trigger(
+    evaluate: Any,
+    duration: float,
+    t_release: float,
+    waypoint: int,
+    config: RobotConfig,
+) -> ReleaseTrigger:
+    """Trigger state whose tolerance box the joints first enter ``gripper_delay_s`` before the
+    planned release (so the gripper is open at ``t_release``); the tolerance is halved until no
+    earlier part of the trajectory enters that box."""
+    delay = config.throw.gripper_delay_s
+    t_cmd = max(t_release - delay, 0.0)
+    tol = config.release.tolerance
+    tool = config.tool.matrix()
+    t_all = dense_times(duration, 2000.0)
+    q_all = evaluate(t_all, 0)
+    step = 5e-5
+    for _ in range(8):
+        lo_t = max(t_cmd - 0.3, 0.0)
+        t = np.arange(lo_t, min(t_cmd + 0.3, duration), step)
+        qq = evaluate(t, 0)
+        k_cmd = int(np.searchsorted(t, t_cmd))
+        lo, hi = k_cmd, len(t) - 1
+        if (e := _first_entry(qq, qq[hi], tol)) is not None and e >= k_cmd:
+            while hi - lo > 1:  # the first-entry index grows with the trigger index
+                mid = (lo + hi) // 2
+                e = _first_entry(qq, qq[mid], tol)
+                if e is not None and e >= k_cmd:
+                    hi = mid
+                else:
+                    lo = mid
+            q_trig = qq[hi]
+            first = _first_entry(q_all, q_trig, tol)
+            if first is not None and t_all[first] >= t_cmd - 2e-3:
+                e = _first_entry(qq, q_trig, tol)
+                t_fire = float(t[e])
+                break
+        tol *= 0.5
+    else:
+        raise PlanningError("no release trigger state is reached only at the release")
+    both = np.array([t_fire, t_release])
+    qs, qds = evaluate(both, 0), evaluate(both, 1)
+    v = tool_velocity(qs, qds, tool)
+    return ReleaseTrigger(
+        waypoint=waypoint,
+        positions=q_trig,
+        tolerance=tol,
+        waypoint_time=t_release,
+        time=t_fire,
+        tool_position=ur5e.fk(qs[1], tool=tool)[:3, 3],
+        tool_velocity=v[1],
+        waypoint_tool_velocity=v[1],
+        max_joint_error=float(np.abs(qs[0] - q_trig).max()),
+        gripper_delay=t_release - t_fire,
+    )
+
+
+def plan_throw(
+    plan: CartesianPlan,
+    config: RobotConfig | None = None,
+    *,
+    drag_k: float | None = None,
+    object_offset: np.ndarray | None = None,
+    dataset: str | os.PathLike[str] | None = None,
+) -> Any:
+    """``mimic plan --method throw``: a checked JointTrajectory whose bottle lands on the target.
+
+    ``drag_k`` (1/m) overrides the drag coefficient, ``object_offset`` [3] (m, effector frame)
+    the bottle's offset from the tracked tool; ``dataset`` (a dataset or run folder) supplies both
+    from the demonstrations (see :func:`resolve_physics`).
+    """
+    from mimic.robot.planner import JointTrajectory
+
+    config = config or RobotConfig()
+    physics = resolve_physics(config, drag_k, object_offset, dataset)
+    tp, placed = plan_throw_motion(plan, config, physics)
+    ev = tp.evaluate
+    report = check_trajectory(ev, ev.duration, config, ev.knots)
+    trigger = throw_trigger(ev, ev.duration, tp.release_time, tp.release_waypoint, config)
+    n = max(int(np.ceil(ev.duration * POINT_RATE_HZ - 1e-9)), 1)
+    times = np.union1d(np.linspace(0.0, ev.duration, n + 1), [*ev.knots, trigger.time])
+    times = times[np.concatenate([[True], np.diff(times) > 1e-6])]
+    t_dense = np.union1d(dense_times(ev.duration, config.limits.check_rate_hz), ev.knots)
+    clear = check_clearance(t_dense, ev(t_dense, 0), ev(t_dense, 1), config)
+    # where the planned release lands (fine RK4 of the same drag model)
+    state = np.concatenate([trigger.tool_position, trigger.tool_velocity])[None]
+    landing, flight = fly_to_plane(
+        state, physics.drag_k, float(placed.target[2]), config.throw.gravity, 2e-4
+    )
+    cand = tp.candidate
+    notes = list(tp.notes)
+    if tp.approach is not None:
+        notes += [f"backswing: {n_}" for n_ in tp.approach.notes]
+    late = tp.runup_duration - tp.demo_runup
+    if late > 1e-3:
+        notes.append(
+            f"run-up {tp.runup_duration:.3f} s: {late:.3f} s longer than the plan's backswing -> "
+            "release (the fastest the acceleration and jerk limits allow)"
+        )
+    summary: dict[str, Any] = {
+        "duration": ev.duration,
+        "demonstrated_duration": float(placed.times[-1]),
+        "time_optimal_duration": None,
+        "time_scale": 1.0,
+        "peak_velocity": report.peak_velocity.tolist(),
+        "velocity_limit": config.limits.velocity.tolist(),
+        "peak_velocity_ratio": report.velocity_ratio,
+        "peak_acceleration": report.peak_acceleration.tolist(),
+        "acceleration_limit": config.limits.acceleration.tolist(),
+        "peak_acceleration_ratio": report.acceleration_ratio,
+        "ik_branch": tp.approach_path.branch,
+        "waypoints": int(len(tp.approach_path.q)),
+        "release_time": trigger.open_time,
+        "release_speed": float(np.linalg.norm(trigger.tool_velocity)),
+        "release_elevation_deg": float(np.degrees(tp.elevation)),
+        "release_offset_m": cand.offset,
+        "release_tilt_deg": float(np.degrees(cand.tilt)),
+        "release_joint_speed_ratio": tp.ratio,
+        "plan_release_time": float(placed.times[tp.release_waypoint]),
+        "backswing_waypoint": tp.backswing,
+        "runup_duration": tp.runup_duration,
+        "brake_duration": tp.brake_duration,
+        "candidates_tried": tp.attempts,
+        "drag_k": physics.drag_k,
+        "drag_source": physics.drag_source,
+        "object_offset": None if physics.object_offset is None else physics.object_offset.tolist(),
+        "object_offset_source": physics.offset_source,
+        "predicted_landing": landing[0].tolist(),
+        "predicted_flight_time": float(flight[0]),
+        "gripper_delay": trigger.gripper_delay,
+        **clear.to_json(),
+    }
+    wp_t = np.concatenate(
+        [
+            tp.approach.waypoint_times if tp.approach is not None else [0.0],
+            [tp.release_time],
+        ]
+    )
+    wp_q = np.vstack(
+        [tp.approach_path.q if tp.approach is not None else tp.approach_path.q[:1], tp.q_release]
+    )
+    return JointTrajectory(
+        joint_names=ur5e.JOINT_NAMES,
+        times=times,
+        positions=ev(times, 0),
+        velocities=ev(times, 1),
+        accelerations=ev(times, 2),
+        duration=ev.duration,
+        timing="throw",
+        release=trigger,
+        target=placed.target,
+        config=config,
+        waypoint_times=wp_t,
+        waypoint_positions=wp_q,
+        report=report,
+        notes=notes,
+        summary=summary,
+        evaluate=ev,
+    )
