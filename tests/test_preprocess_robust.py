@@ -21,7 +21,7 @@ from mimic.demos.config import load_session_config
 from mimic.demos.events import drag_deviation
 from mimic.demos.pipeline import analyse_recording, infer_roles
 from mimic.demos.target import drag_bounds, shrink_drag
-from mimic.errors import ConfigError, DatasetError, MimicError
+from mimic.errors import ConfigError, MimicError
 from mimic.recording.clock import analyse_clock, recover_capture_clock
 from mimic.simulate import simulate_session, simulate_to_file
 from mimic.simulate.families import family_options
@@ -200,19 +200,33 @@ def test_no_demonstration_is_an_error_naming_the_key(tmp_path):
 # --- 6. one resample rate ----------------------------------------------------------------------
 
 
-def test_a_rate_other_than_the_policies_is_refused(tmp_path):
+def test_a_50_hz_dataset_trains_rolls_out_and_plans_at_50_hz(tmp_path):
+    from mimic.policies import TrainConfig, load, train
+
     cfg = tmp_path / "s.toml"
     cfg.write_text("[resample]\nrate_hz = 50.0\n")
+    path, truth = _write(tmp_path, "arrival", 5, seed=40)
+    res = preprocess([path], load_session_config(cfg), out=tmp_path / "ds", figures=False)
+    ds = res.dataset
+    assert ds.rate_hz == 50.0
+    assert json.loads((ds.path / "dataset.json").read_text())["rate_hz"] == 50.0
+    _check(ds.demos, truth)  # events and targets hold at 50 Hz too
+    seq = ds.sequence(ds.kept()[0].id)
+    np.testing.assert_allclose(np.diff(seq[:, 0]), 0.02)  # the time signal steps 1/50 s
+    run = tmp_path / "run"
+    train(ds.path, TrainConfig(model="gru", hidden=16, epochs=2), run)
+    policy = load(run)
+    assert policy.dt == pytest.approx(0.02)
+    init = policy.initial_features(np.array([seq[0, 9:12]]))
+    for engine in ("numpy", "torch"):
+        traj = policy.rollout(init, 10, engine=engine)
+        np.testing.assert_allclose(traj[0, :, 0], np.arange(11) * 0.02)
+    plan = policy.plan(seq[0, 9:12], steps=10)
+    np.testing.assert_allclose(np.diff(plan.times), 0.02)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[resample]\nrate_hz = 1e9\n")
     with pytest.raises(ConfigError, match="rate_hz"):
-        load_session_config(cfg)
-    path, _ = _write(tmp_path, "default", 3, seed=40)
-    ds = preprocess([path], out=tmp_path / "ds", figures=False).dataset
-    meta = json.loads((ds.path / "dataset.json").read_text())
-    assert meta["rate_hz"] == 100.0
-    meta["rate_hz"] = 50.0
-    (ds.path / "dataset.json").write_text(json.dumps(meta))
-    with pytest.raises(DatasetError, match="wrong speed"):
-        load_dataset(ds.path)
+        load_session_config(bad)
 
 
 # --- the whole command on every format ---------------------------------------------------------

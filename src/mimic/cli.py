@@ -479,7 +479,9 @@ def rollout_cmd(
         help="Start quaternion qx qy qz qw (default: mean start of the training demos).",
     ),
     steps: int | None = typer.Option(
-        None, "--steps", help="Steps to generate at 100 Hz (default: longest training demo)."
+        None,
+        "--steps",
+        help="Steps to generate, at the training dataset's rate (default: longest demo).",
     ),
     out: Path = typer.Option(..., "--out", help="Plan CSV to write (time, pose, release, target)."),
 ) -> None:
@@ -633,8 +635,10 @@ def plan_cmd(
     method: str | None = typer.Option(
         None,
         "--method",
-        help="Timing: 'retime' (TOPP-RA time-optimal, stretched to the demonstrated duration) "
-        "or 'exact' (every waypoint at its own time stamp). Default: the config's timing.method.",
+        help="Timing: 'retime' (TOPP-RA time-optimal, stretched to the demonstrated duration), "
+        "'exact' (every waypoint at its own time stamp) or 'throw' (keeps start, backswing and "
+        "release region; release velocity from drag ballistics for the target). Default: the "
+        "config's timing.method.",
     ),
     scale_to_fit: bool = typer.Option(
         False,
@@ -645,6 +649,18 @@ def plan_cmd(
     out: Path = typer.Option(..., "--out", help="Write the joint trajectory here (TRAJ.json)."),
     urscript_path: Path | None = typer.Option(
         None, "--urscript", help="Also write a URScript program (servoj stream) here."
+    ),
+    dataset: Path | None = typer.Option(
+        None,
+        "--dataset",
+        help="throw: dataset folder, or a policy's run folder (its run.json names the dataset), "
+        "whose kept demos give the drag coefficient and the tool-to-object offset.",
+    ),
+    drag_k: float | None = typer.Option(
+        None,
+        "--drag-k",
+        help="throw: drag coefficient k (1/m) of a = -g e_z - k|v|v (default: the dataset's, "
+        "else 0.17).",
     ),
 ) -> None:
     """Plan a UR5e joint trajectory for a Cartesian plan: IK, timing, release trigger, export."""
@@ -660,10 +676,13 @@ def plan_cmd(
     from mimic.robot.ur5e import JOINT_NAMES
 
     cfg = load_robot_config(config)
-    if method is not None and method not in ("retime", "exact"):
-        raise MimicError(f"--method must be 'retime' or 'exact', not {method!r}")
+    if method is not None and method not in ("retime", "exact", "throw"):
+        raise MimicError(f"--method must be 'retime', 'exact' or 'throw', not {method!r}")
     plan = read_plan_csv(plan_csv)
-    traj = plan_trajectory(plan, cfg, method=method, scale_to_fit=scale_to_fit or None)
+    extra = {}
+    if (method or cfg.timing.method) == "throw":
+        extra = {"drag_k": drag_k, "dataset": dataset}
+    traj = plan_trajectory(plan, cfg, method=method, scale_to_fit=scale_to_fit or None, **extra)
     write_trajectory_json(traj, out)
     if urscript_path is not None:
         write_urscript(traj, urscript_path)
@@ -685,7 +704,25 @@ def plan_cmd(
         f"(limit {cfg.limits.acceleration[ja]:.1f}, {100 * rep.acceleration_ratio:.0f}%)"
     )
     r = traj.release
-    if r is not None:
+    if r is not None and traj.timing == "throw":
+        v = r.tool_velocity
+        say(
+            f"release: trigger fires at t = {r.time:.3f} s (every joint within "
+            f"{r.tolerance:.4f} rad of its trigger state), gripper open at {r.open_time:.3f} s "
+            f"(compensated delay {r.gripper_delay * 1000:.0f} ms); bottle at "
+            f"({r.tool_position[0]:+.3f}, {r.tool_position[1]:+.3f}, {r.tool_position[2]:+.3f}) "
+            f"m, {float(np.linalg.norm(v)):.2f} m/s at {s['release_elevation_deg']:.0f} deg "
+            f"elevation; {s['release_offset_m']:.3f} m from the plan's release point, tool "
+            f"tilted {s['release_tilt_deg']:.0f} deg, joints at "
+            f"{100 * s['release_joint_speed_ratio']:.0f}% of their speed limit"
+        )
+        land = np.asarray(s["predicted_landing"])
+        say(
+            f"drag model (k = {s['drag_k']:.4f} 1/m, {s['drag_source']}): lands at "
+            f"({land[0]:+.3f}, {land[1]:+.3f}, {land[2]:+.3f}) m, "
+            f"{1000 * float(np.hypot(*(land[:2] - traj.target[:2]))):.1f} mm from the target"
+        )
+    elif r is not None:
         v = r.tool_velocity
         say(
             f"release: gripper opens at t = {r.time:.3f} s (waypoint {r.waypoint} reached at "
@@ -712,12 +749,22 @@ def sim_throw(
         None, "--video", help="Render the throw offscreen (MUJOCO_GL=egl) to this .mp4."
     ),
     out: Path | None = typer.Option(None, "--out", help="Write the full result as JSON here."),
+    gripper_delay: float = typer.Option(
+        0.03, "--gripper-delay", help="Gripper opening delay after the trigger fires (s)."
+    ),
+    gripper_jitter: float = typer.Option(
+        0.005, "--gripper-jitter", help="Standard deviation of the opening delay (s); 0 = none."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the gripper's delay jitter."),
 ) -> None:
     """Throw the bottle in a MuJoCo simulation of the UR5e and report where it lands."""
     from mimic.io_utils import write_json_atomic
-    from mimic.sim import simulate_throw
+    from mimic.sim import GripperSpec, simulate_throw
 
-    result = simulate_throw(traj, target=target, video=video)
+    if gripper_delay < 0 or gripper_jitter < 0:
+        raise MimicError("--gripper-delay and --gripper-jitter must not be negative")
+    gripper = GripperSpec(delay_s=gripper_delay, jitter_s=gripper_jitter, seed=seed)
+    result = simulate_throw(traj, target=target, video=video, gripper=gripper)
     if out is not None:
         write_json_atomic(out, result.to_dict())
     say = functools.partial(console.print, soft_wrap=True, highlight=False)
@@ -744,7 +791,8 @@ def sim_throw(
     else:
         planned = result.planned_release_time
         say(
-            f"release: t = {result.release_time:.3f} s"
+            f"release: trigger at t = {result.trigger_time:.3f} s, gripper open at "
+            f"{result.release_time:.3f} s"
             + ("" if planned is None else f" (planned {planned:.3f} s)")
             + f", tool velocity {fmt(result.release_tool_velocity, 'm/s')}"
         )

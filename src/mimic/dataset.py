@@ -72,6 +72,11 @@ class Dataset:
     _sequences: dict[str, np.ndarray]
 
     @property
+    def rate_hz(self) -> float:
+        """Step rate of the demonstrations (Hz): the time signal advances 1/rate per step."""
+        return float(self.meta.get("rate_hz", RATE_HZ))
+
+    @property
     def dataset_id(self) -> str:
         return str(self.meta["dataset_id"])
 
@@ -110,11 +115,14 @@ def write_dataset(
     *,
     overwrite: bool = False,
     extra_files: dict[str, Path] | None = None,
+    rate_hz: float = RATE_HZ,
 ) -> Dataset:
     """Write a dataset folder atomically and return it loaded.
 
-    ``sequences`` maps the id of every kept demo to its [T, 12] feature array. ``extra_files``
-    maps relative names (e.g. "figures") to files or folders moved into the dataset as it is
+    ``rate_hz`` is the step rate of the sequences (their time signal advances 1/rate_hz per
+    step); training, rollouts and plans take it from dataset.json. ``sequences`` maps the id of
+    every kept demo to its [T, 12] feature array. ``extra_files`` maps relative names (e.g.
+    "figures") to files or folders moved into the dataset as it is
     built. Raises DatasetError if ``path`` exists and ``overwrite`` is False.
     """
     path = Path(path)
@@ -145,7 +153,7 @@ def write_dataset(
             "dataset_id": dataset_hash(sequences, config),
             "mimic_version": __version__,
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-            "rate_hz": RATE_HZ,
+            "rate_hz": float(rate_hz),
             "features": list(FEATURES),
             "config": config,
             "demos": [_demo_to_json(d) for d in demos],
@@ -171,11 +179,9 @@ def load_dataset(path: str | os.PathLike[str]) -> Dataset:
         raise DatasetError(f"{meta_file}: not a mimic dataset (format {meta.get('format')!r})")
     if list(meta.get("features", [])) != list(FEATURES):
         raise DatasetError(f"{meta_file}: feature columns {meta.get('features')} differ")
-    if meta.get("rate_hz") != RATE_HZ:
-        raise DatasetError(
-            f"{meta_file}: rate_hz {meta.get('rate_hz')!r}; policies and plans step at "
-            f"{RATE_HZ:g} Hz, so this dataset would replay at the wrong speed"
-        )
+    rate = meta.setdefault("rate_hz", RATE_HZ)
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < 1e4:
+        raise DatasetError(f"{meta_file}: rate_hz {rate!r} is not a rate in Hz")
     if not steps_file.is_file():
         raise DatasetError(f"{path}: steps.parquet is missing")
     try:

@@ -44,12 +44,15 @@ class CartesianPlan:
         return int(hit[0]) if len(hit) else None
 
 
-def plan_from_features(features: np.ndarray, has_time: bool = True) -> CartesianPlan:
-    """Turn a feature sequence [T, 12] (or [T, 11] without time signal) into a plan."""
+def plan_from_features(
+    features: np.ndarray, has_time: bool = True, dt: float = DT
+) -> CartesianPlan:
+    """Turn a feature sequence [T, 12] (or [T, 11] without time signal) into a plan whose
+    waypoints are ``dt`` apart (the step of the dataset the policy was trained on)."""
     f = np.asarray(features, dtype=np.float64)
     if not has_time:
         f = np.concatenate([np.zeros((len(f), 1)), f], axis=1)
-    times = np.arange(len(f)) * DT
+    times = np.arange(len(f)) * dt
     return CartesianPlan(
         times=times,
         positions=f[:, POS].copy(),

@@ -34,19 +34,9 @@ class BodiesConfig(StrictModel):
 class ResampleConfig(StrictModel):
     """Eq. 8: every body onto one common time grid."""
 
-    #: Grid rate (Hz). Policies, rollouts and plans step at ``mimic.features.RATE_HZ`` (100 Hz),
-    #: so any other rate is refused: a dataset at 50 Hz would replay at twice the speed.
-    rate_hz: float = Field(100.0, gt=0)
-
-    @field_validator("rate_hz")
-    @classmethod
-    def _one_rate(cls, v: float) -> float:
-        if v != RATE_HZ:
-            raise ValueError(
-                f"must be {RATE_HZ:g}: policies, rollouts and plans step at {1 / RATE_HZ:g} s "
-                f"(mimic.features.RATE_HZ); a {v:g} Hz dataset would replay at the wrong speed"
-            )
-        return v
+    #: Grid rate (Hz): the step rate of the dataset, recorded in dataset.json and carried into
+    #: training (run.json), rollouts (the time signal's step) and plans (their time column).
+    rate_hz: float = Field(RATE_HZ, ge=10.0, le=1000.0)
 
     #: "linear": linear position + SLERP orientation between the bracketing samples;
     #: "ffill": the paper's forward fill (last sample held).

@@ -203,7 +203,7 @@ def refine_release_flight(
         return None
     mag = np.where(ok, np.linalg.norm(np.where(ok[:, None], dv, 0.0), axis=1), np.inf)
     i0 = int(np.argmin(mag))
-    half = samples(0.04, dt)
+    half = max(4, samples(0.04, dt))  # >= 4 samples a side: low rates (50-60 Hz) need them
     sel = np.arange(max(0, i0 - half), min(len(times), i0 + half + 1))
     sel = sel[ok[sel]]
     if len(sel) < 4:

@@ -305,36 +305,22 @@ def analyse_recording(
     for j, d in enumerate(demos):
         if j not in free or d.events is None:
             continue
-        tau, p, tau_min = _flight_samples(d.events, times, po)
-        errors: dict[str, TargetError] = {}
         d.info.extra["drag_coefficient_free"] = free[j][1]
-        for method in ("parabola", "drag"):
+        errors = _fit_targets(d, times, po, k_of[j], free[j][0], ev, tg)
+        if tg.method not in errors and ev.refine_release == "flight" and "drag" in d.fits:
             try:
-                d.fits[method] = fit_flight(
-                    method,
-                    tau,
-                    p,
-                    tg.plane_z,
-                    gravity=ev.gravity,
-                    drag_coefficient=k_of[j],
-                    max_extrapolation_s=tg.max_extrapolation_s,
-                    tau_min=tau_min,
-                    initial_state=free[j][0] if method == "drag" else None,
-                )
-                d.info.extra[f"target_{method}"] = d.fits[method].target.tolist()
+                start = _refine_release(d, times, grid, config)
             except TargetError as exc:
-                errors[method] = exc
-                d.info.extra[f"target_{method}"] = None
+                errors[tg.method] = exc
+            else:
+                if start is not None:  # held samples led the segment: refit from the release
+                    d.events.freefall = (start, d.events.freefall[1])
+                    d.info.extra["freefall"][0] = float(times[start])
+                    errors = _fit_targets(d, times, po, k_of[j], None, ev, tg)
         if tg.method in errors:
             exc = errors[tg.method]
             _reject(d, exc.code, exc.detail, times, config)
             continue
-        if ev.refine_release == "flight" and "drag" in d.fits:
-            try:
-                _refine_release(d, times, grid, config)
-            except TargetError as exc:
-                _reject(d, exc.code, exc.detail, times, config)
-                continue
         fit = d.fits[tg.method]
         d.info.target = fit.target.tolist()
         d.info.extra["fit_rms"] = fit.rms
@@ -490,8 +476,48 @@ def _fit_free_flight(
     return state, k, k_std
 
 
-def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: SessionConfig) -> None:
-    """Replace the Eq. 13 release time by the held/flying switch (events.refine_release_flight)."""
+def _fit_targets(
+    d: DemoAnalysis,
+    times: np.ndarray,
+    po: np.ndarray,
+    k: float,
+    warm: np.ndarray | None,
+    ev: EventsConfig,
+    tg: TargetConfig,
+) -> dict[str, TargetError]:
+    """Both flight fits (parabola, drag with ``k``) of the free-fall segment and their targets;
+    the errors of the methods that failed."""
+    assert d.events is not None
+    tau, p, tau_min = _flight_samples(d.events, times, po)
+    errors: dict[str, TargetError] = {}
+    for method in ("parabola", "drag"):
+        try:
+            d.fits[method] = fit_flight(
+                method,
+                tau,
+                p,
+                tg.plane_z,
+                gravity=ev.gravity,
+                drag_coefficient=k,
+                max_extrapolation_s=tg.max_extrapolation_s,
+                tau_min=tau_min,
+                initial_state=warm if method == "drag" else None,
+            )
+            d.info.extra[f"target_{method}"] = d.fits[method].target.tolist()
+        except TargetError as exc:
+            d.fits.pop(method, None)
+            errors[method] = exc
+            d.info.extra[f"target_{method}"] = None
+    return errors
+
+
+def _refine_release(
+    d: DemoAnalysis, times: np.ndarray, grid: Grid, config: SessionConfig
+) -> int | None:
+    """Replace the Eq. 13 release time by the held/flying switch (events.refine_release_flight).
+
+    Returns the grid index the free-fall segment must start from when the release falls after
+    its first sample (held samples that passed the drag test at a low rate), else None."""
     e, fit = d.events, d.fits["drag"]
     assert e is not None and fit.state is not None and d.motion_start is not None
     dt = 1.0 / config.resample.rate_hz
@@ -500,7 +526,7 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
     rest = slice(max(0, ms - samples(0.5, dt)), ms + 1)
     ok = np.isfinite(pe[rest]).all(1) & np.isfinite(qe[rest]).all(1) & np.isfinite(po[rest]).all(1)
     if not ok.any():
-        return
+        return None
     rot = Rotation.from_quat(qe[rest][ok])
     r_local = np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
     d.info.extra["object_offset"] = r_local.tolist()  # object in the effector frame, held (m)
@@ -508,7 +534,7 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
     lo = max(ms + 1, e.release_index - samples(0.25, dt))
     hi = min(len(times), f0 + samples(0.05, dt))
     if hi - lo < 6:
-        return
+        return None
     win = slice(lo, hi)
     att = np.full((hi - lo, 3), np.nan)
     good = np.isfinite(pe[win]).all(1) & np.isfinite(qe[win]).all(1)
@@ -522,7 +548,7 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
     t_r = refine_release_flight(times[win], att, flight[:, 3:], dt, config.events)
     ev = config.events
     flags = d.info.extra.setdefault("flags", [])
-    if t_r is None or not times[lo] < t_r < times[f0]:
+    if t_r is None or not times[lo] < t_r < times[hi - 1]:
         raise TargetError(
             "release_unexplained",
             "the fitted flight never meets the object as held by the effector (no release)",
@@ -548,6 +574,14 @@ def _refine_release(d: DemoAnalysis, times: np.ndarray, grid: Grid, config: Sess
     e.release_index = int(np.searchsorted(times, t_r - 1e-9))
     d.info.release_time = t_r
     d.info.extra["release_method"] = "flight"
+    if t_r <= times[f0]:
+        return None
+    start = int(np.searchsorted(times, t_r + ev.freefall_skip_s - 1e-9))
+    if e.freefall[1] - start < samples(ev.min_freefall_s, dt):
+        raise TargetError(
+            "flight_occluded", "too little free flight is seen after the release to fit it"
+        )
+    return start
 
 
 def _flight_samples(
@@ -717,6 +751,7 @@ def preprocess(
                     config.model_dump(mode="json"),
                     overwrite=overwrite,
                     extra_files=extra,
+                    rate_hz=config.resample.rate_hz,
                 )
             finally:
                 summary_file.unlink(missing_ok=True)

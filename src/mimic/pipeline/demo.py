@@ -273,7 +273,7 @@ def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
     rows = []
     throw_dir = out / "throws"
     for i, (target, feats) in enumerate(zip(targets, rollouts, strict=True)):
-        plan = plan_from_features(feats)
+        plan = plan_from_features(feats, dt=policy.dt)
         plan_csv = throw_dir / f"plan-{i}.csv"
         write_plan_csv(plan, plan_csv)
         row: dict[str, Any] = {

@@ -77,7 +77,7 @@ def _fold_inputs(
     return w_std.T, b_f
 
 
-def _fold_outputs(w: np.ndarray, b: np.ndarray, norm: Normalization) -> tuple:
+def _fold_outputs(w: np.ndarray, b: np.ndarray, norm: Normalization, dt: float = DT) -> tuple:
     """Output map over 12 columns from the head (W [8, H], b [8]): returns (A [H, 12], P, c)."""
     h = w.shape[1]
     a = np.zeros((h, N))
@@ -89,7 +89,7 @@ def _fold_outputs(w: np.ndarray, b: np.ndarray, norm: Normalization) -> tuple:
     if norm.residual:
         p[1:8, 1:8] = np.eye(7)  # next pose = current pose + change
     c = np.zeros(N)
-    c[0] = DT
+    c[0] = dt
     c[1:8] = b[:7] * norm.out_std + norm.out_mean
     c[8] = b[7]
     return a, p, c
@@ -149,8 +149,10 @@ class GRUKernel(_Kernel):
     candidate's ``r * (W_hn h + b_hn)`` becomes ``(1 + u_r) * (W_hn h + b_hn) / 2``.
     """
 
-    def __init__(self, gru: torch.nn.GRU, head: torch.nn.Linear, norm: Normalization) -> None:
-        super().__init__(*_fold_outputs(_np(head.weight), _np(head.bias), norm))
+    def __init__(
+        self, gru: torch.nn.GRU, head: torch.nn.Linear, norm: Normalization, dt: float = DT
+    ) -> None:
+        super().__init__(*_fold_outputs(_np(head.weight), _np(head.bias), norm, dt))
         hsz = gru.hidden_size
         wx, bx = _fold_inputs(_np(gru.weight_ih_l0), _np(gru.bias_ih_l0), norm)  # [12, 3H]
         wh = _np(gru.weight_hh_l0).T.copy()  # [H, 3H]
@@ -196,9 +198,9 @@ class GRUKernel(_Kernel):
 class MLPKernel(_Kernel):
     """Two ReLU layers; no state."""
 
-    def __init__(self, layers: list[torch.nn.Linear], norm: Normalization) -> None:
+    def __init__(self, layers: list[torch.nn.Linear], norm: Normalization, dt: float = DT) -> None:
         l1, l2, l3 = layers
-        super().__init__(*_fold_outputs(_np(l3.weight), _np(l3.bias), norm))
+        super().__init__(*_fold_outputs(_np(l3.weight), _np(l3.bias), norm, dt))
         w1, b1 = _fold_inputs(_np(l1.weight), _np(l1.bias), norm)
         self.w1, self.b1 = w1.astype(np.float32), b1.astype(np.float32)
         self.w2 = _np(l2.weight).T.astype(np.float32).copy()
@@ -214,14 +216,14 @@ class MLPKernel(_Kernel):
         return h2, None
 
 
-def numpy_kernel(net: PolicyNet, norm: Normalization) -> _Kernel | None:
+def numpy_kernel(net: PolicyNet, norm: Normalization, dt: float = DT) -> _Kernel | None:
     """A NumPy kernel for ``net`` when its architecture has one (GRU, MLP), else None."""
     from mimic.policies.gru import GRUPolicy
     from mimic.policies.mlp import MLPPolicy
 
     if type(net) is GRUPolicy and net.gru.num_layers == 1 and net.gru.bias:
-        return GRUKernel(net.gru, net.head, norm)
+        return GRUKernel(net.gru, net.head, norm, dt)
     if type(net) is MLPPolicy:
         linears = [m for m in net.net if isinstance(m, torch.nn.Linear)]
-        return MLPKernel(linears, norm)
+        return MLPKernel(linears, norm, dt)
     return None

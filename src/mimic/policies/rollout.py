@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from mimic.features import DT, FEATURES
+from mimic.features import FEATURES, RATE_HZ
 from mimic.plan import CartesianPlan, plan_from_features
 from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet, State
@@ -53,6 +53,8 @@ class Policy:
         self.time_signal = normalization.time_signal
         self.architecture = str(info.get("architecture", type(net).__name__))
         self._norm = normalization.torch(self.device)
+        #: step of the time signal (s): 1 / the training dataset's rate (run.json ``rate_hz``)
+        self.dt = 1.0 / float(info.get("rate_hz", RATE_HZ))
         self._kernel: Any = None  # NumPy kernel, folded from the weights on first use
         self._kernel_ready = False
 
@@ -85,7 +87,7 @@ class Policy:
             nxt, state = self._advance(x, state)
         out = nxt.to("cpu", torch.float64).numpy()
         f = np.atleast_2d(np.asarray(features, dtype=np.float64))
-        out[:, 0] = f[:, 0] + DT  # carried columns exactly, not through float32
+        out[:, 0] = f[:, 0] + self.dt  # carried columns exactly, not through float32
         out[:, 9:12] = f[:, 9:12]
         return (out[0] if np.ndim(features) == 1 else out), state
 
@@ -107,7 +109,7 @@ class Policy:
             raise ValueError(f"no NumPy kernel for a {self.architecture} policy on {self.device}")
         if kernel is not None:
             out = kernel.rollout(x.cpu().numpy(), steps).astype(np.float64)
-            return _exact_carried(out, initial)
+            return _exact_carried(out, initial, self.dt)
         with torch.inference_mode():
             traj = torch.empty(x.shape[0], steps + 1, N_FEATURES, device=self.device)
             traj[:, 0] = x
@@ -115,7 +117,7 @@ class Policy:
             for i in range(steps):
                 x, state = self._advance(x, state)
                 traj[:, i + 1] = x
-        return _exact_carried(traj.to("cpu", torch.float64).numpy(), initial)
+        return _exact_carried(traj.to("cpu", torch.float64).numpy(), initial, self.dt)
 
     def rollout_full_history(self, initial: np.ndarray, steps: int) -> np.ndarray:
         """Reference rollout re-running the network over the whole history at every step.
@@ -132,7 +134,7 @@ class Policy:
                 hist = self._norm.inputs(traj[:, : i + 1])
                 y, _ = self.net(hist, self.initial_state(x.shape[0]))
                 traj[:, i + 1] = self._next_features(traj[:, i], y[:, -1])
-        return _exact_carried(traj.to("cpu", torch.float64).numpy(), initial)
+        return _exact_carried(traj.to("cpu", torch.float64).numpy(), initial, self.dt)
 
     def initial_features(
         self, targets: np.ndarray, start_orientation: np.ndarray | None = None
@@ -174,7 +176,7 @@ class Policy:
         if steps is None:
             steps = int(self.info["rollout_defaults"]["steps"])
         traj = self.rollout(self.initial_features(target, start_orientation), steps)
-        return plan_from_features(traj[0])
+        return plan_from_features(traj[0], dt=self.dt)
 
     # --- internals ----------------------------------------------------------------------------
     def _numpy_kernel(self) -> Any:
@@ -184,7 +186,7 @@ class Policy:
         if not self._kernel_ready:
             from mimic.policies.fastpath import numpy_kernel
 
-            self._kernel = numpy_kernel(self.net, self.normalization)
+            self._kernel = numpy_kernel(self.net, self.normalization, self.dt)
             self._kernel_ready = True
         return self._kernel
 
@@ -200,7 +202,7 @@ class Policy:
         flip = (q * x[:, 4:8]).sum(dim=1, keepdim=True) < 0
         q = torch.where(flip, -q, q)
         return torch.cat(
-            [x[:, :1] + DT, pose[:, :3], q, torch.sigmoid(y[:, 7:8]), x[:, 9:12]], dim=1
+            [x[:, :1] + self.dt, pose[:, :3], q, torch.sigmoid(y[:, 7:8]), x[:, 9:12]], dim=1
         )
 
     def _as_tensor(self, features: np.ndarray) -> torch.Tensor:
@@ -217,11 +219,11 @@ class Policy:
         return torch.tensor(f, dtype=torch.float32, device=self.device)
 
 
-def _exact_carried(out: np.ndarray, initial: np.ndarray) -> np.ndarray:
+def _exact_carried(out: np.ndarray, initial: np.ndarray, dt: float) -> np.ndarray:
     """Set row 0, the time signal and the target of a float32 rollout exactly (float64)."""
     init = np.atleast_2d(np.asarray(initial, dtype=np.float64))
     out[:, 0] = init
-    out[:, :, 0] = init[:, :1] + np.arange(out.shape[1]) * DT
+    out[:, :, 0] = init[:, :1] + np.arange(out.shape[1]) * dt
     out[:, :, 9:12] = init[:, None, 9:12]
     return out[0] if np.ndim(initial) == 1 else out
 

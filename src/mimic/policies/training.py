@@ -406,6 +406,7 @@ def _run_info(
         "normalization": norm.to_dict(),
         "dataset_id": ds.dataset_id,
         "dataset_path": str(ds.path),
+        "rate_hz": ds.rate_hz,
         "train_demos": [d.id for d in train_demos],
         "val_demos": [d.id for d in val_demos],
         "rollout_defaults": {
