@@ -29,6 +29,17 @@ from mimic.robot.ik_path import solve_path
 from mimic.robot.placement import place_plan
 
 
+#: The joint acceleration limits these tests of the paper's methods were written for (800/1000
+#: deg/s^2; the default is now 300 deg/s^2, the UR forum's advice, under which the slow reference
+#: plan no longer fits as timed: its wrist flick needs ~3x that).
+PAPER_ACCEL = (800.0, 800.0, 800.0, 1000.0, 1000.0, 1000.0)
+PAPER_TOML = f"[limits]\nacceleration_deg_s2 = {list(PAPER_ACCEL)}\n"
+
+
+def _cfg() -> RobotConfig:
+    return RobotConfig.model_validate({"limits": {"acceleration_deg_s2": PAPER_ACCEL}})
+
+
 @pytest.fixture(scope="module")
 def plan_fast() -> CartesianPlan:
     """Human-like throw: ~1.3 s, ~0.65 m forward swing, release at 2.5 m/s."""
@@ -43,12 +54,12 @@ def plan_slow() -> CartesianPlan:
 
 @pytest.fixture(scope="module")
 def retimed(plan_fast):
-    return plan_trajectory(plan_fast, RobotConfig(), method="retime")
+    return plan_trajectory(plan_fast, _cfg(), method="retime")
 
 
 @pytest.fixture(scope="module")
 def exact_slow(plan_slow):
-    return plan_trajectory(plan_slow, RobotConfig(), method="exact")
+    return plan_trajectory(plan_slow, _cfg(), method="exact")
 
 
 def _tcp(cfg: RobotConfig, q: np.ndarray) -> np.ndarray:
@@ -66,7 +77,7 @@ def test_reference_throw_is_human_like(plan_fast):
 
 
 def test_placement_anchors_at_start_pose(plan_fast):
-    cfg = RobotConfig()
+    cfg = _cfg()
     cfg.placement.smooth_window_s = 0.0  # the bare placement formula
     placed = place_plan(plan_fast, cfg)
     start = cfg.start_pose()
@@ -86,7 +97,7 @@ def test_placement_anchors_at_start_pose(plan_fast):
 
 
 def test_smoothing_removes_mocap_noise_keeps_smooth_paths(plan_fast):
-    cfg, raw = RobotConfig(), RobotConfig()
+    cfg, raw = _cfg(), _cfg()
     raw.placement.smooth_window_s = 0.0
     clean = place_plan(plan_fast, raw).poses[:, :3, 3]
     # a smooth (minimum-jerk) path is practically unchanged ...
@@ -117,7 +128,7 @@ def test_smoothing_removes_mocap_noise_keeps_smooth_paths(plan_fast):
 
 
 def test_ik_path_is_continuous_on_one_branch(plan_fast):
-    cfg = RobotConfig()
+    cfg = _cfg()
     path = solve_path(place_plan(plan_fast, cfg), cfg)
     assert np.allclose(path.q[0], cfg.start_joints(), atol=1e-9)
     assert np.abs(np.diff(path.q, axis=0)).max() < 0.1
@@ -210,14 +221,18 @@ def test_export_json_and_urscript(retimed, tmp_path):
     assert "movej(" in text and text.rstrip().endswith("end")
     opens = [i for i, ln in enumerate(lines) if "set_tool_digital_out(0, True)" in ln]
     assert len(opens) == 1
-    k = sum(1 for i in servo if i < opens[0])  # the sample commanded right after opening
+    # the trigger watches the measured joints in a thread, against the trigger state
+    cond = lines[opens[0] - 1]
+    assert "get_actual_joint_positions()" in lines[opens[0] - 2] and cond.strip().startswith("if")
+    found = re.findall(r"norm\(q\[(\d)\] - (-?[\d.]+)\) <= ([\d.]+)", cond)
+    assert [int(j) for j, _, _ in found] == list(range(6))
+    assert np.allclose([float(x) for _, x, _ in found], rel["positions"], atol=1e-6)
+    assert all(abs(float(tl) - rel["tolerance"]) < 1e-9 for _, _, tl in found)
+    assert "run release_thread()" in text and "kill release_watch" in text
 
     def arr(line: str) -> np.ndarray:
         return np.array([float(x) for x in re.search(r"\[(.*?)\]", line).group(1).split(",")])
 
-    tol, qr = rel["tolerance"], np.array(rel["positions"])
-    assert np.abs(arr(lines[servo[k]]) - qr).max() <= tol + 1e-6
-    assert np.abs(arr(lines[servo[k - 1]]) - qr).max() > tol
     assert np.allclose(arr(lines[servo[0]]), retimed.sample([0.0])[0], atol=1e-6)
     assert np.allclose(arr(lines[servo[-1]]), retimed.sample([retimed.duration])[0], atol=1e-6)
 
@@ -229,7 +244,7 @@ def test_exported_points_end_at_rest():
     cut = CartesianPlan(
         plan.times[:n], plan.positions[:n], plan.orientations[:n], plan.release[:n], plan.target
     )
-    traj = plan_trajectory(cut, RobotConfig(), method="exact")
+    traj = plan_trajectory(cut, _cfg(), method="exact")
     assert traj.duration > traj.waypoint_times[-1]
     assert any("braking to rest" in note for note in traj.notes)
     assert abs(traj.times[-1] - traj.duration) < 1e-12
@@ -239,7 +254,7 @@ def test_exported_points_end_at_rest():
 
 
 def test_human_release_speeds_against_ur5e_limits(plan_slow):
-    cfg = RobotConfig()
+    cfg = _cfg()
     # 1.2 m/s: the demonstrated timing fits as it is
     slow = plan_trajectory(plan_slow, cfg, method="exact")
     assert slow.summary["time_scale"] == 1.0
@@ -296,7 +311,7 @@ def _joint_sweep(cfg: RobotConfig, joint: int, through_deg: float) -> np.ndarray
 
 
 def test_plan_through_joints_round_trip():
-    cfg = RobotConfig()
+    cfg = _cfg()
     q = _joint_sweep(cfg, 2, 110.0)
     traj = plan_trajectory(_plan_through_joints(cfg, q), cfg, method="exact")
     assert np.allclose(traj.waypoint_positions, q, atol=1e-8)
@@ -304,22 +319,22 @@ def test_plan_through_joints_round_trip():
 
 def test_refuses_unreachable_plan(plan_fast):
     with pytest.raises(PlanningError, match=r"waypoint \d+ \(t = .*out of reach: wrist centre"):
-        plan_trajectory(_shifted(plan_fast, scale=1.5), RobotConfig())
-    cfg = RobotConfig()
+        plan_trajectory(_shifted(plan_fast, scale=1.5), _cfg())
+    cfg = _cfg()
     cfg.workspace.max_reach = 2.0  # past the geometric reach there is no IK solution at all
     with pytest.raises(PlanningError, match=r"waypoint \d+ .*no IK solution"):
         plan_trajectory(_shifted(plan_fast, scale=3.0), cfg)
 
 
 def test_refuses_plan_leaving_workspace(plan_fast):
-    cfg = RobotConfig()
+    cfg = _cfg()
     cfg.workspace.max_xyz = (1.1, 1.1, 0.8)  # e.g. a ceiling (or shelf) 0.8 m above the base
     with pytest.raises(PlanningError, match=r"waypoint \d+.*leaves the workspace: tool z = 0\.8"):
         plan_trajectory(plan_fast, cfg)
 
 
 def test_refuses_singular_plans(plan_fast):
-    cfg = RobotConfig()
+    cfg = _cfg()
     # wrist: q5 passes 0 (axes 4 and 6 parallel) in the middle of the path
     with pytest.raises(PlanningError, match=r"waypoint \d+ .*wrist singularity \(\|sin q5\|"):
         plan_trajectory(_plan_through_joints(cfg, _joint_sweep(cfg, 4, 0.0)), cfg)
@@ -329,16 +344,16 @@ def test_refuses_singular_plans(plan_fast):
         plan_trajectory(_plan_through_joints(cfg, _joint_sweep(cfg, 2, 0.0)), cfg)
     # shoulder: the wrist centre swings over the base axis
     with pytest.raises(PlanningError, match=r"waypoint \d+ .*shoulder singularity"):
-        plan_trajectory(_shifted(plan_fast, offset=(-0.3, -0.4, 0.0)), RobotConfig())
+        plan_trajectory(_shifted(plan_fast, offset=(-0.3, -0.4, 0.0)), _cfg())
     # a start configuration at the wrist singularity is refused at waypoint 0
-    cfg = RobotConfig()
+    cfg = _cfg()
     cfg.placement.start_joints_deg = (0.0, -60.0, 80.0, -105.0, 2.0, 0.0)
     with pytest.raises(PlanningError, match=r"waypoint 0 .*wrist singularity"):
         plan_trajectory(plan_fast, cfg)
 
 
 def test_refuses_joint_limit(plan_fast):
-    cfg = RobotConfig()
+    cfg = _cfg()
     upper = list(cfg.limits.position_upper_deg)
     upper[1] = -55.0  # shoulder lift may not rise above -55 deg (start is -60)
     cfg.limits.position_upper_deg = tuple(upper)
@@ -379,8 +394,12 @@ def test_cli_plan(tmp_path, plan_slow):
     write_plan_csv(plan_slow, csv)
     assert len(read_plan_csv(csv)) == len(plan_slow)
     out, script = tmp_path / "traj.json", tmp_path / "throw.script"
+    toml = tmp_path / "robot.toml"
+    toml.write_text(PAPER_TOML)
     res = runner.invoke(
-        app, ["plan", str(csv), "--method", "exact", "--out", str(out), "--urscript", str(script)]
+        app,
+        ["plan", str(csv), "--method", "exact", "--out", str(out), "--urscript", str(script)]
+        + ["--config", str(toml)],
     )
     assert res.exit_code == 0, res.output
     assert "release" in res.output and "peak joint speed" in res.output

@@ -16,6 +16,7 @@ from mimic.cli import app
 from mimic.robot import ur5e
 from mimic.sim import (
     BottleSpec,
+    GripperSpec,
     SceneSpec,
     SimulationError,
     build_scene,
@@ -25,6 +26,10 @@ from mimic.sim import (
     trajectory_dict,
 )
 from mimic.sim.scene import GRAVITY
+
+#: The gripper opens at the trigger step (tests of the trigger itself); delays have their tests.
+NO_DELAY = GripperSpec(delay_s=0.0, jitter_s=0.0)
+NO_DELAY_ARGS = ["--gripper-delay", "0", "--gripper-jitter", "0"]
 
 TOOL = np.eye(4)
 TOOL[:3, :3] = Rotation.from_euler("xyz", [10.0, -20.0, 30.0], degrees=True).as_matrix()
@@ -171,7 +176,7 @@ def test_weak_gains_track_worse():
 
 def test_weld_holds_the_bottle_until_the_trigger_fires():
     traj = min_jerk_throw(release_index=40)
-    result = simulate_throw(traj, target=[-0.9, -0.1, -0.3], record=True)
+    result = simulate_throw(traj, target=[-0.9, -0.1, -0.3], record=True, gripper=NO_DELAY)
     h = result.history
     trigger = np.asarray(traj["release"]["positions"])
     within = np.all(np.abs(h["q"] - trigger) <= traj["release"]["tolerance"], axis=1)
@@ -199,7 +204,7 @@ def test_end_to_end_traj_json_to_result(tmp_path: Path):
     traj_path = tmp_path / "TRAJ.json"
     traj_path.write_text(json.dumps(min_jerk_throw(target=target)))
     out = tmp_path / "result.json"
-    res = CliRunner().invoke(app, ["sim-throw", str(traj_path), "--out", str(out)])
+    res = CliRunner().invoke(app, ["sim-throw", str(traj_path), "--out", str(out), *NO_DELAY_ARGS])
     assert res.exit_code == 0, res.output
     assert "landing point" in res.output and "miss" in res.output
     result = json.loads(out.read_text())
@@ -222,6 +227,7 @@ def test_end_to_end_traj_json_to_result(tmp_path: Path):
     # --target overrides the trajectory's target
     res = CliRunner().invoke(
         app, ["sim-throw", str(traj_path), "--target", "-1.5", "0", "-0.3", "--out", str(out)]
+        + NO_DELAY_ARGS
     )
     assert res.exit_code == 0, res.output
     other = json.loads(out.read_text())
@@ -306,7 +312,7 @@ def test_plan_csv_to_traj_json_to_simulated_landing(tmp_path: Path, method: str)
     args = ["plan", str(plan_csv), "--method", method, "--out", str(traj_json)]
     res = CliRunner().invoke(app, args + (["--scale-to-fit"] if method == "exact" else []))
     assert res.exit_code == 0, res.output
-    res = CliRunner().invoke(app, ["sim-throw", str(traj_json), "--out", str(out)])
+    res = CliRunner().invoke(app, ["sim-throw", str(traj_json), "--out", str(out), *NO_DELAY_ARGS])
     assert res.exit_code == 0, res.output
     traj, result = json.loads(traj_json.read_text()), json.loads(out.read_text())
     planned = traj["release"]

@@ -62,8 +62,9 @@ def _fmt(q: np.ndarray) -> str:
 
 
 def urscript(traj: JointTrajectory, name: str = "mimic_throw") -> str:
-    """A URScript program: movej to the start, servoj stream at the controller rate, gripper opened
-    with set_tool_digital_out at the release sample, stopj at the end."""
+    """A URScript program: movej to the start, servoj stream at the controller rate, a thread that
+    opens the gripper (set_tool_digital_out) when every measured joint
+    (``get_actual_joint_positions()``) is within the trigger tolerance, stopj at the end."""
     verify(traj)
     cfg = traj.config
     ctl = cfg.controller
@@ -88,15 +89,34 @@ def urscript(traj: JointTrajectory, name: str = "mimic_throw") -> str:
         f'  textmsg("{name}: throwing")',
     ]
     servo = f"{dt:g}, {ctl.servoj_lookahead_s:g}, {ctl.servoj_gain:g}"
+    r = traj.release
+    if r is not None and k_rel is not None:
+        # The trigger watches the MEASURED joint state every control period (a thread next to
+        # the servoj stream), as the simulation does: the gripper opens when every actual joint
+        # is within the tolerance of the trigger state (a tracking lag delays it with the arm).
+        cond = " and ".join(
+            f"norm(q[{j}] - {r.positions[j]:.6f}) <= {r.tolerance:.6f}" for j in range(6)
+        )
+        lines[4:4] = [
+            "  thread release_thread():",
+            "    while True:",
+            "      q = get_actual_joint_positions()",
+            f"      if {cond}:",
+            f"        set_tool_digital_out({out_n}, {opened})  # release",
+            "        break",
+            "      end",
+            "      sync()",
+            "    end",
+            "  end",
+        ]
+        lines.append(
+            f"  release_watch = run release_thread()  # planned trigger at t = {r.time:.3f} s "
+            f"(streamed sample {k_rel}); gripper open at {r.open_time:.3f} s"
+        )
     for k in range(len(t)):
-        if k_rel is not None and k == k_rel:
-            r = traj.release
-            assert r is not None
-            lines.append(
-                f"  set_tool_digital_out({out_n}, {opened})  # release: every joint within "
-                f"{r.tolerance:g} rad of the release state (sample {k}, t = {t[k]:.3f} s)"
-            )
         lines.append(f"  servoj({_fmt(q[k])}, 0, 0, {servo})")
+    if r is not None and k_rel is not None:
+        lines.append("  kill release_watch")
     lines += [
         f"  stopj({ctl.stop_acceleration:g})",
         f'  textmsg("{name}: done")',

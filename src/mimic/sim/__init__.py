@@ -11,7 +11,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from mimic.sim.execute import ControlSpec, ThrowResult, simulate_release, simulate_throw  # noqa: E402
+from mimic.sim.execute import (  # noqa: E402
+    ControlSpec,
+    GripperSpec,
+    ThrowResult,
+    simulate_release,
+    simulate_throw,
+)
 from mimic.sim.scene import BottleSpec, Scene, SceneSpec, build_mjcf, build_scene  # noqa: E402
 from mimic.sim.trajectory import (  # noqa: E402
     SimulationError,
@@ -23,6 +29,7 @@ from mimic.sim.trajectory import (  # noqa: E402
 __all__ = [
     "BottleSpec",
     "ControlSpec",
+    "GripperSpec",
     "Scene",
     "SceneSpec",
     "SimulationError",

@@ -13,6 +13,12 @@ the trigger's joint state; when every joint is within the tolerance the weld is 
 trigger is watched while the trajectory streams (the URScript's loop); a trajectory that never gets
 within tolerance keeps the bottle.
 
+Gripper. A real gripper opens some time after its output is switched: :class:`GripperSpec` (default
+30 ms, the order of a Robotiq 2F-85's or a pneumatic gripper's opening time, with 5 ms standard
+deviation of jitter, seeded). The weld is switched off ``delay + jitter`` after the trigger fires;
+``mimic plan --method throw`` fires its trigger ``throw.gripper_delay_s`` early to compensate,
+``retime`` / ``exact`` (the paper's trigger) do not.
+
 Landing. After release the bottle flies (gravity + quadratic drag); the landing point is where its
 centre crosses the target plane going down, interpolated linearly between the two steps around the
 crossing (O(dt^2) error, well below 0.1 mm at 1 kHz). The miss is the horizontal distance of that
@@ -50,6 +56,23 @@ class ControlSpec:
         return 2 * self.damping_ratio * 2 * np.pi * self.bandwidth_hz
 
 
+@dataclass(frozen=True)
+class GripperSpec:
+    """Opening delay of the gripper after the trigger fires, and its jitter (s)."""
+
+    delay_s: float = 0.03
+    jitter_s: float = 0.005  # standard deviation of a normal jitter, truncated at 3 sigma
+    seed: int = 0
+
+    def sample(self) -> float:
+        """One opening delay (s), >= 0."""
+        jitter = 0.0
+        if self.jitter_s > 0:
+            rng = np.random.default_rng(self.seed)
+            jitter = float(np.clip(rng.normal(), -3.0, 3.0)) * self.jitter_s
+        return max(self.delay_s + jitter, 0.0)
+
+
 @dataclass
 class ThrowResult:
     """What happened in one simulated throw (robot base frame, metres, seconds)."""
@@ -80,6 +103,8 @@ class ThrowResult:
     bottle: dict[str, float] = field(default_factory=dict)
     control: dict[str, float] = field(default_factory=dict)
     video: str | None = None
+    trigger_time: float | None = None  # when the trigger fired (the gripper output switched)
+    gripper: dict[str, float] = field(default_factory=dict)
     #: Per-step arrays (``simulate_throw(record=True)``): t, q, q_ref, tcp, bottle, held.
     #: Left out of the JSON.
     history: dict[str, np.ndarray] | None = field(default=None, repr=False)
@@ -122,6 +147,7 @@ def simulate_throw(
     *,
     bottle: BottleSpec | None = None,
     control: ControlSpec | None = None,
+    gripper: GripperSpec | None = None,
     max_flight: float = 5.0,
     floor_z: float | None = None,
     video_fps: int = 30,
@@ -132,7 +158,9 @@ def simulate_throw(
 
     ``target`` (robot frame) defaults to the trajectory's own ``target``; its z is the height of the
     target plane (0 when there is no target at all). ``video`` writes an mp4 rendered offscreen.
-    ``record`` keeps per-step arrays in ``result.history`` (for tests and plots).
+    ``record`` keeps per-step arrays in ``result.history`` (for tests and plots). ``gripper``:
+    the opening delay and jitter (default :class:`GripperSpec`; ``GripperSpec(0, 0)`` opens at
+    the trigger step).
     """
     tr = traj if isinstance(traj, ThrowTrajectory) else load_trajectory(traj)
     tgt = tr.target if target is None else np.asarray(target, dtype=np.float64)
@@ -140,6 +168,7 @@ def simulate_throw(
         raise SimulationError(f"{tr.source}: target must be three finite numbers")
     bottle = bottle or BottleSpec()
     control = control or ControlSpec()
+    gripper = GripperSpec() if gripper is None else gripper
     spec = SceneSpec(
         tool=tr.tool,
         bottle=bottle,
@@ -157,7 +186,7 @@ def simulate_throw(
             video, scene, fps=video_fps, size=video_size, target=tgt, points=path
         )
     try:
-        return _run(scene, tr, tgt, control, max_flight, recorder, record)
+        return _run(scene, tr, tgt, control, gripper, max_flight, recorder, record)
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -169,6 +198,7 @@ def _run(
     tr: ThrowTrajectory,
     tgt: np.ndarray | None,
     control: ControlSpec,
+    gripper: GripperSpec,
     max_flight: float,
     recorder: Any,
     record: bool,
@@ -196,6 +226,9 @@ def _run(
     trigger = tr.release_positions
 
     released = False
+    open_at: float | None = None  # when the gripper will be open (trigger + delay)
+    trigger_time: float | None = None
+    delay = gripper.sample()
     release: dict[str, Any] = {}
     outcome = "timeout"
     landing_point = landing_time = None
@@ -220,17 +253,24 @@ def _run(
             qr, vr, ar = q_ref[k], qd_ref[k], qdd_ref[k]
             errors[k] = q - qr
             tcp[k] = d.site_xpos[scene.tcp_site]
-            if not released and trigger is not None and np.all(np.abs(q - trigger) <= tr.tolerance):
-                released = True
-                release = {
-                    "time": float(t),
-                    "joint_error": float(np.max(np.abs(q - trigger))),
-                    "tool_position": d.site_xpos[scene.tcp_site].tolist(),
-                    "tool_velocity": scene.tcp_velocity().tolist(),
-                }
-                scene.release_bottle()
+            if (
+                open_at is None
+                and trigger is not None
+                and np.all(np.abs(q - trigger) <= tr.tolerance)
+            ):
+                trigger_time = float(t)
+                open_at = t + delay
         else:
             qr, vr, ar = q_end, 0.0, 0.0
+        if not released and open_at is not None and t >= open_at - 1e-9:
+            released = True
+            release = {
+                "time": float(t),
+                "joint_error": float(np.max(np.abs(q - trigger))),
+                "tool_position": d.site_xpos[scene.tcp_site].tolist(),
+                "tool_velocity": scene.tcp_velocity().tolist(),
+            }
+            scene.release_bottle()
         # Computed torque on the current state (mj_forward has run: qM, qfrc_bias are current).
         acc[arm_v] = ar + kp * (qr - q) + kd * (vr - qd)
         mujoco.mj_mulM(m, d, m_acc, acc)  # M is block diagonal: arm rows = M_arm @ acc_arm
@@ -256,7 +296,7 @@ def _run(
         if recorder is not None:
             recorder.maybe_capture(d)
         if k > n_traj:  # the arm has finished the trajectory (tracking stats are complete)
-            if not released:
+            if not released and open_at is None:
                 outcome = "not-released"
                 break
             if landing_point is not None:
@@ -310,6 +350,8 @@ def _run(
         },
         control={"bandwidth_hz": control.bandwidth_hz, "damping_ratio": control.damping_ratio},
         video=video_path,
+        trigger_time=trigger_time,
+        gripper={"delay_s": gripper.delay_s, "jitter_s": gripper.jitter_s, "sampled_delay": delay},
         history={key: np.asarray(v) for key, v in hist.items()} if record else None,
     )
 

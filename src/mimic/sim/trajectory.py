@@ -150,7 +150,9 @@ def _parse(data: dict[str, Any], source: str) -> ThrowTrajectory:
     tolerance = float(rel.get("tolerance", 0.05))
     if not tolerance > 0:
         raise ValueError("release.tolerance must be positive")
-    release_time = rel.get("time")
+    # the planned release is when the gripper is open: trigger time + the delay the plan
+    # compensated (0 for retime / exact)
+    release_time = rel.get("open_time", rel.get("time"))
     return ThrowTrajectory(
         source=source,
         times=times,
