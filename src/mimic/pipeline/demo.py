@@ -5,8 +5,9 @@ Steps (each prints what it wrote where; a failure names the step and the reason)
 2. pre-process both into datasets (with per-demo figures);
 3. train one MLP and one GRU on the compact data set;
 4. evaluate both on the train and validation splits;
-5. roll the GRU out to three new targets inside the training range, plan them for the UR5e,
-   and throw them in the MuJoCo simulation;
+5. roll the GRU out to three new targets inside the training range, plan them for the UR5e
+   with ``--method throw`` (and, for comparison, the paper's ``retime``), and throw them in the
+   MuJoCo simulation (30 ms gripper delay, 5 ms jitter);
 6. write ``index.html`` with the tables, the figures and a 3D view of the planned throws.
 """
 
@@ -282,30 +283,36 @@ def _throw(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
             "target_y": target[1],
             "target_z": target[2],
         }
-        try:
-            traj = plan_trajectory(plan, robot, method="retime")
-            traj_json = throw_dir / f"traj-{i}.json"
-            write_trajectory_json(traj, traj_json)
-            result = simulate_throw(traj_json)
-            write_json_atomic(throw_dir / f"result-{i}.json", result.to_dict())
-            landing = result.landing_point or [float("nan")] * 3
-            row.update(
-                status=result.outcome,
-                landed_x=landing[0],
-                landed_y=landing[1],
-                miss_m=result.miss_distance,
-                release_s=result.release_time,
-            )
-            res.trajectories.append(_trajectory_3d(f"throw {i}", traj, result))
-            miss = "-" if result.miss_distance is None else f"{result.miss_distance:.3f} m"
-            console.print(
-                f"throw {i}: plan {plan_csv}, trajectory {traj_json}, "
-                f"{result.outcome} at {np.round(landing, 3)}, miss {miss}"
-            )
-        except MimicError as exc:
-            row.update(status=f"refused: {exc}")
-            console.print(f"[yellow]throw {i} not executed[/]: {exc}")
-        rows.append(row)
+        # the throw-aware planner (issue 11) throws; the paper's retime is shown beside it
+        for method in ("throw", "retime"):
+            mrow = dict(row, method=method)
+            suffix = "" if method == "throw" else f"-{method}"
+            try:
+                extra = {"dataset": res.runs["gru"]} if method == "throw" else {}
+                traj = plan_trajectory(plan, robot, method=method, **extra)
+                traj_json = throw_dir / f"traj-{i}{suffix}.json"
+                write_trajectory_json(traj, traj_json)
+                result = simulate_throw(traj_json)
+                write_json_atomic(throw_dir / f"result-{i}{suffix}.json", result.to_dict())
+                landing = result.landing_point or [float("nan")] * 3
+                mrow.update(
+                    status=result.outcome,
+                    landed_x=landing[0],
+                    landed_y=landing[1],
+                    miss_m=result.miss_distance,
+                    release_s=result.release_time,
+                    release_speed=traj.summary.get("release_speed"),
+                )
+                res.trajectories.append(_trajectory_3d(f"throw {i} ({method})", traj, result))
+                miss = "-" if result.miss_distance is None else f"{result.miss_distance:.3f} m"
+                console.print(
+                    f"throw {i} ({method}): plan {plan_csv}, trajectory {traj_json}, "
+                    f"{result.outcome} at {np.round(landing, 3)}, miss {miss}"
+                )
+            except MimicError as exc:
+                mrow.update(status=f"refused: {exc}")
+                console.print(f"[yellow]throw {i} ({method}) not executed[/]: {exc}")
+            rows.append(mrow)
     res.throws = pd.DataFrame(rows)
     console.print(_table(res.throws, "Throws to new targets"))
 

@@ -1,0 +1,287 @@
+"""Throw-aware execution (`mimic plan --method throw`): the velocity LPs against linprog, release
+velocities against the demonstration simulator's ballistic solver, dense limit and clearance
+checks, the gripper delay, and a trained policy's throw landing on its target in MuJoCo."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from typer.testing import CliRunner
+
+from mimic.cli import app
+from mimic.errors import PlanningError
+from mimic.robot import RobotConfig, plan_trajectory, ur5e, urscript
+from mimic.robot.ballistics import fly_to_plane, release_velocity, required_speed
+from mimic.robot.collision import capsule_segments, clearance_report, segment_distance
+from mimic.robot.throw import (
+    max_speed_bound,
+    max_speed_exact,
+    max_speed_lp,
+    min_ratio_velocity,
+    physics_from_dataset,
+    runup_distance,
+)
+from mimic.sim import GripperSpec, simulate_throw
+from mimic.simulate.bottle import BottleModel, solve_release_velocity
+
+RNG = np.random.default_rng(3)
+
+
+def _random_states(n: int) -> np.ndarray:
+    q = RNG.uniform(-np.pi, np.pi, (n, 6))
+    q[:, 2] = RNG.uniform(0.3, 2.8, n) * RNG.choice([-1, 1], n)
+    return q
+
+
+def test_velocity_lps_match_linprog():
+    cfg = RobotConfig()
+    vmax = cfg.limits.velocity * RNG.uniform(0.5, 1.0, 6)
+    for q in _random_states(12):
+        jv = ur5e.jacobian(q, tool=cfg.tool.matrix())[:3]
+        u = RNG.normal(size=3)
+        u /= np.linalg.norm(u)
+        # closed-form bound LP == linprog of the same LP
+        assert max_speed_bound(jv, u, vmax) == pytest.approx(max_speed_lp(jv, u, vmax), rel=1e-7)
+        # the exact speed along u never exceeds the bound, and is the reciprocal of the min-max
+        # ratio LP (two different LPs agree: homogeneity)
+        s_exact = max_speed_exact(jv, u, vmax)
+        assert s_exact <= max_speed_bound(jv, u, vmax) + 1e-9
+        qd, r = min_ratio_velocity(jv, u, vmax)
+        assert r == pytest.approx(1 / s_exact, rel=1e-6)
+        assert np.allclose(jv @ qd, u, atol=1e-8)
+        assert np.all(np.abs(qd) <= r * vmax * (1 + 1e-6) + 1e-12)
+        # independent check of the min-max optimum: no feasible qd has a smaller ratio
+        res = linprog(
+            np.r_[np.zeros(6), 1.0],
+            A_ub=np.vstack(
+                [np.column_stack([np.eye(6), -vmax]), np.column_stack([-np.eye(6), -vmax])]
+            ),
+            b_ub=np.zeros(12),
+            A_eq=np.column_stack([jv, np.zeros(3)]),
+            b_eq=u,
+            bounds=[(None, None)] * 6 + [(0, None)],
+            method="highs-ipm",
+        )
+        assert res.x[6] == pytest.approx(r, rel=1e-6)
+
+
+def test_release_velocity_matches_the_ballistic_solver():
+    """Batched RK4 secant shooting == the session simulator's solve_ivp + brentq solver."""
+    bottle = BottleModel()
+    k = bottle.drag_per_mass
+    p0s = np.array([[0.1, -0.2, 0.6], [-0.05, 0.1, 0.9], [0.3, -0.3, 0.4]])
+    target = np.array([1.5, -0.1, -0.7])
+    for p0 in p0s:
+        for elev in (12.0, 30.0, 55.0):
+            e = np.radians(elev)
+            v = release_velocity(p0, target, e, k)
+            ref = solve_release_velocity(p0, target, e, bottle, target[2])
+            assert np.linalg.norm(v - ref) < 1e-5 * np.linalg.norm(ref)
+            # and the flight from it lands on the target (fine step)
+            land, _ = fly_to_plane(np.r_[p0, v][None], k, target[2], h=2e-4)
+            assert np.linalg.norm(land[0, :2] - target[:2]) < 1e-4
+    # the coarse search step keeps the speed within 1e-4 relative
+    s = required_speed(p0s, target, np.radians([20.0, 20.0, 20.0]), k, h=0.004)
+    for p0, si in zip(p0s, s, strict=True):
+        ref = solve_release_velocity(p0, target, np.radians(20.0), bottle, target[2])
+        assert abs(si - np.linalg.norm(ref)) < 1e-4 * si
+    # no drag: the closed-form parabola
+    v0 = release_velocity(p0s[0], target, np.radians(30.0), 0.0)
+    d = np.hypot(*(target[:2] - p0s[0][:2]))
+    h = p0s[0][2] - target[2]
+    e = np.radians(30.0)
+    closed = np.sqrt(9.81 * d**2 / (2 * np.cos(e) ** 2 * (d * np.tan(e) + h)))
+    assert np.linalg.norm(v0) == pytest.approx(closed, rel=1e-6)
+
+
+def test_segment_distance_against_brute_force():
+    a0, a1, b0, b1 = (RNG.normal(size=(200, 3)) for _ in range(4))
+    a1[:5] = a0[:5]  # degenerate (point) segments
+    d = segment_distance(a0, a1, b0, b1)
+    s = np.linspace(0, 1, 401)
+    pa = a0[:, None] + s[None, :, None] * (a1 - a0)[:, None]
+    pb = b0[:, None] + s[None, :, None] * (b1 - b0)[:, None]
+    brute = np.linalg.norm(pa[:, :, None] - pb[:, None, :], axis=-1).min(axis=(1, 2))
+    assert np.all(d <= brute + 1e-12) and np.all(brute - d < 5e-3)
+
+
+def test_capsules_follow_the_kinematics():
+    cfg = RobotConfig()
+    q = _random_states(5)
+    seg = capsule_segments(q, cfg)
+    tcp = ur5e.fk(q, tool=cfg.tool.matrix())[:, :3, 3]
+    assert np.allclose(seg["bottle"].mean(axis=1), tcp, atol=1e-12)
+    assert np.allclose(seg["wrist 3"][:, 1], ur5e.fk(q)[:, :3, 3], atol=1e-12)
+    # an arm folded onto itself collides; the home pose (pointing up) does not
+    folded = np.array([[0.0, -1.2, 2.9, 2.9, 1.5, 0.0]])
+    assert clearance_report(np.zeros(1), folded, np.zeros((1, 6)), cfg).self_distance < 0
+    home = np.asarray(ur5e.HOME)[None]
+    rep = clearance_report(np.zeros(1), home, np.zeros((1, 6)), cfg)
+    assert rep.self_distance > 0.05 and rep.table > 0.1
+
+
+def test_runup_distance_is_what_ruckig_needs():
+    from mimic.robot.throw import _ruckig
+
+    cfg = RobotConfig()
+    qd = np.array([1.5, -2.0, 2.5, 0.5, -0.2, 0.0])
+    d = runup_distance(qd, cfg)
+    e = qd / np.linalg.norm(qd)
+    q1 = np.zeros(6)
+    run = _ruckig(q1 - d * 1.0005 * e, np.zeros(6), np.zeros(6), cfg, q1, qd, phase=True)
+    t = np.linspace(0, run.duration, 200)
+    pos = np.array([run.at_time(x)[0] for x in t])
+    # phase-synchronized: (nearly) a straight line in joint space, ending at (q1, qd); the
+    # dense checks run on the real trajectory, the release search screens the straight line
+    off_line = (pos - q1) - np.outer((pos - q1) @ e, e)
+    assert np.median(np.abs(off_line).max(axis=1)) < 1e-6 and np.abs(off_line).max() < 0.05
+    assert np.allclose(run.at_time(run.duration)[1], qd, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory) -> Path:
+    """A small pre-processed compact session (12 demonstrations)."""
+    from mimic.demos import preprocess
+    from mimic.simulate import simulate_to_file
+
+    tmp = tmp_path_factory.mktemp("throw")
+    bag = tmp / "session.bag"
+    simulate_to_file(bag, 12, seed=0, style="compact")
+    preprocess([bag], out=tmp / "ds", figures=False)
+    return tmp / "ds"
+
+
+@pytest.fixture(scope="module")
+def demo_throw(session):
+    """A throw planned for one demonstration's own plan with the dataset's physics."""
+    from mimic.dataset import load_dataset
+    from mimic.plan import plan_from_features
+
+    ds = load_dataset(session)
+    for d in ds.kept():
+        plan = plan_from_features(ds.sequence(d.id))
+        try:
+            return plan, plan_trajectory(plan, RobotConfig(), method="throw", dataset=session)
+        except PlanningError:
+            continue
+    pytest.fail("no demonstration of the session could be planned")
+
+
+def test_dataset_physics(session):
+    k, off = physics_from_dataset(session)
+    assert k == pytest.approx(BottleModel().drag_per_mass, rel=0.05)
+    if off is not None:  # pre-processing records the tool-to-object offset
+        assert off.shape == (3,) and np.linalg.norm(off) < 0.2
+
+
+def test_throw_plan_keeps_every_limit_densely(demo_throw):
+    plan, traj = demo_throw
+    cfg = traj.config
+    s = traj.summary
+    assert traj.timing == "throw"
+    t = np.linspace(0, traj.duration, int(traj.duration * 5000) + 1)  # 5 kHz, independent grid
+    q, qd, qdd = traj.sample(t), traj.sample(t, 1), traj.sample(t, 2)
+    assert np.all(q >= cfg.limits.lower) and np.all(q <= cfg.limits.upper)
+    assert np.all(np.abs(qd) <= cfg.limits.velocity * (1 + 1e-6))
+    assert np.all(np.abs(qdd) <= cfg.limits.acceleration * (1 + 1e-6))
+    # finite differences agree with the reported derivatives (no hidden jumps)
+    fd = np.diff(q, axis=0) / np.diff(t)[:, None]
+    assert np.abs(fd - 0.5 * (qd[1:] + qd[:-1])).max() < 1e-3
+    rep = clearance_report(t, q, qd, cfg)
+    assert rep.table >= cfg.collision.table_clearance - 1e-9
+    assert rep.self_distance >= cfg.collision.self_clearance - 1e-9
+    assert rep.tool_speed <= cfg.limits.tool_speed
+    # starts where the plan starts, ends at rest, release velocity within the speed margin
+    assert np.allclose(q[0], traj.waypoint_positions[0])
+    assert np.allclose(qd[-1], 0, atol=1e-9)
+    assert s["release_joint_speed_ratio"] <= 1 - cfg.throw.speed_margin + 1e-6
+    assert s["release_offset_m"] <= cfg.throw.search_radius + 1e-9
+    assert s["release_tilt_deg"] <= cfg.throw.tilt_max_deg + 1e-6
+    # the planned release state lands on the target in the drag model
+    assert np.hypot(*(np.asarray(s["predicted_landing"])[:2] - traj.target[:2])) < 2e-3
+    # the trigger fires gripper_delay before the release; tool velocity is J qd at release
+    r = traj.release
+    assert r.open_time == pytest.approx(r.time + cfg.throw.gripper_delay_s, abs=1e-3)
+    inside = np.all(np.abs(q - r.positions) <= r.tolerance, axis=1)
+    assert t[np.argmax(inside)] == pytest.approx(r.time, abs=1e-3)
+    script = urscript(traj)
+    assert "get_actual_joint_positions()" in script
+
+
+def test_throw_lands_on_target_in_mujoco(demo_throw, tmp_path):
+    from mimic.robot import write_trajectory_json
+
+    _, traj = demo_throw
+    path = tmp_path / "traj.json"
+    write_trajectory_json(traj, path)
+    exact = simulate_throw(path, gripper=GripperSpec(delay_s=0.03, jitter_s=0.0))
+    assert exact.released and exact.outcome == "plane" and exact.torque_saturated_steps == 0
+    assert exact.miss_distance < 0.01
+    assert exact.release_time == pytest.approx(traj.release.open_time, abs=2e-3)
+    # uncompensated: the same delay with a trigger that does not expect it lands elsewhere
+    late = simulate_throw(path, gripper=GripperSpec(delay_s=0.06, jitter_s=0.0))
+    assert late.miss_distance > 2 * exact.miss_distance
+    # with jitter (5 ms std), each seed its own delay; within a few cm
+    misses = [
+        simulate_throw(path, gripper=GripperSpec(0.03, 0.005, seed=s)).miss_distance
+        for s in range(3)
+    ]
+    assert np.median(misses) < 0.04
+
+
+def test_trained_policy_throw_lands_on_target(session, tmp_path):
+    """End to end: a (tiny) GRU's rollout to a new target -> plan --method throw with the
+    run's dataset -> MuJoCo: lands within 1.5 cm (no jitter; compensated 30 ms delay)."""
+    from mimic.pipeline.demo import new_targets
+    from mimic.plan import plan_from_features, write_plan_csv
+    from mimic.policies import TrainConfig, load, train
+
+    run = tmp_path / "run"
+    train(session, TrainConfig(model="gru", hidden=48, epochs=40, seed=0, input_noise=0.02), run)
+    policy = load(run)
+    from mimic.dataset import load_dataset
+
+    ds = load_dataset(session)
+    steps = max(len(x) for x in ds.sequences("train")) - 1
+    planned = None
+    for target in new_targets(ds, 4, seed=1):
+        feats = policy.rollout(policy.initial_features(target[None]), steps)[0]
+        csv = tmp_path / "plan.csv"
+        write_plan_csv(plan_from_features(feats), csv)
+        out = tmp_path / "traj.json"
+        res = CliRunner().invoke(
+            app, ["plan", str(csv), "--method", "throw", "--dataset", str(run), "--out", str(out)]
+        )
+        if res.exit_code == 0:
+            planned = out
+            break
+        assert "throw" in res.output or "release" in res.output  # refused, naming why
+    assert planned is not None, "no rollout could be planned"
+    traj = json.loads(planned.read_text())
+    assert "dataset median" in traj["summary"]["drag_source"]
+    result = tmp_path / "r.json"
+    res = CliRunner().invoke(
+        app, ["sim-throw", str(planned), "--gripper-jitter", "0", "--out", str(result)]
+    )
+    assert res.exit_code == 0, res.output
+    r = json.loads(result.read_text())
+    assert r["released"] and r["miss_distance"] < 0.015
+
+
+def test_refusals_name_the_reason(demo_throw):
+    plan, _ = demo_throw
+    no_target = type(plan)(plan.times, plan.positions, plan.orientations, plan.release, None)
+    with pytest.raises(PlanningError, match="target"):
+        plan_trajectory(no_target, RobotConfig(), method="throw")
+    never = type(plan)(
+        plan.times, plan.positions, plan.orientations, np.zeros(len(plan)), plan.target
+    )
+    with pytest.raises(PlanningError, match="never reaches"):
+        plan_trajectory(never, RobotConfig(), method="throw")
+    slow = RobotConfig.model_validate({"limits": {"velocity_deg_s": [40.0] * 6}})
+    with pytest.raises(PlanningError, match="speed limit"):
+        plan_trajectory(plan, slow, method="throw")
