@@ -252,3 +252,59 @@ def test_preprocess_command_on_every_format(tmp_path, family, fmt, extra):
     assert res.exit_code == 0, res.output
     ds = load_dataset(tmp_path / "ds")
     _check(ds.demos, truth, target_tol=0.06, may_lose=1)
+
+
+# --- bad input that used to cost memory or data (issue 12, pre-processing part) ---------------
+
+
+def _tracks(sess):
+    return {r: sess.tracks[sess.truth["topics"][r]] for r in ("effector", "object", "net")}
+
+
+def test_a_lone_unset_stamp_or_clock_jump_costs_neither_memory_nor_throws():
+    from mimic.recording.model import BodyTrack
+
+    sess = simulate_session(3, seed=42)
+    tracks = _tracks(sess)
+    e = tracks["effector"]
+    t = e.times.copy()
+    t[100] = 0.0  # an unset ROS header
+    t[3000] += 1e6  # one sample a million seconds off
+    tracks["effector"] = BodyTrack(e.name, t, e.positions, e.orientations)
+    rec = analyse_recording(tracks, SessionConfig(), "s.bag")
+    span = sess.truth["duration_s"]
+    assert len(rec.grid.times) < 1.1 * span * 100  # no grid over the bogus span
+    assert any("unset header" in w for w in rec.warnings)
+    assert [d.code for d in rec.demos] == ["ok"] * 3
+
+
+def test_a_recording_in_millimetres_is_refused_naming_the_units():
+    from mimic.errors import RecordingError
+    from mimic.recording.model import BodyTrack
+
+    sess = simulate_session(2, seed=43)
+    tracks = {
+        r: BodyTrack(tr.name, tr.times, tr.positions * 1000.0, tr.orientations)
+        for r, tr in _tracks(sess).items()
+    }
+    with pytest.raises(RecordingError, match="millimetres"):
+        analyse_recording(tracks, SessionConfig(), "mm.bag")
+
+
+def test_steps_are_read_by_demo_and_step_not_by_row_order(tmp_path):
+    import pandas as pd
+
+    path, _ = _write(tmp_path, "default", 3, seed=44)
+    ds = preprocess([path], out=tmp_path / "ds", figures=False).dataset
+    want = {d.id: ds.sequence(d.id) for d in ds.kept()}
+    f = ds.path / "steps.parquet"
+    rows = pd.read_parquet(f)
+    rows.sample(frac=1.0, random_state=0).to_parquet(f, index=False)  # shuffled rows
+    again = load_dataset(ds.path)
+    for k, v in want.items():
+        np.testing.assert_array_equal(again.sequence(k), v)
+    rows.drop(index=5).to_parquet(f, index=False)  # a lost row
+    from mimic.errors import DatasetError
+
+    with pytest.raises(DatasetError, match="not 0, 1, 2"):
+        load_dataset(ds.path)

@@ -189,6 +189,15 @@ def load_dataset(path: str | os.PathLike[str]) -> Dataset:
     except Exception as exc:  # pyarrow raises several types for corrupt files
         raise DatasetError(f"{steps_file}: unreadable ({exc})") from None
     demos = [_demo_from_json(d) for d in meta["demos"]]
+    # never trust the row order: sort by (demo, step) and require steps 0..n-1 per demo
+    steps = steps.sort_values(["demo", "step"], kind="stable", ignore_index=True)
+    first = np.r_[True, steps["demo"].to_numpy()[1:] != steps["demo"].to_numpy()[:-1]]
+    expect = np.arange(len(steps)) - np.maximum.accumulate(
+        np.where(first, np.arange(len(steps)), 0)
+    )
+    if len(steps) and not np.array_equal(steps["step"].to_numpy(), expect):
+        bad = steps["demo"].to_numpy()[np.flatnonzero(steps["step"].to_numpy() != expect)[0]]
+        raise DatasetError(f"{steps_file}: steps of demo {bad!r} are not 0, 1, 2, ... (rows lost?)")
     values = steps[list(FEATURES)].to_numpy(dtype=np.float64)
     sequences: dict[str, np.ndarray] = {}
     ids = steps["demo"].to_numpy()

@@ -103,7 +103,7 @@ class EventsConfig(StrictModel):
     freefall_skip_s: float = Field(0.03, ge=0)
     #: The free-fall search starts this long before the Eq. 13 release (which lags the true
     #: release by tens of ms; held samples fail the drag test anyway), s.
-    freefall_lookback_s: float = Field(0.08, ge=0)
+    freefall_lookback_s: float = Field(0.15, ge=0)
     #: A free-fall segment shorter than this is no segment (s).
     min_freefall_s: float = Field(0.1, gt=0)
     #: The free-fall search ends this long after the object passes the net (s): whatever

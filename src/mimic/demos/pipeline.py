@@ -229,6 +229,7 @@ def analyse_recording(
         warnings += [f"{source}: {m}" for m in w]
         if not sorted_tracks[role].valid.any():
             raise RecordingError(source, f"the {role} body {tracks[role].name!r} is never tracked")
+    _check_scale(sorted_tracks, source)
     on_clock, clock_report = recover_capture_clock(sorted_tracks, rs.clock)
     if clock_report.kind != "exposure":
         warnings.append(f"{source}: {clock_report.describe()}")
@@ -309,7 +310,23 @@ def analyse_recording(
         errors = _fit_targets(d, times, po, k_of[j], free[j][0], ev, tg)
         if tg.method not in errors and ev.refine_release == "flight" and "drag" in d.fits:
             try:
-                start = _refine_release(d, times, grid, config)
+                try:
+                    start = _refine_release(d, times, grid, config)
+                except TargetError:
+                    # held samples may lead a segment searched from before the Eq. 13 release:
+                    # once more from just after it (the conservative start), if flight is left
+                    late = int(np.searchsorted(times, d.info.extra["release_eq13_time"]))
+                    late += samples(ev.freefall_skip_s, dt)
+                    if late <= d.events.freefall[0] or d.events.freefall[1] - late < samples(
+                        ev.min_freefall_s, dt
+                    ):
+                        raise
+                    d.events.freefall = (late, d.events.freefall[1])
+                    d.info.extra["freefall"][0] = float(times[late])
+                    errors = _fit_targets(d, times, po, k_of[j], None, ev, tg)
+                    if tg.method in errors:
+                        raise errors[tg.method] from None
+                    start = _refine_release(d, times, grid, config)
             except TargetError as exc:
                 errors[tg.method] = exc
             else:
@@ -371,6 +388,27 @@ def analyse_recording(
         spots=spots,
         drag_spread=k_spread,
     )
+
+
+#: No mocap volume for a person throwing is larger than this (m): beyond it, the units are wrong.
+MAX_WORKSPACE_M = 50.0
+
+
+def _check_scale(tracks: dict[str, BodyTrack], source: str) -> None:
+    """RecordingError when positions are not metres: a person's workspace spans metres, so a
+    body spread over more than ``MAX_WORKSPACE_M`` (5-95 % range) is in mm or cm."""
+    for role, tr in tracks.items():
+        p = tr.positions[tr.valid]
+        if len(p) < 2:
+            continue
+        span = float(np.max(np.percentile(p, 95, axis=0) - np.percentile(p, 5, axis=0)))
+        if span > MAX_WORKSPACE_M:
+            raise RecordingError(
+                source,
+                f"the {role} body {tr.name!r} moves over {span:.4g} m: positions look like "
+                f"{'millimetres' if span > 1000 else 'centimetres'}, not "
+                "metres (check the exporter's units, e.g. Motive's Length Units)",
+            )
 
 
 def _throw_axis(datum: tuple[float, float] | None, net: np.ndarray) -> str:
@@ -532,7 +570,7 @@ def _refine_release(
     d.info.extra["object_offset"] = r_local.tolist()  # object in the effector frame, held (m)
     f0 = e.freefall[0]
     lo = max(ms + 1, e.release_index - samples(0.25, dt))
-    hi = min(len(times), f0 + samples(0.05, dt))
+    hi = min(len(times), f0 + samples(0.05 + config.events.freefall_lookback_s, dt))
     if hi - lo < 6:
         return None
     win = slice(lo, hi)

@@ -47,6 +47,23 @@ def clean_track(track: BodyTrack, keep_bursts: bool = False) -> tuple[BodyTrack,
     if not finite_t.all():
         warnings.append(f"{track.name}: {int((~finite_t).sum())} samples without a valid stamp")
         t, p, q = t[finite_t], p[finite_t], q[finite_t]
+    if len(t) > 2:
+        # a lone stamp far from both neighbours (an unset header: 0; a clock glitch) is no
+        # sample of this recording; a jump that the following samples share is kept (a gap)
+        order = np.argsort(t, kind="stable")
+        ts = t[order]
+        gap_before = np.r_[np.inf, np.diff(ts)]
+        gap_after = np.r_[np.diff(ts), np.inf]
+        lone = (gap_before > SEGMENT_GAP_S) & (gap_after > SEGMENT_GAP_S)
+        if lone.any():
+            bad = order[lone]
+            warnings.append(
+                f"{track.name}: {len(bad)} samples stamped more than {SEGMENT_GAP_S:g} s from "
+                f"any other (first at t={t[bad[0]]:.6g} s: an unset header stamp?) dropped"
+            )
+            keep = np.ones(len(t), dtype=bool)
+            keep[bad] = False
+            t, p, q = t[keep], p[keep], q[keep]
     if len(t) > 1 and np.any(np.diff(t) < 0):
         warnings.append(f"{track.name}: {int((np.diff(t) < 0).sum())} stamps out of order (sorted)")
         order = np.argsort(t, kind="stable")
@@ -88,23 +105,46 @@ def clean_track(track: BodyTrack, keep_bursts: bool = False) -> tuple[BodyTrack,
     return cleaned, warnings
 
 
+#: Stamps further apart than this split a recording into separately gridded stretches (s).
+SEGMENT_GAP_S = 5.0
+#: A grid may hold at most this many points per recorded sample (plus a constant): a stamp
+#: far off the others must never make preprocess allocate terabytes.
+MAX_GRID_PER_SAMPLE = 50
+
+
 def make_grid(tracks: list[BodyTrack], rate_hz: float) -> np.ndarray:
     """Grid times covering every valid sample of ``tracks``, on multiples of 1/rate_hz.
 
     Aligning to multiples of the step keeps grids of different files comparable; times are
-    computed as ``k / rate`` from integers, so the epoch-sized stamps lose no precision.
+    computed as ``k / rate`` from integers, so the epoch-sized stamps lose no precision. The
+    grid covers each continuous stretch of the recording (stamps less than ``SEGMENT_GAP_S``
+    apart) and skips what lies between, with one point inside each skipped gap (no sample
+    brackets it, so it stays NaN and no derivative reaches across). RecordingError when the
+    grid would still be out of all proportion to the samples.
     """
-    starts, ends = [], []
-    for tr in tracks:
-        v = tr.valid
-        if v.any():
-            starts.append(tr.times[v][0])
-            ends.append(tr.times[v][-1])
-    if not starts:
+    stamps = [tr.times[tr.valid] for tr in tracks]
+    stamps = [s for s in stamps if len(s)]
+    if not stamps:
         return np.empty(0)
-    k0 = int(np.ceil(min(starts) * rate_hz - 1e-6))
-    k1 = int(np.floor(max(ends) * rate_hz + 1e-6))
-    return np.arange(k0, k1 + 1, dtype=np.float64) / rate_hz
+    t = np.sort(np.concatenate(stamps))
+    cut = np.flatnonzero(np.diff(t) > SEGMENT_GAP_S) + 1
+    parts = []
+    for a, b in zip(np.r_[0, cut], np.r_[cut, len(t)], strict=True):
+        k0 = int(np.ceil(t[a] * rate_hz - 1e-6))
+        k1 = int(np.floor(t[b - 1] * rate_hz + 1e-6))
+        parts.append((k0, max(k0, k1)))
+    size = sum(k1 - k0 + 2 for k0, k1 in parts)
+    if size > MAX_GRID_PER_SAMPLE * len(t) + 1_000_000:
+        from mimic.errors import RecordingError
+
+        raise RecordingError(
+            tracks[0].source or tracks[0].name,
+            f"{len(t)} samples spread over {t[-1] - t[0]:.3g} s would need a {size}-point grid "
+            f"at {rate_hz:g} Hz: the stamps are not one continuous recording",
+        )
+    ks = [np.arange(k0, k1 + 2 if i + 1 < len(parts) else k1 + 1, dtype=np.float64)
+          for i, (k0, k1) in enumerate(parts)]  # fmt: skip
+    return np.concatenate(ks) / rate_hz
 
 
 def resample_track(
