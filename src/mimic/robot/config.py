@@ -212,8 +212,6 @@ class ThrowConfig(StrictModel):
     candidates: int = Field(1500, ge=1)
     #: Candidates tried for a run-up and braking that keep every limit, nearest first.
     max_attempts: int = Field(40, ge=1)
-    #: Run-up no faster than the plan's backswing -> release time (keeps the release time).
-    keep_release_time: bool = True
     #: Drag coefficient k (1/m) of a = -g e_z - k |v| v; None: the dataset's (median of the kept
     #: demonstrations' fitted k), else :data:`mimic.robot.throw.DEFAULT_DRAG_K` (0.17, an empty
     #: 0.5 l PET bottle).

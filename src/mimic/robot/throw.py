@@ -617,8 +617,9 @@ def _build(
     """Approach, then the throw as one straight line in joint space through the release state:
     reposition (ruckig, rest to rest) from the end of the backswing to the wind-up state
     ``q_rel - d e``, run-up along the line to (q_rel, qd) and braking along it to rest (ruckig,
-    phase-synchronized). A straight line keeps the whole swing in the plane of the release
-    velocity's joint direction, where the checks below can vouch for it; checked densely."""
+    phase-synchronization asked; ruckig may fall back to time synchronization and bulge a few
+    hundredths of a radian off the line, which the dense checks below see, the screen of
+    :func:`_line_problem` does not)."""
     zero = np.zeros(6)
     d = runup_distance(qd, config) * 1.0005
     e = qd / max(float(np.linalg.norm(qd)), 1e-12)

@@ -1,0 +1,149 @@
+"""Throw-aware execution vs the paper's methods: plannable share, release speed, duration, peaks
+and the simulated miss, for a trained GRU's rollouts and for the demonstrations' own plans.
+
+Simulates a compact session (``--demos``, ``--seed``), pre-processes it, trains a small GRU
+(``--hidden``, ``--epochs``, 1 torch thread), rolls it out to ``--targets`` new targets inside the
+training range, and plans every rollout and every kept demonstration with ``retime``,
+``exact --scale-to-fit`` and ``throw`` (the dataset's drag coefficient and object offset). Each
+planned trajectory is thrown in MuJoCo with the gripper's 30 ms opening delay, without jitter and
+with 5 ms standard deviation of jitter (seed = plan index). Medians over the planned ones;
+"worst" is the largest miss. Peak ratios are the largest joint speed / acceleration over the
+trajectory relative to its limit.
+
+Run: ``.venv/bin/python benchmarks/bench_throw.py [--demos 20 --targets 20 --seed 0]``
+(about 5 minutes on this machine's 2 shared cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+METHODS = (("retime", False), ("exact", True), ("throw", False))
+
+
+def _row(rows: list[dict], source: str, label: str, n: int) -> str:
+    ok = [r for r in rows if r["ok"]]
+    def med(key: str) -> str:
+        vals = [r[key] for r in ok if r.get(key) is not None]
+        return f"{np.median(vals):.2f}" if vals else "-"
+
+    def miss(key: str) -> str:
+        vals = [r[key] for r in ok if r.get(key) is not None]
+        if not vals:
+            return "-"
+        return f"{100 * np.median(vals):.1f} / {100 * np.max(vals):.1f}"
+
+    return (
+        f"| {source} | {label} | {len(ok)}/{n} | {med('speed')} | {med('duration')} | "
+        f"{med('v_ratio')} | {med('a_ratio')} | {miss('miss')} | {miss('miss_jitter')} |"
+    )
+
+
+def evaluate(plans: list, dataset: Path, source: str) -> list[str]:
+    from mimic.errors import PlanningError
+    from mimic.robot import RobotConfig, plan_trajectory, write_trajectory_json
+    from mimic.sim import GripperSpec, simulate_throw
+
+    cfg = RobotConfig()
+    lines = []
+    reasons: dict[str, dict[str, int]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for method, fit in METHODS:
+            label = method + (" --scale-to-fit" if fit else "")
+            rows = []
+            t0 = time.perf_counter()
+            for i, plan in enumerate(plans):
+                row: dict = {"ok": False}
+                try:
+                    extra = {"dataset": dataset} if method == "throw" else {}
+                    tr = plan_trajectory(plan, cfg, method=method, scale_to_fit=fit, **extra)
+                except PlanningError as exc:
+                    why = str(exc).split(" (")[0][:90]
+                    reasons.setdefault(label, {}).setdefault(why, 0)
+                    reasons[label][why] += 1
+                    rows.append(row)
+                    continue
+                path = Path(tmp) / f"{method}-{i}.json"
+                write_trajectory_json(tr, path)
+                s = tr.summary
+                row.update(
+                    ok=True,
+                    speed=s.get("release_speed"),
+                    duration=tr.duration,
+                    v_ratio=s["peak_velocity_ratio"],
+                    a_ratio=s["peak_acceleration_ratio"],
+                )
+                for key, jit in (("miss", 0.0), ("miss_jitter", 0.005)):
+                    res = simulate_throw(path, gripper=GripperSpec(0.03, jit, seed=i))
+                    row[key] = res.miss_distance
+                rows.append(row)
+            lines.append(_row(rows, source, label, len(plans)))
+            print(f"  {source} {label}: {time.perf_counter() - t0:.1f} s", flush=True)
+    for label, why in reasons.items():
+        for text, count in sorted(why.items(), key=lambda kv: -kv[1]):
+            print(f"    {source} {label} refused {count}: {text}")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--demos", type=int, default=20)
+    ap.add_argument("--targets", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--hidden", type=int, default=64)
+    ap.add_argument("--epochs", type=int, default=80)
+    args = ap.parse_args()
+
+    import torch
+
+    torch.set_num_threads(1)
+    from mimic.dataset import load_dataset
+    from mimic.demos import preprocess
+    from mimic.pipeline.demo import new_targets
+    from mimic.plan import plan_from_features
+    from mimic.policies import TrainConfig, load, train
+    from mimic.simulate import simulate_to_file
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        simulate_to_file(tmp / "s.bag", args.demos, seed=args.seed, style="compact")
+        preprocess([tmp / "s.bag"], out=tmp / "ds", figures=False)
+        ds = load_dataset(tmp / "ds")
+        cfg = TrainConfig(
+            model="gru", hidden=args.hidden, epochs=args.epochs, seed=args.seed, input_noise=0.02
+        )
+        train(tmp / "ds", cfg, tmp / "run")
+        policy = load(tmp / "run")
+        print(
+            f"session: {args.demos} demos (seed {args.seed}), {len(ds.kept())} kept; GRU-"
+            f"{args.hidden} x {args.epochs} epochs; {time.perf_counter() - t0:.0f} s",
+            flush=True,
+        )
+        targets = new_targets(ds, args.targets, args.seed + 1)
+        steps = max(len(x) for x in ds.sequences("train")) - 1
+        feats = policy.rollout(policy.initial_features(targets), steps)
+        rollouts = [plan_from_features(f) for f in feats]
+        demos = [plan_from_features(ds.sequence(d.id)) for d in ds.kept()]
+        lines = [
+            "| plans | method | planned | release speed (m/s) | duration (s) | peak joint speed "
+            "/ limit | peak joint accel / limit | miss, no jitter: median / worst (cm) | miss, "
+            "5 ms jitter: median / worst (cm) |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        lines += evaluate(rollouts, tmp / "run", f"GRU rollouts, {len(rollouts)} targets")
+        lines += evaluate(demos, tmp / "ds", f"demonstrations, {len(demos)}")
+    print()
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
