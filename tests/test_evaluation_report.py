@@ -16,6 +16,7 @@ from mimic.evaluation.report import (
     best_table,
     make_report,
     release_share,
+    throw_metric,
     varying_settings,
 )
 
@@ -47,6 +48,8 @@ def hand_table() -> pd.DataFrame:
                 row[f"{split}_{key}"] = 0.5
             row[f"{split}_cosine"] = 0.9 + 0.01 * i
             row[f"{split}_throw_error"] = 1.0 / (1 + i)
+            # target miss ranks differently: best MLP r1, best GRU r6
+            row[f"{split}_target_miss"] = 0.1 + 0.05 * abs(i - (1 if model == "mlp" else 6))
             row[f"{split}_release_rate"] = 1.0
         rows.append(row)
     df = pd.DataFrame(rows)
@@ -70,8 +73,12 @@ def test_summaries_have_the_known_values():
     assert share.loc["mlp", "val_share_always_release"] == pytest.approx(5 / 6)
     assert share.loc["gru", "train_share_always_release"] == pytest.approx(0.5)
     assert share.loc["gru", "share_always_release_both"] == pytest.approx(0.5)
-    tops = best_runs(ok).set_index("model")
+    tops = best_runs(ok, metric="throw_error").set_index("model")
     assert tops.loc["mlp", "run_id"] == "r5" and tops.loc["gru", "run_id"] == "r7"
+    tops = best_runs(ok).set_index("model")  # target_miss by default
+    assert tops.loc["mlp", "run_id"] == "r1" and tops.loc["gru", "run_id"] == "r6"
+    assert "val_target_miss" in tops and "val_throw_error" in tops
+    assert best.loc[("mlp", "val"), "target_miss"] == pytest.approx(0.1)
     assert varying_settings(ok)[:3] == ["hidden", "epochs", "lr"]
 
 
@@ -97,3 +104,31 @@ def test_report_needs_finished_runs(tmp_path):
     t.to_csv(tmp_path / "results.csv", index=False)
     with pytest.raises(DatasetError, match="no finished run"):
         make_report(tmp_path)
+
+
+def test_metric_falls_back_to_the_paper_for_old_tables():
+    ok = hand_table()
+    ok = ok[ok.status == "ok"].drop(columns=["train_target_miss", "val_target_miss"])
+    assert throw_metric(ok) == "throw_error"
+    assert best_runs(ok).set_index("model").loc["mlp", "run_id"] == "r5"
+    ok["val_target_miss"] = np.nan  # evaluated before the key existed: all NaN
+    assert throw_metric(ok) == "throw_error"
+    with pytest.raises(DatasetError, match="unknown report metric"):
+        throw_metric(ok, "cosine")
+
+
+def test_report_ranks_by_the_chosen_metric(tmp_path):
+    path = tmp_path / "results.csv"
+    hand_table().to_csv(path, index=False)
+    make_report(path, tmp_path / "a")
+    assert (
+        pd.read_csv(tmp_path / "a" / "best_runs.csv").set_index("model").loc["mlp", "run_id"]
+        == "r1"
+    )
+    html = (tmp_path / "a" / "index.html").read_text()
+    assert "lowest val target miss" in html and "target_miss_demo" in html
+    make_report(path, tmp_path / "b", metric="throw_error")
+    assert (
+        pd.read_csv(tmp_path / "b" / "best_runs.csv").set_index("model").loc["mlp", "run_id"]
+        == "r5"
+    )

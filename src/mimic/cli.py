@@ -518,13 +518,29 @@ def evaluate_cmd(
     ),
 ) -> None:
     """Roll the policy out from every demonstration's start and compare (paper Section 5.5):
-    global (Eq. 19), stepwise (Eq. 20) and throw (Eq. 21-25) metrics."""
+    global (Eq. 19), stepwise (Eq. 20) and throw (Eq. 21-25) metrics, plus the robust throw
+    metrics (throw_error_robust, target_miss: bottle point, local-polynomial release velocity,
+    the session's drag)."""
     from rich.table import Table
 
     from mimic.evaluation import evaluate, write_result
 
     res = evaluate(run, dataset, split)
     console.print(f"{run} on {dataset}", highlight=False, soft_wrap=True)
+    phys = res.info.get("throw_physics", {})
+    if phys:
+        off = phys.get("object_offset_rollout")
+        off_txt = (
+            "effector point"
+            if off is None
+            else "object offset " + ", ".join(f"{100 * v:.1f}" for v in off) + " cm"
+        )
+        console.print(
+            f"robust throw metrics: rollouts fly with k {phys['drag_k_rollout']:.3f} 1/m, "
+            f"{off_txt} ({phys['source']}), g {phys['gravity']:g} m/s^2",
+            highlight=False,
+            soft_wrap=True,
+        )
     table = Table(title=f"{split} split, {res.n_demos} demos")
     table.add_column("metric")
     table.add_column("value", justify="right")
@@ -611,12 +627,18 @@ def sweep_cmd(
 def report_cmd(
     sweep_dir: Path = typer.Argument(..., help="Sweep folder (or a results .parquet/.csv)."),
     out: Path | None = typer.Option(None, "--out", help="Report folder (default: DIR/report)."),
+    metric: str = typer.Option(
+        "target_miss",
+        "--metric",
+        help="Throw metric of Figures 7-8 and the best runs: target_miss, throw_error_robust or "
+        "throw_error (the paper's).",
+    ),
 ) -> None:
     """Comparison figures (paper Figures 6, 7, 8), the share of always-releasing models per
     architecture, and an index.html with the figures and the results table."""
     from mimic.evaluation.report import make_report
 
-    index = make_report(sweep_dir, out)
+    index = make_report(sweep_dir, out, metric=metric)
     console.print(f"report -> {index}")
 
 

@@ -1,19 +1,44 @@
-"""Where a throw lands: drag-free ballistic extrapolation of the release state (paper Eq. 21–25).
+"""Where a throw lands, two ways: the paper's drag-free extrapolation (Eq. 21–25) and a robust one.
 
-The bottle is assumed to leave the hand at the first step where the release signal exceeds 0.5,
-with the effector's position and velocity at that step, and then to fly without drag under
-gravity (−z) until it crosses the horizontal target plane. Comparing the landing points of a
-demonstration and of a rollout gives the throw error.
+**Paper (``release_state``, ``trajectory_landing``, ``throw_error``).** The bottle leaves the hand
+at the first step r where the release signal exceeds 0.5, with the effector's position p_r and the
+one-step backward difference v_r = (p_r − p_{r−1}) / Δt, and flies without drag until it crosses the
+horizontal target plane. Kept exactly as the paper defines it, for comparison. Its sensitivity: a
+position error ε per sample becomes up to ε·√2·100 m/s of velocity (1 mm of mocap noise → 0.14 m/s),
+and a landing moves by about the flight time (0.5–0.8 s) times the velocity error, so millimetres of
+noise or a 1–2 ms stamp jitter at 2–3 m/s give decimetres of landing error; it also flies the tool
+marker, not the bottle, and ignores drag (an empty bottle lands decimetres short of a parabola).
+
+**Robust (``robust_release_state``, ``drag_landing``, ``robust_landing``).** One estimator for
+demonstrations and rollouts alike:
+
+1. the release instant is where the release signal crosses 0.5, linearly interpolated between steps
+   r−1 and r (r − 0.5 for a 0/1 demonstration signal: the true release lies anywhere in that step);
+2. the point followed is the bottle's: p + R(q)·o with o the object's position in the effector frame
+   while held (``object_offset`` of ``dataset.json``, measured by pre-processing), R(q) the step's
+   orientation;
+3. position and velocity at the release instant come from a local polynomial (degree
+   ``RELEASE_FIT_DEGREE``) over the steps ``r − RELEASE_WINDOW[0] .. r + RELEASE_WINDOW[1]``
+   (a Savitzky–Golay estimate evaluated at the release instant instead of a grid step), which
+   averages the mocap noise out of the velocity; the fit is robust (``robust_polyfit``: samples
+   centimetres off the motion, e.g. a tracker that stalled and jumped, lose their weight);
+4. the flight is ``a = −g e_z − k|v|v`` (the session's drag, k from pre-processing), integrated with
+   pre-processing's RK4 (:func:`mimic.demos.target.integrate_drag`) and cut at the descending plane
+   crossing on the same cubic Hermite as :func:`mimic.demos.target.fit_drag`.
 
 Positions are relative to the demonstration's motion start (as in the feature vector); the plane
-height ``h`` is given in the same frame (``plane_z − origin_z``). All closed form, vectorized.
+height ``h`` is given in the same frame (``plane_z − origin_z``).
 """
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass
 
-from mimic.features import DT, POS, G
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mimic.demos.target import _hermite_crossing, integrate_drag
+from mimic.features import DT, POS, QUAT, G
 
 #: Standard gravity, m/s².
 GRAVITY = 9.80665
@@ -109,3 +134,205 @@ def throw_error(
     if not np.all(np.isfinite(b)):
         return float("inf")
     return float(np.linalg.norm(a - b))
+
+
+# ------------------------------------------------------------------------------- robust
+
+#: Degree of the local polynomial of the robust release state.
+RELEASE_FIT_DEGREE = 3
+#: Steps fitted before and after the release step r (r itself included): 7 steps, 70 ms.
+RELEASE_WINDOW: tuple[int, int] = (6, 6)
+#: RK4 step of the robust flight (s) and the longest flight followed (s), as pre-processing.
+FLIGHT_STEP_S = 0.01
+MAX_FLIGHT_S = 3.0
+#: Robust fit of the release window: residual scale floor (m) and reweighting iterations.
+ROBUST_SCALE_FLOOR_M = 0.002
+ROBUST_ITERATIONS = 5
+#: Longest run of consecutive bad samples the robust fit's start can leave out.
+ROBUST_MAX_BLOCK = 4
+
+
+@dataclass(frozen=True)
+class ReleaseState:
+    """Robust release state of one trajectory: the release step r (first g > 0.5), the release
+    instant in (fractional) steps, and the bottle's position and velocity there (m, m/s)."""
+
+    step: int
+    instant: float
+    position: np.ndarray
+    velocity: np.ndarray
+
+
+def release_instant(g: np.ndarray, threshold: float = 0.5) -> float | None:
+    """Fractional step where the release signal first crosses ``threshold``: linear interpolation
+    between steps r − 1 and r (r − 0.5 for a 0/1 signal; r when r = 0); None if it never does."""
+    g = np.asarray(g, dtype=np.float64)
+    r = release_step(g, threshold)
+    if r is None:
+        return None
+    if r == 0:
+        return 0.0
+    lo, hi = g[r - 1], g[r]
+    frac = (threshold - lo) / (hi - lo) if hi > lo else 1.0
+    return float(r - 1 + np.clip(frac, 0.0, 1.0))
+
+
+def object_points(seq: np.ndarray, object_offset: np.ndarray | None) -> np.ndarray:
+    """Positions [T, 3] of the held object: p + R(q)·o for each step (the effector's position when
+    ``object_offset`` is None). Quaternions are normalized first (rollouts need not be unit)."""
+    seq = np.asarray(seq, dtype=np.float64)
+    pos = seq[:, POS]
+    if object_offset is None:
+        return pos.copy()
+    q = seq[:, QUAT]
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return pos + Rotation.from_quat(q).apply(np.asarray(object_offset, dtype=np.float64))
+
+
+def robust_release_state(
+    seq: np.ndarray,
+    object_offset: np.ndarray | None = None,
+    *,
+    window: tuple[int, int] = RELEASE_WINDOW,
+    degree: int = RELEASE_FIT_DEGREE,
+    threshold: float = 0.5,
+    instant: float | None = None,
+) -> ReleaseState:
+    """Robust release state of a trajectory ``[T, 12]`` (see the module docstring, steps 1–3).
+
+    ``instant`` (fractional steps) overrides the release instant found from the signal (e.g. a
+    release time known from elsewhere); the window stays around the step r = ceil(instant) then.
+    The window is cut at the trajectory's ends and the degree lowered when fewer than
+    ``degree + 2`` steps remain. Raises ValueError if the trajectory never releases or has fewer
+    than two steps.
+    """
+    seq = np.asarray(seq, dtype=np.float64)
+    if instant is None:
+        r = release_step(seq[:, G], threshold)
+        if r is None:
+            raise ValueError("the trajectory never releases")
+        s0 = release_instant(seq[:, G], threshold)
+        assert s0 is not None
+    else:
+        s0 = float(instant)
+        r = int(np.clip(np.ceil(s0 - 1e-9), 0, len(seq) - 1))
+    if len(seq) < 2:
+        raise ValueError("a velocity needs at least two steps")
+    lo, hi = max(0, r - window[0]), min(len(seq), r + window[1] + 1)
+    if hi - lo < 2:  # a one-step window (window (0, 0)): widen to two steps
+        lo, hi = (r - 1, r + 1) if r > 0 else (0, 2)
+    pts = object_points(seq[lo:hi], object_offset)
+    deg = int(min(degree, max(1, hi - lo - 2)))
+    coef = robust_polyfit(np.arange(lo, hi) - s0, pts, deg)  # [deg+1, 3], highest power first
+    return ReleaseState(r, s0, coef[-1].copy(), coef[-2] / DT)
+
+
+def robust_polyfit(
+    s: np.ndarray,
+    points: np.ndarray,
+    degree: int,
+    *,
+    scale_floor: float = ROBUST_SCALE_FLOOR_M,
+    iterations: int = ROBUST_ITERATIONS,
+    max_block: int = ROBUST_MAX_BLOCK,
+) -> np.ndarray:
+    """Polynomial of ``degree`` in ``s`` fitted to ``points`` [n, 3] (all three axes with one
+    weight per sample), robust to a short run of bad samples.
+
+    Why: with arrival-time stamps a tracker's samples can stall for a few steps and then jump to
+    catch up (a burst delivered late); those samples are centimetres off the motion and a plain
+    least-squares fit bends toward them. Start: of the least-squares fits that leave out no
+    block, or one block of up to ``max_block`` consecutive samples, the one with the smallest
+    median residual distance (least median, over all samples). Then iteratively reweighted least
+    squares with Tukey's biweight, c = 4.685 × max(1.4826 × median residual, ``scale_floor``).
+    Clean data (noise and model misfit under the floor) keeps full weights, so the result is the
+    ordinary least-squares fit. Returns ``[degree + 1, 3]``, highest power first
+    (``numpy.polyfit`` order).
+    """
+    s = np.asarray(s, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64)
+    n = len(s)
+    vander = np.vander(s, degree + 1)
+
+    def residual(c: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(vander @ c - points, axis=1)
+
+    coef = np.polyfit(s, points, degree)
+    best = float(np.median(residual(coef)))
+    for length in range(1, max(0, min(max_block, n - degree - 3)) + 1):
+        for start in range(n - length + 1):
+            keep = np.r_[0:start, start + length : n]
+            c = np.linalg.lstsq(vander[keep], points[keep], rcond=None)[0]
+            score = float(np.median(residual(c)))
+            if score < best - 1e-12:
+                coef, best = c, score
+    for _ in range(iterations):
+        res = residual(coef)
+        u = res / (4.685 * max(1.4826 * float(np.median(res)), scale_floor))
+        w = np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0)
+        if np.count_nonzero(w) < degree + 2:
+            break
+        sw = np.sqrt(w)[:, None]
+        coef = np.linalg.lstsq(vander * sw, points * sw, rcond=None)[0]
+        if w.min() >= 1.0 - 1e-12:
+            break
+    return coef
+
+
+def drag_landing(
+    position: np.ndarray,
+    velocity: np.ndarray,
+    plane_z: np.ndarray | float,
+    drag_k: np.ndarray | float = 0.0,
+    gravity: float = GRAVITY,
+    *,
+    step: float = FLIGHT_STEP_S,
+    max_time: float = MAX_FLIGHT_S,
+) -> np.ndarray:
+    """Where flights from ``position``/``velocity`` ([B, 3] or [3]) under ``a = −g e_z − k|v|v``
+    first cross the plane z = plane_z going down: [B, 3] (or [3]), NaN where none does within
+    ``max_time``. RK4 of pre-processing (``integrate_drag``), crossing on its cubic Hermite; with
+    k = 0 both are exact for the parabola (to rounding)."""
+    p = np.asarray(position, dtype=np.float64)
+    single = p.ndim == 1
+    p = np.atleast_2d(p)
+    v = np.atleast_2d(np.asarray(velocity, dtype=np.float64))
+    n = len(p)
+    plane = np.broadcast_to(np.asarray(plane_z, dtype=np.float64), (n,))
+    k = np.broadcast_to(np.asarray(drag_k, dtype=np.float64), (n,))
+    out = np.full((n, 3), np.nan)
+    ok = np.isfinite(p).all(1) & np.isfinite(v).all(1) & np.isfinite(plane) & np.isfinite(k)
+    if ok.any():
+        idx = np.flatnonzero(ok)
+        steps = int(np.ceil(max_time / step))
+        traj = integrate_drag(np.hstack([p[idx], v[idx]]), k[idx], gravity, step, steps)
+        z, vz = traj[:, :, 2], traj[:, :, 5]
+        pl = plane[idx, None]
+        down = (z[:, :-1] >= pl) & (z[:, 1:] < pl) & (vz[:, :-1] < 0)
+        for j in np.flatnonzero(down.any(axis=1)):
+            i = int(np.argmax(down[j]))
+            _, hit = _hermite_crossing(traj[j, i], traj[j, i + 1], step, float(plane[idx[j]]))
+            out[idx[j]] = [hit[0], hit[1], plane[idx[j]]]
+    return out[0] if single else out
+
+
+def robust_landing(
+    seq: np.ndarray,
+    plane_z: float,
+    drag_k: float = 0.0,
+    object_offset: np.ndarray | None = None,
+    gravity: float = GRAVITY,
+    *,
+    window: tuple[int, int] = RELEASE_WINDOW,
+    degree: int = RELEASE_FIT_DEGREE,
+) -> tuple[ReleaseState | None, np.ndarray]:
+    """Robust release state and landing point of a trajectory ``[T, 12]`` on z = plane_z.
+
+    Returns ``(None, [nan, nan, nan])`` for a trajectory that never releases; the landing point is
+    NaN too when the flight never comes down through the plane.
+    """
+    try:
+        st = robust_release_state(seq, object_offset, window=window, degree=degree)
+    except ValueError:
+        return None, np.full(3, np.nan)
+    return st, drag_landing(st.position, st.velocity, plane_z, drag_k, gravity)

@@ -20,9 +20,15 @@ import pandas as pd
 
 from mimic.dataset import Dataset, DemoInfo, load_dataset
 from mimic.errors import DatasetError, MimicError
-from mimic.evaluation.ballistics import GRAVITY, trajectory_landing
+from mimic.evaluation.ballistics import (
+    GRAVITY,
+    RELEASE_FIT_DEGREE,
+    RELEASE_WINDOW,
+    robust_landing,
+    trajectory_landing,
+)
 from mimic.evaluation.metrics import global_metrics, stepwise_metrics
-from mimic.features import FEATURES
+from mimic.features import FEATURES, TARGET
 from mimic.io_utils import atomic_path, write_json_atomic
 
 #: The keys of metrics.json, in this order (issue 5).
@@ -40,7 +46,13 @@ METRIC_KEYS: tuple[str, ...] = (
     "release_rate",
     "throw_error",
     "throw_error_released",
+    "throw_error_robust",
+    "target_miss",
+    "target_miss_released",
+    "target_miss_demo",
 )
+#: Metrics that are infinite (null in JSON) when some rollout never releases or never lands.
+INFINITE_WHEN_UNRELEASED: tuple[str, ...] = ("throw_error", "throw_error_robust", "target_miss")
 
 
 class RolloutPolicy(Protocol):
@@ -53,8 +65,9 @@ class RolloutPolicy(Protocol):
 class EvalResult:
     """Metrics of one policy on one split.
 
-    ``metrics`` has exactly METRIC_KEYS (``throw_error`` is ``inf`` when some rollout never
-    releases; it is written as null in JSON); ``per_demo`` has one row per demonstration.
+    ``metrics`` has exactly METRIC_KEYS (the INFINITE_WHEN_UNRELEASED ones are ``inf`` when some
+    rollout never releases; written as null in JSON); ``per_demo`` has one row per demonstration;
+    ``info`` names the dataset and the physics of the robust throw metrics.
     """
 
     metrics: dict[str, float]
@@ -96,6 +109,79 @@ def batched_rollout(policy: RolloutPolicy, sequences: Sequence[np.ndarray]) -> l
     return [out[i, :n] for i, n in enumerate(lengths)]
 
 
+@dataclass(frozen=True)
+class ThrowPhysics:
+    """What the robust throw metrics fly (``mimic.evaluation.ballistics.robust_landing``).
+
+    Each demonstration flies with its own drag coefficient and object offset (``dataset.json``:
+    ``drag_coefficient``, 1/m; ``object_offset``, m in the effector frame), falling back to the
+    session's; rollouts fly with the session's: the median over the training demos (all kept demos
+    when no training demo has one; k = 0 and the effector's point when none has). ``gravity`` is
+    pre-processing's (``config.events.gravity``), so k means what it meant when it was fitted.
+    """
+
+    gravity: float
+    drag_k: float
+    object_offset: np.ndarray | None
+    demo_k: dict[str, float]
+    demo_offset: dict[str, np.ndarray | None]
+    source: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """The session-level values, for reports and ``EvalResult.info``."""
+        off = None if self.object_offset is None else [float(v) for v in self.object_offset]
+        return {
+            "gravity": self.gravity,
+            "drag_k_rollout": self.drag_k,
+            "object_offset_rollout": off,
+            "source": self.source,
+            "release_window": list(RELEASE_WINDOW),
+            "release_fit_degree": RELEASE_FIT_DEGREE,
+        }
+
+
+def throw_physics(dataset: Dataset, gravity: float | None = None) -> ThrowPhysics:
+    """The drag coefficients, object offsets and gravity of the robust throw metrics (see
+    ``ThrowPhysics``); ``gravity`` overrides the dataset's."""
+    kept = dataset.kept("all")
+    train = dataset.kept("train")
+
+    def k_of(d: DemoInfo) -> float | None:
+        v = d.extra.get("drag_coefficient")
+        return None if v is None or not np.isfinite(float(v)) else float(v)
+
+    def off_of(d: DemoInfo) -> np.ndarray | None:
+        v = d.extra.get("object_offset")
+        if v is None:
+            return None
+        a = np.asarray(v, dtype=np.float64)
+        return a if a.shape == (3,) and np.isfinite(a).all() else None
+
+    def session(values: list[Any]) -> Any:
+        return None if not values else np.median(np.asarray(values, dtype=np.float64), axis=0)
+
+    ks = [k for d in train if (k := k_of(d)) is not None]
+    offs = [o for d in train if (o := off_of(d)) is not None]
+    source = "training demos"
+    if not ks and not offs:
+        ks = [k for d in kept if (k := k_of(d)) is not None]
+        offs = [o for d in kept if (o := off_of(d)) is not None]
+        source = "all kept demos"
+    k_s = session(ks)
+    off_s = session(offs)
+    if k_s is None and off_s is None:
+        source = "none in dataset.json: drag-free, effector point"
+    k_s = 0.0 if k_s is None else float(k_s)
+    if gravity is None:
+        try:
+            gravity = float(dataset.meta["config"]["events"]["gravity"])
+        except (KeyError, TypeError, ValueError):
+            gravity = GRAVITY
+    demo_k = {d.id: (k if (k := k_of(d)) is not None else k_s) for d in kept}
+    demo_off = {d.id: (o if (o := off_of(d)) is not None else off_s) for d in kept}
+    return ThrowPhysics(float(gravity), k_s, off_s, demo_k, demo_off, source)
+
+
 def evaluate(
     policy: RolloutPolicy | str | os.PathLike[str],
     dataset: Dataset | str | os.PathLike[str],
@@ -106,11 +192,18 @@ def evaluate(
     """Evaluate ``policy`` (a loaded policy or a run folder) on ``split`` ("train", "val", "all")
     of ``dataset`` (loaded or a folder). See the module docstring and ``METRIC_KEYS``.
 
-    Throw metrics (Eq. 21–25): ``throw_error`` is the mean landing distance over all demos, ``inf``
-    if any rollout never releases (or its throw never reaches the plane); ``release_rate`` the share
-    of rollouts that release within their demonstration's length; ``throw_error_released`` the mean
-    over those that do (NaN if none does). A demo whose own release never reaches the plane has no
-    landing point and is left out of the throw means.
+    Throw metrics, paper (Eq. 21–25, ``gravity``): ``throw_error`` is the mean landing distance
+    over all demos, ``inf`` if any rollout never releases (or its throw never reaches the plane);
+    ``release_rate`` the share of rollouts that release within their demonstration's length;
+    ``throw_error_released`` the mean over those that do (NaN if none does). A demo whose own
+    release never reaches the plane has no landing point and is left out of the throw means.
+
+    Robust (``mimic.evaluation.ballistics.robust_landing``, physics of ``throw_physics``):
+    ``throw_error_robust`` the same mean with both landings robust; ``target_miss`` the mean
+    horizontal distance from the rollout's robust landing to the demo's measured target (the
+    target the rollout was commanded), ``inf`` as above, ``target_miss_released`` over the
+    rollouts that release; ``target_miss_demo`` the same distance for the demonstration itself
+    (the metric's floor: how far the robust landing of a perfect copy lands from the target).
     """
     started = time.perf_counter()
     if isinstance(policy, (str, os.PathLike)):
@@ -126,6 +219,7 @@ def evaluate(
         raise DatasetError(f"{dataset.path}: no kept demonstrations in split {split!r}")
     seqs = [dataset.sequence(d.id) for d in demos]
     planes = [plane_height(dataset, d) for d in demos]
+    physics = throw_physics(dataset)
     rollouts = batched_rollout(policy, seqs)
 
     metrics: dict[str, float] = {}
@@ -134,17 +228,16 @@ def evaluate(
     metrics.update(stepwise)
 
     rows = []
+    g_r = physics.gravity
     for demo, seq, roll, plane, errs in zip(
         demos, seqs, rollouts, planes, per_demo_errors, strict=True
     ):
         r_demo, land_demo = trajectory_landing(seq, plane, gravity)
         r_roll, land_roll = trajectory_landing(roll, plane, gravity)
-        if not np.all(np.isfinite(land_demo)):
-            err = float("nan")
-        elif not np.all(np.isfinite(land_roll)):
-            err = float("inf")
-        else:
-            err = float(np.linalg.norm(land_demo - land_roll))
+        k_demo, off_demo = physics.demo_k[demo.id], physics.demo_offset[demo.id]
+        st_demo, rob_demo = robust_landing(seq, plane, k_demo, off_demo, g_r)
+        st_roll, rob_roll = robust_landing(roll, plane, physics.drag_k, physics.object_offset, g_r)
+        target = np.asarray(seq[0, TARGET], dtype=np.float64)
         rows.append(
             {
                 "demo": demo.id,
@@ -158,7 +251,20 @@ def evaluate(
                 "landing_demo_y": land_demo[1],
                 "landing_rollout_x": land_roll[0],
                 "landing_rollout_y": land_roll[1],
-                "throw_error": err,
+                "throw_error": _landing_distance(land_demo, land_roll),
+                "target_x": target[0],
+                "target_y": target[1],
+                "drag_k_demo": k_demo,
+                "drag_k_rollout": physics.drag_k,
+                "release_speed_demo": _speed(st_demo),
+                "release_speed_rollout": _speed(st_roll),
+                "landing_demo_robust_x": rob_demo[0],
+                "landing_demo_robust_y": rob_demo[1],
+                "landing_rollout_robust_x": rob_roll[0],
+                "landing_rollout_robust_y": rob_roll[1],
+                "throw_error_robust": _landing_distance(rob_demo, rob_roll),
+                "target_miss": _landing_distance(target, rob_roll, horizontal=True),
+                "target_miss_demo": _landing_distance(target, rob_demo, horizontal=True),
             }
         )
     per_demo = pd.DataFrame(rows)
@@ -170,22 +276,61 @@ def evaluate(
         split=split,
         n_demos=len(demos),
         seconds=time.perf_counter() - started,
-        info={"dataset": str(dataset.path), "dataset_id": dataset.dataset_id},
+        info={
+            "dataset": str(dataset.path),
+            "dataset_id": dataset.dataset_id,
+            "throw_physics": physics.to_dict(),
+        },
     )
 
 
-def _throw_summary(per_demo: pd.DataFrame) -> dict[str, float]:
-    """release_rate, throw_error (inf if any rollout misses the plane) and throw_error_released."""
-    released = per_demo["released"].to_numpy(dtype=bool)
-    err = per_demo["throw_error"].to_numpy(dtype=np.float64)
-    valid = ~np.isnan(err)  # demos with a landing point of their own
-    rate = float(released.mean())
+def _landing_distance(ref: np.ndarray, land: np.ndarray, horizontal: bool = False) -> float:
+    """Distance between a reference point and a landing point: NaN when the reference is not
+    finite (the demo has no landing of its own), inf when the landing is not (never released or
+    never reached the plane). ``horizontal``: x and y only (a target on the plane)."""
+    n = 2 if horizontal else 3
+    ref, land = np.asarray(ref)[:n], np.asarray(land)[:n]
+    if not np.all(np.isfinite(ref)):
+        return float("nan")
+    if not np.all(np.isfinite(land)):
+        return float("inf")
+    return float(np.linalg.norm(ref - land))
+
+
+def _speed(state: Any) -> float:
+    return float("nan") if state is None else float(np.linalg.norm(state.velocity))
+
+
+def _mean_summary(err: np.ndarray, released: np.ndarray) -> tuple[float, float]:
+    """(mean over valid demos, inf if any is inf; mean over the valid ones that released)."""
+    valid = ~np.isnan(err)
     if not valid.any():
-        return {"release_rate": rate, "throw_error": np.nan, "throw_error_released": np.nan}
+        return float("nan"), float("nan")
     total = float(np.inf) if np.isinf(err[valid]).any() else float(err[valid].mean())
     sel = valid & released
-    rel = float(err[sel].mean()) if sel.any() else float("nan")
-    return {"release_rate": rate, "throw_error": total, "throw_error_released": rel}
+    return total, float(err[sel].mean()) if sel.any() else float("nan")
+
+
+def _throw_summary(per_demo: pd.DataFrame) -> dict[str, float]:
+    """release_rate and the means of the throw metrics (inf if any rollout misses the plane)."""
+    released = per_demo["released"].to_numpy(dtype=bool)
+
+    def col(name: str) -> np.ndarray:
+        return per_demo[name].to_numpy(dtype=np.float64)
+
+    paper, paper_rel = _mean_summary(col("throw_error"), released)
+    robust, _ = _mean_summary(col("throw_error_robust"), released)
+    miss, miss_rel = _mean_summary(col("target_miss"), released)
+    floor, _ = _mean_summary(col("target_miss_demo"), np.ones(len(per_demo), dtype=bool))
+    return {
+        "release_rate": float(released.mean()),
+        "throw_error": paper,
+        "throw_error_released": paper_rel,
+        "throw_error_robust": robust,
+        "target_miss": miss,
+        "target_miss_released": miss_rel,
+        "target_miss_demo": floor,
+    }
 
 
 def per_demo_path(metrics_path: str | os.PathLike[str]) -> Path:

@@ -1,11 +1,17 @@
 """Comparison figures and an HTML report from a sweep's results table (paper Section 6).
 
 - Figure 6: the best value each architecture reaches on each metric (cosine similarity, global
-  Euclidean distance, position error, rotation error, throw error), train and val split.
-- Figure 7: the best throw error per value of each hyperparameter, per architecture.
-- Figure 8: cosine similarity and throw error against the width, the other settings held at those
-  of the architecture's best run.
+  Euclidean distance, position error, rotation error, the paper's throw error, the robust throw
+  error and the target miss), train and val split.
+- Figure 7: the best throw metric per value of each hyperparameter, per architecture.
+- Figure 8: cosine similarity and the throw metric against the width, the other settings held at
+  those of the architecture's best run.
 - The share of models that release on every rollout (release_rate = 1), per architecture.
+
+The throw metric of Figures 7-8 and of "best run" is ``target_miss`` by default (where the
+rollout's bottle lands against the commanded target, with drag and a robust release velocity:
+what a user of the throw wants); ``metric="throw_error"`` gives the paper's figures. A table
+from before ``target_miss`` existed (no finite value in its column) falls back to ``throw_error``.
 
 Everything is written atomically as PNGs (matplotlib, Agg backend) plus ``index.html``.
 """
@@ -29,8 +35,18 @@ FIG6_METRICS: tuple[tuple[str, str, bool], ...] = (
     ("euclidean_global", "Euclidean distance (global)", False),
     ("position_error", "position error (m)", False),
     ("rotation_error", "rotation error (rad)", False),
-    ("throw_error", "throw error (m)", False),
+    ("throw_error", "throw error, paper (m)", False),
+    ("throw_error_robust", "throw error, robust (m)", False),
+    ("target_miss", "target miss (m)", False),
 )
+#: Default metric of Figures 7-8 and of the best-run choice.
+DEFAULT_METRIC = "target_miss"
+#: Labels of the throw metrics a report can rank by.
+METRIC_LABELS = {
+    "target_miss": "target miss (m)",
+    "throw_error_robust": "throw error, robust (m)",
+    "throw_error": "throw error, paper (m)",
+}
 SPLITS = ("train", "val")
 #: Columns that are not training settings.
 NON_SETTINGS = {
@@ -114,20 +130,39 @@ def release_share(table: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def best_runs(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
-    """Per architecture, the run with the lowest finite ``split`` throw error (its settings, train
-    and val throw errors); the highest cosine when no run has a finite throw error."""
+def throw_metric(table: pd.DataFrame, preferred: str = DEFAULT_METRIC) -> str:
+    """The throw metric to rank by: ``preferred`` when the table has a value for it in some run
+    (finite or inf), else ``throw_error`` (a sweep evaluated before the robust metrics existed)."""
+    if preferred not in METRIC_LABELS:
+        raise DatasetError(f"unknown report metric {preferred!r} (choose from "
+                           f"{', '.join(METRIC_LABELS)})")  # fmt: skip
+    for split in SPLITS:
+        col = f"{split}_{preferred}"
+        if col in table and not table[col].isna().all():
+            return preferred
+    return "throw_error"
+
+
+def best_runs(
+    table: pd.DataFrame, split: str = "val", metric: str = DEFAULT_METRIC
+) -> pd.DataFrame:
+    """Per architecture, the run with the lowest finite ``split`` throw metric (``metric``, see
+    ``throw_metric``; its settings, then all three throw metrics on both splits); the highest
+    cosine when no run has a finite value."""
+    metric = throw_metric(table, metric)
     rows = []
     for _, sub in table.groupby("model", sort=True):
-        rows.append(sub.loc[_best_index(sub, split)])
-    cols = ["model", *varying_settings(table), "train_throw_error", "val_throw_error"]
+        rows.append(sub.loc[_best_index(sub, split, metric)])
+    cols = ["model", *varying_settings(table)]
+    for key in (metric, *METRIC_LABELS):
+        cols += [f"train_{key}", f"val_{key}"]
     cols += ["val_cosine", "train_seconds", "run_id"]
     out = pd.DataFrame(rows)
     return out[[c for c in dict.fromkeys(cols) if c in out.columns]].reset_index(drop=True)
 
 
-def _best_index(sub: pd.DataFrame, split: str) -> object:
-    err = sub[f"{split}_throw_error"].to_numpy(dtype=np.float64)
+def _best_index(sub: pd.DataFrame, split: str, metric: str = "throw_error") -> object:
+    err = sub[f"{split}_{metric}"].to_numpy(dtype=np.float64)
     if np.isfinite(err).any():
         return sub.index[int(np.nanargmin(np.where(np.isfinite(err), err, np.nan)))]
     cos = sub[f"{split}_cosine"].to_numpy(dtype=np.float64)
@@ -185,15 +220,19 @@ def figure6(table: pd.DataFrame, path: Path) -> None:
     _save(fig, path)
 
 
-def figure7(table: pd.DataFrame, path: Path, split: str = "val") -> None:
-    """Best throw error per hyperparameter value, per architecture (one panel per setting)."""
+def figure7(
+    table: pd.DataFrame, path: Path, split: str = "val", metric: str = DEFAULT_METRIC
+) -> None:
+    """Best throw metric (``throw_metric``) per hyperparameter value, per architecture (one panel
+    per setting)."""
     plt = _plt()
+    metric = throw_metric(table, metric)
     settings = varying_settings(table) or ["model"]
     models = sorted(table["model"].unique())
     fig, axes = plt.subplots(
         1, len(settings), figsize=(3.4 * len(settings), 3.6), squeeze=False, layout="constrained"
     )
-    col = f"{split}_throw_error"
+    col = f"{split}_{metric}"
     for ax, setting in zip(axes[0], settings, strict=True):
         values = sorted(table[setting].astype(str).unique(), key=_sort_key)
         x = np.arange(len(values))
@@ -204,9 +243,10 @@ def figure7(table: pd.DataFrame, path: Path, split: str = "val") -> None:
             ax.bar(x + (j - (len(models) - 1) / 2) * width, ys, width, label=model)
         ax.set_xticks(x, values, rotation=30 if len(values) > 3 else 0, fontsize=8)
         ax.set_title(setting, fontsize=9)
-        ax.set_ylabel(f"best {split} throw error (m)", fontsize=8)
+        ax.set_ylabel(f"best {split} {METRIC_LABELS[metric]}", fontsize=8)
     axes[0][0].legend(fontsize=8)
-    fig.suptitle("Figure 7: best throw error per hyperparameter value (missing: no release)")
+    name = METRIC_LABELS[metric].split(" (")[0]
+    fig.suptitle(f"Figure 7: best {name} per hyperparameter value (missing: no release)")
     _save(fig, path)
 
 
@@ -217,19 +257,20 @@ def _sort_key(v: str) -> tuple[int, float | str]:
         return (1, v)
 
 
-def figure8(table: pd.DataFrame, path: Path) -> None:
-    """Cosine similarity and throw error against width, the other settings held at the values
-    of each architecture's best run (lowest val throw error)."""
+def figure8(table: pd.DataFrame, path: Path, metric: str = DEFAULT_METRIC) -> None:
+    """Cosine similarity and the throw metric (``throw_metric``) against width, the other settings
+    held at the values of each architecture's best run (lowest val throw metric)."""
     plt = _plt()
+    metric = throw_metric(table, metric)
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), layout="constrained")
     others = [c for c in varying_settings(table) if c != "hidden"]
     for model, sub in table.groupby("model", sort=True):
-        ref = sub.loc[_best_index(sub, "val")]
+        ref = sub.loc[_best_index(sub, "val", metric)]
         same = np.ones(len(sub), dtype=bool)
         for c in others:
             same &= (sub[c].astype(str) == str(ref[c])).to_numpy()
         line = sub[same].sort_values("hidden")
-        for ax, key in zip(axes, ("cosine", "throw_error"), strict=True):
+        for ax, key in zip(axes, ("cosine", metric), strict=True):
             for split, style in (("train", "--"), ("val", "-")):
                 y = line[f"{split}_{key}"].to_numpy(dtype=np.float64)
                 ax.plot(
@@ -240,7 +281,7 @@ def figure8(table: pd.DataFrame, path: Path) -> None:
                     label=f"{model} {split}",
                 )
     widths = sorted({int(h) for h in table["hidden"]})
-    for ax, label in zip(axes, ("cosine similarity", "throw error (m)"), strict=True):
+    for ax, label in zip(axes, ("cosine similarity", METRIC_LABELS[metric]), strict=True):
         ax.set_xlabel("width (hidden units)")
         ax.set_ylabel(label)
         ax.set_xscale("log", base=2)
@@ -264,26 +305,33 @@ FIGURES = {
 }
 
 
-def make_report(source: str | os.PathLike[str], out: str | os.PathLike[str] | None = None) -> Path:
+def make_report(
+    source: str | os.PathLike[str],
+    out: str | os.PathLike[str] | None = None,
+    metric: str = DEFAULT_METRIC,
+) -> Path:
     """Write the figures and ``index.html`` for a sweep folder or a results table file; return
-    the index path. Default output: ``SWEEP_DIR/report`` (beside a table file: ``report``)."""
+    the index path. Default output: ``SWEEP_DIR/report`` (beside a table file: ``report``).
+    ``metric`` is the throw metric of Figures 7-8 and of the best runs (see ``throw_metric``)."""
     source = Path(source)
     table = load_table(source)
     runs = ok_runs(table)
+    metric = throw_metric(runs, metric)
     if out is None:
         out = (source if source.is_dir() else source.parent) / "report"
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    for name, draw in FIGURES.items():
-        draw(runs, out / name)
+    figure6(runs, out / "fig6_best_per_metric.png")
+    figure7(runs, out / "fig7_best_throw_per_value.png", metric=metric)
+    figure8(runs, out / "fig8_width.png", metric=metric)
     share = release_share(runs)
-    tops = best_runs(runs)
+    tops = best_runs(runs, metric=metric)
     with atomic_path(out / "release_share.csv") as tmp:
         share.to_csv(tmp, index=False)
     with atomic_path(out / "best_runs.csv") as tmp:
         tops.to_csv(tmp, index=False)
     index = out / "index.html"
-    write_text_atomic(index, _html(table, runs, share, tops))
+    write_text_atomic(index, _html(table, runs, share, tops, metric))
     return index
 
 
@@ -299,8 +347,15 @@ def _html_table(df: pd.DataFrame) -> str:
     )
 
 
-def _html(table: pd.DataFrame, runs: pd.DataFrame, share: pd.DataFrame, tops: pd.DataFrame) -> str:
+def _html(
+    table: pd.DataFrame,
+    runs: pd.DataFrame,
+    share: pd.DataFrame,
+    tops: pd.DataFrame,
+    metric: str = DEFAULT_METRIC,
+) -> str:
     n_failed = len(table) - len(runs)
+    label = html.escape(METRIC_LABELS[metric].split(" (")[0])
     figs = "\n".join(f'<p><img src="{html.escape(n)}" alt="{html.escape(n)}"></p>' for n in FIGURES)
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>mimic sweep report</title>
@@ -308,9 +363,16 @@ def _html(table: pd.DataFrame, runs: pd.DataFrame, share: pd.DataFrame, tops: pd
 table.t{{border-collapse:collapse;font-size:12px}} .t td,.t th{{padding:2px 6px;
 border-bottom:1px solid #ddd;text-align:right}}</style></head><body>
 <h1>Sweep report</h1>
-<p>{len(runs)} finished runs ({n_failed} failed). Throw error "inf": some rollout never
-released. Metrics: paper Section 5.5 (Eq. 19-25).</p>
-<h2>Best run per architecture (lowest val throw error)</h2>
+<p>{len(runs)} finished runs ({n_failed} failed). Throw metrics "inf": some rollout never
+released. Metrics: paper Section 5.5 (Eq. 19-25) and mimic's throw metrics.</p>
+<p>Which throw number to trust: <b>target_miss</b> (m) is how far the rollout's bottle lands
+from the commanded target (robust release velocity at the bottle, the session's drag): what a
+user of the throw wants, compared with <b>target_miss_demo</b>, the same for the demonstrations
+(the floor set by the data). <b>throw_error_robust</b> is the paper's comparison (rollout's
+landing against the demo's) with that estimator. <b>throw_error</b> is the paper's own (Eq. 21-25:
+one-step velocity of the tool marker, no drag), kept for comparison with the paper: a millimetre
+of mocap noise moves it by decimetres.</p>
+<h2>Best run per architecture (lowest val {label})</h2>
 {_html_table(tops)}
 <h2>Models that release on every rollout</h2>
 {_html_table(share)}

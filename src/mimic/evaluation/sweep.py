@@ -47,7 +47,7 @@ import numpy as np
 import pandas as pd
 
 from mimic.errors import ConfigError, DatasetError, MimicError
-from mimic.evaluation.evaluate import METRIC_KEYS
+from mimic.evaluation.evaluate import INFINITE_WHEN_UNRELEASED, METRIC_KEYS
 from mimic.evaluation.spec import RunSpec, SweepSpec, dataset_path, expand, load_spec
 from mimic.io_utils import atomic_path, write_json_atomic
 
@@ -597,7 +597,8 @@ class _Progress:
 def result_row(res: dict[str, Any], splits: Sequence[str]) -> dict[str, Any]:
     """One results-table row: identity, settings as columns, timings, ``SPLIT_METRIC`` columns.
 
-    A null ``throw_error`` in JSON means infinite (some rollout never released): it becomes inf.
+    A null ``throw_error``, ``throw_error_robust`` or ``target_miss`` in JSON means infinite (some
+    rollout never released): it becomes inf.
     """
     row: dict[str, Any] = {
         "run_id": res.get("run_id"),
@@ -622,7 +623,7 @@ def result_row(res: dict[str, Any], splits: Sequence[str]) -> dict[str, Any]:
         m = (res.get("metrics") or {}).get(split, {})
         for key in METRIC_KEYS:
             v = _num(m.get(key))
-            if ok and key == "throw_error" and m.get(key) is None:
+            if ok and key in INFINITE_WHEN_UNRELEASED and key in m and m[key] is None:
                 v = float("inf")
             row[f"{split}_{key}"] = v
     return row

@@ -239,6 +239,9 @@ def _evaluate(res: DemoResult, console: Console) -> None:
         "release_rate",
         "throw_error",
         "throw_error_released",
+        "throw_error_robust",
+        "target_miss",
+        "target_miss_demo",
     ]
     df = pd.DataFrame(rows)
     res.metrics = df[[c for c in keep if c in df.columns]]
@@ -338,6 +341,17 @@ def _trajectory_3d(name: str, traj: Any, result: Any) -> Any:
     )
 
 
+#: What the evaluation table's throw columns mean (the README's Evaluation section has more).
+EVAL_TEXT = (
+    "target_miss (m): how far each rollout's bottle lands from the target it was commanded "
+    "(robust release velocity at the bottle, the session's drag): the number to trust for the "
+    "throw; target_miss_demo is the same for the demonstrations themselves (the floor the data "
+    "sets). throw_error_robust compares the rollout's landing with the demo's, same estimator. "
+    "throw_error is the paper's Eq. 21-25 (one-step velocity of the tool marker, no drag), kept "
+    "for comparison: a millimetre of mocap noise moves it by decimetres."
+)
+
+
 def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
     from mimic.pipeline.html_report import ReportSection, write_report
 
@@ -352,7 +366,9 @@ def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> No
         )
     sections.append(ReportSection("Training", figures=res.figures.get("training", [])))
     if res.metrics is not None:
-        sections.append(ReportSection("Evaluation", tables=[("Metrics", res.metrics)]))
+        sections.append(
+            ReportSection("Evaluation", text=EVAL_TEXT, tables=[("Metrics", res.metrics)])
+        )
     if res.throws is not None:
         sections.append(ReportSection("Throws to new targets", tables=[("Throws", res.throws)]))
     timings = pd.DataFrame([{"step": k, "seconds": v} for k, v in res.timings.items()])
