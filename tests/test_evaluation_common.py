@@ -26,8 +26,11 @@ def throw_sequence(n: int, release: int, vel: np.ndarray, target: np.ndarray) ->
     return seq
 
 
-def tiny_dataset(path: Path, n_demos: int = 6, seed: int = 0) -> Dataset:
-    """``n_demos`` short demos of different lengths (20-34 steps), two in the val split."""
+def tiny_dataset(path: Path, n_demos: int = 6, seed: int = 0, physics: bool = False) -> Dataset:
+    """``n_demos`` short demos of different lengths (20-34 steps), two in the val split.
+
+    ``physics``: each demo also has ``drag_coefficient`` 0.1 + 0.02 i and ``object_offset``
+    (0.02 i, 0, -0.06), as pre-processing writes them."""
     rng = np.random.default_rng(seed)
     demos, seqs = [], {}
     for i in range(n_demos):
@@ -49,6 +52,9 @@ def tiny_dataset(path: Path, n_demos: int = 6, seed: int = 0) -> Dataset:
                 extra={"release_step": n - 8, "target_relative": target.tolist()},
             )
         )
+        if physics:
+            demos[-1].extra["drag_coefficient"] = 0.1 + 0.02 * i
+            demos[-1].extra["object_offset"] = [0.02 * i, 0.0, -0.06]
     config = {"target": {"plane_z": PLANE_Z}, "events": {"throw_axis": "x"}}
     write_dataset(path, demos, seqs, config)
     return load_dataset(path)

@@ -243,10 +243,11 @@ def robust_polyfit(
     catch up (a burst delivered late); those samples are centimetres off the motion and a plain
     least-squares fit bends toward them. Start: of the least-squares fits that leave out no
     block, or one block of up to ``max_block`` consecutive samples, the one with the smallest
-    median residual distance (least median, over all samples). Then iteratively reweighted least
-    squares with Tukey's biweight, c = 4.685 × max(1.4826 × median residual, ``scale_floor``).
-    Clean data (noise and model misfit under the floor) keeps full weights, so the result is the
-    ordinary least-squares fit. Returns ``[degree + 1, 3]``, highest power first
+    median residual distance (least median, over all samples). Then, repeatedly, least squares
+    over the samples whose residual distance is under c = 4.685 × max(1.4826 × median residual,
+    ``scale_floor``) (a hard-rejection, "skipped" fit) until that set stops changing. Clean data
+    (noise and model misfit well under the floor) keeps every sample, so the result is then
+    exactly the ordinary least-squares fit. Returns ``[degree + 1, 3]``, highest power first
     (``numpy.polyfit`` order).
     """
     s = np.asarray(s, dtype=np.float64)
@@ -266,16 +267,16 @@ def robust_polyfit(
             score = float(np.median(residual(c)))
             if score < best - 1e-12:
                 coef, best = c, score
+    inliers = None
     for _ in range(iterations):
         res = residual(coef)
-        u = res / (4.685 * max(1.4826 * float(np.median(res)), scale_floor))
-        w = np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0)
-        if np.count_nonzero(w) < degree + 2:
+        keep = res < 4.685 * max(1.4826 * float(np.median(res)), scale_floor)
+        if np.count_nonzero(keep) < degree + 2:
             break
-        sw = np.sqrt(w)[:, None]
-        coef = np.linalg.lstsq(vander * sw, points * sw, rcond=None)[0]
-        if w.min() >= 1.0 - 1e-12:
+        if inliers is not None and np.array_equal(keep, inliers):
             break
+        inliers = keep
+        coef = np.polyfit(s[keep], points[keep], degree)
     return coef
 
 
