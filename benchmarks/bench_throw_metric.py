@@ -46,7 +46,8 @@ from mimic.simulate.families import family_options
 
 SUFFIX = {"ros1": ".bag", "ros2": "", "ros2-mcap": ".mcap", "motive-csv": ".csv", "c3d": ".c3d"}
 
-#: name -> (window, degree, use the object offset, use drag, release at step r instead of r - 0.5)
+#: name -> (window, degree, use the object offset, use drag, release at step r instead of r - 0.5,
+#: and optionally False for a plain least-squares fit)
 ROBUST = {"robust": (RELEASE_WINDOW, RELEASE_FIT_DEGREE, True, True, False)}
 ABLATION = {
     "window 7 (3, 3)": ((3, 3), 2, True, True, False),
@@ -60,6 +61,8 @@ ABLATION = {
     "window 15, cubic": ((7, 7), 3, True, True, False),
     "window 15, quartic": ((7, 7), 4, True, True, False),
     "linear (2, 2)": ((2, 2), 1, True, True, False),
+    "plain least squares": (RELEASE_WINDOW, RELEASE_FIT_DEGREE, True, True, False, False),
+    "window 7 (3, 3), plain": ((3, 3), 2, True, True, False, False),
     "tool marker": (RELEASE_WINDOW, RELEASE_FIT_DEGREE, False, True, False),
     "no drag": (RELEASE_WINDOW, RELEASE_FIT_DEGREE, True, False, False),
     "release at step r": (RELEASE_WINDOW, RELEASE_FIT_DEGREE, True, True, True),
@@ -102,11 +105,17 @@ def estimate(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Landing point and release velocity of one demo with a robust variant (``instant``: the
     release instant in steps instead of the one the release signal gives)."""
-    window, degree, use_offset, use_drag, at_step = variant
+    window, degree, use_offset, use_drag, at_step = variant[:5]
+    robust = variant[5] if len(variant) > 5 else True
     if at_step and instant is None:
         instant = float(np.argmax(seq[:, G] > 0.5))
     st = robust_release_state(
-        seq, offset if use_offset else None, window=window, degree=degree, instant=instant
+        seq,
+        offset if use_offset else None,
+        window=window,
+        degree=degree,
+        instant=instant,
+        robust=robust,
     )
     land = drag_landing(st.position, st.velocity, plane, k if use_drag else 0.0, GRAVITY)
     return land, st.velocity

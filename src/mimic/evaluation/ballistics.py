@@ -197,11 +197,13 @@ def robust_release_state(
     degree: int = RELEASE_FIT_DEGREE,
     threshold: float = 0.5,
     instant: float | None = None,
+    robust: bool = True,
 ) -> ReleaseState:
     """Robust release state of a trajectory ``[T, 12]`` (see the module docstring, steps 1–3).
 
     ``instant`` (fractional steps) overrides the release instant found from the signal (e.g. a
     release time known from elsewhere); the window stays around the step r = ceil(instant) then.
+    ``robust=False`` fits plain least squares instead of ``robust_polyfit`` (for comparison).
     The window is cut at the trajectory's ends and the degree lowered when fewer than
     ``degree + 2`` steps remain. Raises ValueError if the trajectory never releases or has fewer
     than two steps.
@@ -223,7 +225,8 @@ def robust_release_state(
         lo, hi = (r - 1, r + 1) if r > 0 else (0, 2)
     pts = object_points(seq[lo:hi], object_offset)
     deg = int(min(degree, max(1, hi - lo - 2)))
-    coef = robust_polyfit(np.arange(lo, hi) - s0, pts, deg)  # [deg+1, 3], highest power first
+    s = np.arange(lo, hi) - s0
+    coef = robust_polyfit(s, pts, deg) if robust else np.polyfit(s, pts, deg)  # highest first
     return ReleaseState(r, s0, coef[-1].copy(), coef[-2] / DT)
 
 
@@ -242,7 +245,8 @@ def robust_polyfit(
     Why: with arrival-time stamps a tracker's samples can stall for a few steps and then jump to
     catch up (a burst delivered late); those samples are centimetres off the motion and a plain
     least-squares fit bends toward them. Start: of the least-squares fits that leave out no
-    block, or one block of up to ``max_block`` consecutive samples, the one with the smallest
+    block, or one block of up to ``max_block`` consecutive samples (keeping at least twice as
+    many samples as coefficients), the one with the smallest
     median residual distance (least median, over all samples). Then, repeatedly, least squares
     over the samples whose residual distance is under c = 4.685 × max(1.4826 × median residual,
     ``scale_floor``) (a hard-rejection, "skipped" fit) until that set stops changing. Clean data
@@ -260,7 +264,8 @@ def robust_polyfit(
 
     coef = np.polyfit(s, points, degree)
     best = float(np.median(residual(coef)))
-    for length in range(1, max(0, min(max_block, n - degree - 3)) + 1):
+    # a left-out block keeps at least twice as many samples as coefficients
+    for length in range(1, max(0, min(max_block, n - 2 * (degree + 1))) + 1):
         for start in range(n - length + 1):
             keep = np.r_[0:start, start + length : n]
             c = np.linalg.lstsq(vander[keep], points[keep], rcond=None)[0]
