@@ -308,3 +308,11 @@ def test_steps_are_read_by_demo_and_step_not_by_row_order(tmp_path):
 
     with pytest.raises(DatasetError, match="not 0, 1, 2"):
         load_dataset(ds.path)
+
+
+def test_two_millimetres_of_mocap_noise(tmp_path):
+    """Rests, motion start and free fall adapt to the noise (a speed threshold alone would not
+    see a resting tool under 2 mm of noise: it reads as 0.05 m/s)."""
+    path, truth = _write(tmp_path, "arrival", 6, seed=45, position_noise_m=0.002)
+    res = preprocess([path], figures=False)
+    _check(res.demos, truth, release_tol=0.05)

@@ -69,18 +69,30 @@ def effector_speed(p_eff: np.ndarray, dt: float, cfg: EventsConfig) -> np.ndarra
     return speed(sm, dt, samples(cfg.derivative_s, dt))
 
 
-def find_motion_start(v: np.ndarray, lo: int, hi: int, cfg: EventsConfig) -> int:
-    """Eq. 12: index of motion start within ``[lo, hi)`` of the effector speed ``v`` (m/s)."""
+def find_motion_start(
+    v: np.ndarray, lo: int, hi: int, cfg: EventsConfig, rest_end: int | None = None
+) -> int:
+    """Eq. 12: index of motion start within ``[lo, hi)`` of the effector speed ``v`` (m/s).
+
+    ``rest_end``: where the rest before it ends; the rest level is then at least twice the
+    median speed measured during that rest, so mocap noise that keeps a resting tool's
+    measured speed above ``rest_speed`` does not hide the rest."""
     seg = v[lo:hi]
+    rest = cfg.rest_speed
+    if rest_end is not None and rest_end > lo:
+        during = v[lo:rest_end]
+        during = during[np.isfinite(during)]
+        if len(during):
+            rest = max(rest, 2.0 * float(np.median(during)))
     with np.errstate(invalid="ignore"):
-        still = np.flatnonzero(seg <= cfg.rest_speed)
+        still = np.flatnonzero(seg <= rest)
         if not len(still):
             raise EventError("no_motion", "the effector never rests after reaching the datum")
         fast = np.flatnonzero(seg[still[0] :] > cfg.motion_speed)
         if not len(fast):
             raise EventError("no_motion", f"the effector never exceeds {cfg.motion_speed} m/s")
         i_fast = still[0] + fast[0]
-        before = np.flatnonzero(seg[:i_fast] <= cfg.rest_speed)
+        before = np.flatnonzero(seg[:i_fast] <= rest)
     return lo + int(before[-1])
 
 
@@ -248,6 +260,7 @@ def find_freefall(
     dt: float,
     cfg: EventsConfig,
     k_bounds: tuple[float, float] = (0.0, np.inf),
+    noise_accel: float = 0.0,
 ) -> tuple[tuple[int, int], np.ndarray]:
     """Eq. 14: the first free-fall run (half-open grid indices) after the release time, before
     grid index ``stop`` (the caller ends the search soon after the net passage)."""
@@ -256,7 +269,8 @@ def find_freefall(
     i0 = int(np.searchsorted(times, release_time + cfg.freefall_skip_s - 1e-9))
     i1 = min(stop, i0 + samples(cfg.max_throw_s, dt))
     with np.errstate(invalid="ignore"):
-        ok = dev[i0:i1] < cfg.freefall_accel_tol
+        # the tolerance never lies inside the noise of the acceleration estimate itself
+        ok = dev[i0:i1] < max(cfg.freefall_accel_tol, 3.0 * noise_accel)
     finite = np.isfinite(p_obj[i0:i1]).all(axis=1)
     # close one- or two-sample noise holes between tracked samples
     for a, b in runs(~ok):

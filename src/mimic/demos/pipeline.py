@@ -34,6 +34,7 @@ from mimic.demos.events import (
     find_motion_start,
     find_net_passed,
     find_release,
+    local_quadratic_derivatives,
     refine_release_flight,
 )
 from mimic.demos.resample import Grid, clean_track, resample_bodies
@@ -262,7 +263,7 @@ def analyse_recording(
     demos: list[DemoAnalysis] = []
     for seg in segments:
         try:
-            ms = find_motion_start(v, seg.rest_start, seg.end, ev)
+            ms = find_motion_start(v, seg.rest_start, seg.end, ev, rest_end=seg.rest_end)
         except EventError:
             continue  # a rest with no throw after it (e.g. the end of the session): no demo
         info = DemoInfo(id=f"{stem}:{len(demos):03d}", source=source, start_time=float(times[ms]))
@@ -459,7 +460,13 @@ def _find_events(
     # the Eq. 13 release lags the true one by tens of ms: the search starts before it (held
     # samples fail the drag test anyway), which short flights before a catch need
     t_from = max(float(t_seg[ms - a]), t_rel - ev.freefall_lookback_s)
-    ff_loc, dev = find_freefall(t_seg, po_seg, t_from, stop, dt, ev, k_bounds)
+    # noise of the acceleration estimate: the object at rest in the holder (true a = 0)
+    rest_acc = local_quadratic_derivatives(
+        po[seg.rest_start : seg.rest_end], dt, 2 * samples(ev.derivative_s, dt) + 1
+    )[1]
+    rest_acc = rest_acc[np.isfinite(rest_acc).all(axis=1)]
+    noise = float(np.median(np.linalg.norm(rest_acc, axis=1))) if len(rest_acc) else 0.0
+    ff_loc, dev = find_freefall(t_seg, po_seg, t_from, stop, dt, ev, k_bounds, noise)
     ff = (ff_loc[0] + a, ff_loc[1] + a)
     sig.update(freefall_deviation=dev)
     demo.events = Events(ms, t_rel, i_rel, ff, ni_loc + a, nt, sig, signal_offset=a)

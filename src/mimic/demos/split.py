@@ -85,15 +85,35 @@ def dwell_spots(
     throw_speed: float = 1.5,
     radius: float = 0.15,
     follow_s: float = 3.0,
+    still_m: float = 0.03,
 ) -> list[DwellSpot]:
-    """Where the effector rests: runs of at least ``dwell_s`` with its speed at most
-    ``rest_speed`` (m/s), grouped when their mean (x, y) lie within ``radius`` (m) of the group's
-    first; a rest counts as a throw when the speed exceeds ``throw_speed`` within ``follow_s``
-    after it. Spots with the most throws (then rests) first."""
+    """Where the effector rests: stretches of at least ``dwell_s`` in which its position stays
+    within a box of ``still_m`` (m; or its speed stays at most ``rest_speed`` m/s), grouped when
+    their median (x, y) lie within ``radius`` (m) of the group's first; a rest counts as a throw
+    when the speed exceeds ``throw_speed`` within ``follow_s`` after it. Spots with the most
+    throws (then rests) first. The position box makes rests visible under any mocap noise that
+    is small against it (a speed threshold is not: 2 mm of noise reads as 0.05 m/s)."""
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
     need = max(1, int(round(dwell_s / dt)))
+    n = len(positions)
     with np.errstate(invalid="ignore"):
-        still = speed <= rest_speed
-    rests = [(a, b) for a, b in runs(still) if b - a >= need]
+        slow = speed <= rest_speed
+    if n >= need:
+        p = np.where(np.isfinite(positions), positions, np.nan)
+        filled = np.nan_to_num(p, nan=1e9)  # a lost sample breaks every window holding it
+        org = -(need // 2)  # window [i, i + need)
+        ext = np.max(
+            maximum_filter1d(filled, need, axis=0, origin=org)
+            - minimum_filter1d(filled, need, axis=0, origin=org),
+            axis=1,
+        )
+        starts = ext <= still_m
+        starts[n - need + 1 :] = False
+        # every sample covered by a still window
+        cover = np.convolve(starts.astype(float), np.ones(need), mode="full")[:n] > 0
+        slow |= cover
+    rests = [(a, b) for a, b in runs(slow) if b - a >= need]
     groups: list[list[tuple[np.ndarray, bool]]] = []
     follow = max(1, int(round(follow_s / dt)))
     for a, b in rests:

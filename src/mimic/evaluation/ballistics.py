@@ -50,6 +50,16 @@ def release_step(g: np.ndarray, threshold: float = 0.5) -> int | None:
     return int(hits[0]) if hits.size else None
 
 
+def step_seconds(seq: np.ndarray) -> float:
+    """The step Δt of a feature trajectory, from its time signal (column t advances 1/rate_hz
+    per step, at the dataset's rate); ``features.DT`` when there is no usable time column."""
+    if len(seq) > 1:
+        dt = float(seq[1, 0] - seq[0, 0])
+        if 1e-4 < dt < 1.0:
+            return dt
+    return DT
+
+
 def release_state(seq: np.ndarray, threshold: float = 0.5) -> tuple[int, np.ndarray, np.ndarray]:
     """Release step r, position p_r and velocity v_r of a trajectory ``[T, 12]`` (Eq. 21–22).
 
@@ -65,7 +75,7 @@ def release_state(seq: np.ndarray, threshold: float = 0.5) -> tuple[int, np.ndar
         raise ValueError("a velocity needs at least two steps")
     pos = seq[:, POS]
     a, b = (r - 1, r) if r > 0 else (0, 1)
-    return r, pos[r].copy(), (pos[b] - pos[a]) / DT
+    return r, pos[r].copy(), (pos[b] - pos[a]) / step_seconds(seq)
 
 
 def flight_time(
@@ -227,7 +237,7 @@ def robust_release_state(
     deg = int(min(degree, max(1, hi - lo - 2)))
     s = np.arange(lo, hi) - s0
     coef = robust_polyfit(s, pts, deg) if robust else np.polyfit(s, pts, deg)  # highest first
-    return ReleaseState(r, s0, coef[-1].copy(), coef[-2] / DT)
+    return ReleaseState(r, s0, coef[-1].copy(), coef[-2] / step_seconds(seq))
 
 
 def robust_polyfit(
