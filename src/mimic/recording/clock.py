@@ -15,7 +15,10 @@ stamps by the capture times of their frames. The estimator:
    recorder's (ppm) is followed;
 2. frame index of every sample: ``k_i = i + D_i`` where ``D_i`` (frames lost before sample i) is
    the centred running median of ``(s_i - s_0) / T - i`` rounded: a dropout shifts it by one for
-   good, a stall only for the burst it holds back (the median ignores it);
+   good, a stall only for the burst it holds back (the median ignores it). Samples held back in
+   a burst (the next arrives within a quarter period) are left out of that count and take the
+   dropouts of the on-time sample that ends their burst; each step of ``D`` is then moved to
+   the split that fits the levels on either side best (capped L1), one level at a time;
 3. the line ``s = a + b k`` fitted to the samples whose residual is within 3 robust deviations
    (bursts and late frames excluded); the capture time of sample i is ``a + b k_i``, on one line
    shared by all bodies, so they stay aligned. ``a`` keeps the median latency (a constant offset
@@ -85,9 +88,26 @@ class Lattice:
 
 
 def _frame_indices(s: np.ndarray, period: float, window: int) -> np.ndarray:
-    """Step 2: frame index of every stamp (relative to the first), dropouts counted."""
+    """Step 2: frame index of every stamp (relative to the first), dropouts counted.
+
+    A sample followed within a quarter period by the next is held back (a stall's burst, or
+    a frame's bodies): only the last of a burst arrived on time, so the dropout count is found
+    on the other samples and a held sample takes that of the sample that follows it."""
     n = len(s)
-    d = (s - s[0]) / period - np.arange(n)
+    held = np.r_[np.diff(s) < BURST_FRACTION * period, False]
+    free = np.flatnonzero(~held)
+    lost_free = _dropouts(s[free], free, period, window)
+    lost = np.empty(n)
+    lost[free] = lost_free
+    nxt = np.searchsorted(free, np.arange(n))  # the first free sample at or after each one
+    lost[held] = lost_free[nxt[held]]  # k = k_next - (samples between): the same dropouts
+    return np.arange(n) + lost
+
+
+def _dropouts(s: np.ndarray, index: np.ndarray, period: float, window: int) -> np.ndarray:
+    """Frames dropped before each of the on-time samples ``s`` (sample numbers ``index``)."""
+    n = len(s)
+    d = (s - s[0]) / period - (index - index[0])
     # the first stamp's own latency must not decide the rounding: centre d on its typical phase
     d -= np.angle(np.mean(np.exp(2j * np.pi * d))) / (2 * np.pi)
     # the median ignores a stall's burst (late frames) but follows a dropout's lasting step
@@ -101,15 +121,19 @@ def _frame_indices(s: np.ndarray, period: float, window: int) -> np.ndarray:
     for m, p in enumerate(steps):
         lo = max(steps[m - 1] if m else 0, p - half)
         hi = min(steps[m + 1] if m + 1 < len(steps) else n, p + half)
-        if hi - lo < 2:
-            continue
-        seg, l0, l1 = d[lo:hi], lost[p - 1], lost[p]
-        below = np.concatenate([[0.0], np.cumsum(np.minimum(np.abs(seg - l0), 0.6))])
-        above = np.cumsum(np.minimum(np.abs(seg - l1), 0.6)[::-1])[::-1]  # samples t.. at l1
-        j = lo + 1 + int(np.argmin(below[1:-1] + above[1:]))  # split strictly inside
-        lost[lo:j] = l0
-        lost[j:hi] = l1
-    return np.arange(n) + lost
+        l0, l_top = lost[p - 1], lost[p]
+        # two dropouts closer than half the window read as one jump of two: place each level
+        for level in np.arange(l0 + 1, l_top + 1):
+            if hi - lo < 2:
+                break
+            seg = d[lo:hi]
+            below = np.concatenate([[0.0], np.cumsum(np.minimum(np.abs(seg - (level - 1)), 0.6))])
+            above = np.cumsum(np.minimum(np.abs(seg - level), 0.6)[::-1])[::-1]  # t.. at level
+            j = lo + 1 + int(np.argmin(below[1:-1] + above[1:]))  # split strictly inside
+            lost[lo:j] = level - 1
+            lost[j:hi] = level
+            lo = j
+    return lost
 
 
 def _assign_frames(
@@ -143,12 +167,45 @@ def _robust_line(k: np.ndarray, s: np.ndarray) -> tuple[float, float]:
     return float(a), float(b)
 
 
+#: The camera period is first found on this many seconds of stamps (phase coherence).
+PERIODOGRAM_S = 10.0
+
+
+def _coherent_period(t: np.ndarray, lo: float, hi: float) -> float:
+    """The period (s) between ``lo`` and ``hi`` (widened by 2 %) on which the stamps ``t`` are
+    most coherent: ``|sum exp(2 pi i t / T)|`` is largest when T is the camera period, whatever
+    latency, bursts or dropouts (a Rayleigh periodogram; searched on a grid finer than its peak,
+    then refined by a bounded scalar minimization)."""
+    from scipy.optimize import minimize_scalar
+
+    if len(t) > 20000:  # a spread-out subset keeps the cost bounded; the peak width is kept
+        t = t[np.linspace(0, len(t) - 1, 20000).astype(int)]
+    span = float(t.max() - t.min()) if len(t) else 0.0
+    f_lo, f_hi = 1.0 / (hi * 1.02), 1.0 / (lo * 0.98)
+    if span <= 0:
+        return lo
+    df = 0.2 / span  # a fifth of the peak's width
+    freqs = np.arange(f_lo, f_hi + df, df)
+    power = np.empty(len(freqs))
+    for i in range(0, len(freqs), 256):
+        ph = np.exp(2j * np.pi * np.outer(freqs[i : i + 256], t))
+        power[i : i + 256] = np.abs(ph.sum(axis=1))
+    f1 = float(freqs[int(np.argmax(power))])
+    res = minimize_scalar(
+        lambda f: -abs(np.exp(2j * np.pi * f * t).sum()),
+        bounds=(f1 - df, f1 + df),
+        method="bounded",
+        options={"xatol": 1e-4 * df},
+    )
+    return 1.0 / float(res.x)
+
+
 def fit_lattice(stamps: list[np.ndarray]) -> Lattice | None:
     """Fit one camera lattice to the sorted stamps of several bodies (None: too few samples).
 
-    The period from the median gap is only good for a few hundred frames, so the fit starts on
-    the first seconds and quadruples its span until the whole recording is covered: each
-    refit's period error, extrapolated over four times the span, stays far below half a frame.
+    The period is first found by phase coherence on the first ``PERIODOGRAM_S`` seconds, then
+    the line fit triples its span until the whole recording is covered: each refit's period
+    error, extrapolated over three times the span, stays far below half a frame.
     """
     usable = [s for s in stamps if len(s) >= 20]
     if not usable:
@@ -157,24 +214,29 @@ def fit_lattice(stamps: list[np.ndarray]) -> Lattice | None:
     gaps = gaps[gaps > 0]
     if not len(gaps) or not np.median(gaps) > 0:
         return None
-    # the median gap is exact on exposure stamps but biased where latency jitter is a sizeable
-    # share of the period; the mean gap (span / count) is off only by the share of drops
-    b = float(np.median(gaps))
+    # first guess: the median gap (exact on exposure stamps, biased where latency jitter is a
+    # sizeable share of the period) or the mean gap (off by the share of dropouts); then the
+    # phase coherence of the first seconds' stamps picks the period (bursts and dropouts do not
+    # move its peak)
+    med = float(np.median(gaps))
     mean = float(np.median([(s[-1] - s[0]) / (len(s) - 1) for s in usable]))
-    if abs(b - mean) > 0.005 * mean:
-        b = mean
     t_ref = float(min(s[0] for s in usable))
     t_end = float(max(s[-1] for s in usable)) - t_ref
+    span = min(t_end, max(PERIODOGRAM_S, 400 * med))
+    b = _coherent_period(
+        np.concatenate([s[s - t_ref <= span] for s in usable]) - t_ref,
+        min(med, mean),
+        max(med, mean),
+    )
     window = 4 * max(8, int(round(0.04 / b))) + 1  # wider than a stall's burst
     a = 0.0
-    span = 50 * b
-    while True:
+    while True:  # each span three times the last: the period's error never slips a frame
         sub = [s[s - t_ref <= span] for s in stamps]
         frames = _assign_frames(sub, a, b, t_ref, window)
         a, b = _robust_line(np.concatenate(frames), np.concatenate(sub) - t_ref)
         if span >= t_end:
             break
-        span *= 4
+        span *= 3
     frames = _assign_frames(stamps, a, b, t_ref, window)
     a, b = _robust_line(np.concatenate(frames), np.concatenate(stamps) - t_ref)
     residuals = [s - t_ref - (a + b * k) for s, k in zip(stamps, frames, strict=True)]
