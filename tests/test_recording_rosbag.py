@@ -338,13 +338,24 @@ def test_bulk_decoder_on_message_heads(msgtype: str, cdr: bool) -> None:
         decode_poses(hbuf, hstarts, head_len, msgtype, cdr, dropped=tail + 1)
 
 
-def test_sqlite_heads_mixed_types_and_refused_messages(tmp_path: Path) -> None:
+@pytest.mark.parametrize("fetch", ["arrow", "sqlite3-module"])
+def test_sqlite_heads_mixed_types_and_refused_messages(
+    tmp_path: Path, fetch: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The SQL path reads message heads only; odd messages are re-read whole for rosbags.
 
     Three topics of three types (different tails, so the query cuts per topic), frame ids of
-    varying length, and big-endian Odometry messages that the bulk decoder refuses.
+    varying length, and big-endian Odometry messages that the bulk decoder refuses; through
+    the ADBC driver's Arrow fetch and through the sqlite3 module (the fallback) alike.
     """
     from rosbags.rosbag2 import Writer
+
+    from mimic.recording import rosbag_raw
+
+    if fetch == "arrow":
+        assert rosbag_raw._adbc_sqlite(), "adbc-driver-sqlite is a dependency"
+    else:
+        monkeypatch.setattr(rosbag_raw, "_adbc_sqlite", lambda: False)
 
     from mimic.recording.rosbag_layout import POSE_LAYOUTS
 

@@ -9,7 +9,8 @@ start offsets and lengths) per topic:
   point at are then located with array arithmetic over the (decompressed) chunk bytes.
 * :class:`Ros2Storage` opens a ROS 2 bag (folder, ``.db3`` or ``.mcap``) with rosbags for its
   metadata and reads the message blobs straight from the storage: for sqlite3 one SQL query
-  per file (returning only the leading bytes of each blob that the decoder reads), and for
+  per file (returning only the leading bytes of each blob that the decoder reads) fetched as
+  one Arrow table through the ADBC SQLite driver (the sqlite3 module as fallback), and for
   MCAP the chunks' message-index records (``np.frombuffer`` again).
 * :class:`GenericReader` is rosbags' ``AnyReader``: one raw message per Python iteration. It is
   the fallback whenever a file has anything the fast sources do not expect (a broken index,
@@ -576,16 +577,82 @@ def _query_sqlite(
     cols = f"topic_id, timestamp, {head}" if several else f"timestamp, {head}"
     params += list(ids)
     marks = ",".join("?" * len(ids))
+    every = set(ids) == set(_sqlite_topics(path))  # all topics: no WHERE (a quarter faster)
+    query = f"SELECT {cols} FROM messages" + ("" if every else f" WHERE topic_id IN ({marks})")
+    if every:
+        params = params[: len(params) - len(ids)]
+    fetched = _fetch_arrow(path, query, params) if _adbc_sqlite() else None
+    if fetched is None:
+        fetched = _fetch_rows(path, query, params, several)
+    if fetched is None:
+        return
+    t, tid, buf, starts, lengths = fetched
+    for k, topic in ids.items():
+        if tid is None:
+            pieces[topic].add(buf, starts, lengths, t, cut[k])
+            continue
+        sel = np.flatnonzero(tid == k)
+        if len(sel):
+            pieces[topic].add(buf, starts[sel], lengths[sel], t[sel], cut[k])
+
+
+_Fetched = tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _adbc_sqlite() -> bool:
+    """Whether the ADBC SQLite driver (``adbc-driver-sqlite``) is installed."""
+    try:
+        import adbc_driver_sqlite.dbapi  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _fetch_arrow(path: Path, query: str, params: list[int]) -> _Fetched | None:
+    """Run ``query`` through the ADBC SQLite driver into one Arrow table: the blob column comes
+    back as one data buffer plus offsets, with no Python object per message (the sqlite3
+    module makes a tuple and a bytes object for every row). Columns: [topic_id,] timestamp,
+    blob head. None when nothing matched."""
+    import adbc_driver_sqlite.dbapi as adbc
+    import pyarrow as pa
+
+    uri = f"{path.resolve().as_uri()}?mode=ro&immutable=1"
+    with adbc.connect(uri) as con, con.cursor() as cur:
+        cur.execute(query, params)
+        table = cur.fetch_arrow_table()
+    n = table.num_rows
+    if not n:
+        return None
+    cols = [c.combine_chunks() if isinstance(c, pa.ChunkedArray) else c for c in table.columns]
+    several = len(cols) == 3
+    t = np.asarray(cols[-2].cast(pa.int64()).to_numpy(zero_copy_only=False), dtype=np.int64)
+    tid = (
+        np.asarray(cols[0].cast(pa.int64()).to_numpy(zero_copy_only=False), dtype=np.int64)
+        if several
+        else None
+    )
+    blobs = cols[-1]
+    if blobs.null_count:
+        raise OddBag("message rows without data")
+    if not pa.types.is_large_binary(blobs.type):
+        blobs = blobs.cast(pa.large_binary())
+    _, off_buf, data_buf = blobs.buffers()
+    offsets = np.frombuffer(off_buf, dtype=np.int64)[blobs.offset : blobs.offset + n + 1]
+    buf = np.frombuffer(data_buf, dtype=np.uint8) if data_buf is not None else np.empty(0, np.uint8)
+    return t, tid, buf, offsets[:-1].copy(), np.diff(offsets)
+
+
+def _fetch_rows(path: Path, query: str, params: list[int], several: bool) -> _Fetched | None:
+    """The same query through Python's sqlite3 module (one tuple per message): the fallback
+    when the ADBC driver is not installed."""
     con = _sqlite_connect(path)
     try:
-        rows = con.execute(
-            f"SELECT {cols} FROM messages WHERE topic_id IN ({marks})", params
-        ).fetchall()
+        rows = con.execute(query, params).fetchall()
     finally:
         con.close()
     n = len(rows)
     if not n:
-        return
+        return None
     col = 1 if several else 0
     t = np.fromiter(map(itemgetter(col), rows), np.int64, n)
     tid = np.fromiter(map(itemgetter(0), rows), np.int64, n) if several else None
@@ -596,13 +663,7 @@ def _query_sqlite(
     del blobs
     starts = np.zeros(n, np.int64)
     np.cumsum(lengths[:-1], out=starts[1:])
-    for k, topic in ids.items():
-        if tid is None:
-            pieces[topic].add(buf, starts, lengths, t, cut[k])
-            continue
-        sel = np.flatnonzero(tid == k)
-        if len(sel):
-            pieces[topic].add(buf, starts[sel], lengths[sel], t[sel], cut[k])
+    return t, tid, buf, starts, lengths
 
 
 def _mcap_channels(path: Path, topics: set[str]) -> dict[int, str]:
