@@ -67,7 +67,8 @@ class EvalResult:
 
     ``metrics`` has exactly METRIC_KEYS (the INFINITE_WHEN_UNRELEASED ones are ``inf`` when some
     rollout never releases; written as null in JSON); ``per_demo`` has one row per demonstration;
-    ``info`` names the dataset and the physics of the robust throw metrics.
+    ``info`` names the dataset and the physics of the robust throw metrics; ``robot`` is the
+    whole chain's ``RobotChainResult`` (``mimic evaluate --robot``), else None.
     """
 
     metrics: dict[str, float]
@@ -76,6 +77,8 @@ class EvalResult:
     n_demos: int = 0
     seconds: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
+    #: ``mimic evaluate --robot``: the whole chain (``mimic.evaluation.robot_chain``), else None.
+    robot: Any = None
 
 
 def plane_height(dataset: Dataset, demo: DemoInfo) -> float:
@@ -188,6 +191,8 @@ def evaluate(
     split: str = "val",
     *,
     gravity: float = GRAVITY,
+    robot: Any = None,
+    progress: Any = None,
 ) -> EvalResult:
     """Evaluate ``policy`` (a loaded policy or a run folder) on ``split`` ("train", "val", "all")
     of ``dataset`` (loaded or a folder). See the module docstring and ``METRIC_KEYS``.
@@ -204,6 +209,12 @@ def evaluate(
     target the rollout was commanded), ``inf`` as above, ``target_miss_released`` over the
     rollouts that release; ``target_miss_demo`` the same distance for the demonstration itself
     (the metric's floor: how far the robust landing of a perfect copy lands from the target).
+
+    The whole chain (``robot``: a ``mimic.evaluation.robot_chain.RobotChainOptions``, or True for
+    its defaults; None: skipped): each rollout is planned with ``--method throw`` and thrown in
+    MuJoCo (``robot_chain``); ``result.robot`` holds it, its ``robot_*`` columns join
+    ``per_demo``, and ``write_result`` writes its summary under ``metrics.json["robot"]``.
+    ``progress(done, total, demo_id)`` is called after each throw.
     """
     started = time.perf_counter()
     if isinstance(policy, (str, os.PathLike)):
@@ -270,6 +281,16 @@ def evaluate(
     per_demo = pd.DataFrame(rows)
     metrics.update(_throw_summary(per_demo))
     metrics = {k: float(metrics[k]) for k in METRIC_KEYS}
+    chain = None
+    if robot is not None and robot is not False:
+        from mimic.evaluation.robot_chain import RobotChainOptions, robot_chain
+
+        opts = robot if isinstance(robot, RobotChainOptions) else RobotChainOptions()
+        dt = float(getattr(policy, "dt", 1.0 / float(dataset.meta.get("rate_hz", 100.0))))
+        chain = robot_chain(
+            rollouts, [d.id for d in demos], dataset.path, dt, opts, progress=progress
+        )
+        per_demo = per_demo.merge(chain.per_demo, on="demo", how="left", validate="one_to_one")
     return EvalResult(
         metrics=metrics,
         per_demo=per_demo,
@@ -281,6 +302,7 @@ def evaluate(
             "dataset_id": dataset.dataset_id,
             "throw_physics": physics.to_dict(),
         },
+        robot=chain,
     )
 
 
@@ -340,11 +362,15 @@ def per_demo_path(metrics_path: str | os.PathLike[str]) -> Path:
 
 
 def write_result(result: EvalResult, out: str | os.PathLike[str]) -> tuple[Path, Path]:
-    """Write ``metrics.json`` (exactly METRIC_KEYS; inf/NaN as null) and the per-demo CSV beside
-    it, both atomically. Returns both paths."""
+    """Write ``metrics.json`` (exactly METRIC_KEYS, plus ``robot`` — the whole chain's summary,
+    ``mimic.evaluation.robot_chain.ROBOT_KEYS`` — when ``result.robot`` is set; inf/NaN as null)
+    and the per-demo CSV beside it, both atomically. Returns both paths."""
     out = Path(out)
     csv = per_demo_path(out)
     with atomic_path(csv) as tmp:
         result.per_demo.to_csv(tmp, index=False)
-    write_json_atomic(out, {k: result.metrics[k] for k in METRIC_KEYS})
+    data: dict[str, Any] = {k: result.metrics[k] for k in METRIC_KEYS}
+    if result.robot is not None:
+        data["robot"] = result.robot.summary
+    write_json_atomic(out, data)
     return out, csv
