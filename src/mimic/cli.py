@@ -516,16 +516,49 @@ def evaluate_cmd(
         "--out",
         help="metrics.json to write (a per-demo CSV <stem>_per_demo.csv goes beside it).",
     ),
+    robot: bool = typer.Option(
+        False,
+        "--robot",
+        help="Also run the whole chain: plan every rollout with --method throw (the dataset's "
+        "drag and object offset), throw it in MuJoCo, report the landing miss (metrics.json "
+        "'robot'). About 1-3 s per throw.",
+    ),
+    robot_config: Path | None = typer.Option(
+        None, "--robot-config", help="--robot: robot config TOML (default: built-in defaults)."
+    ),
+    robot_max: int | None = typer.Option(
+        None, "--robot-max", min=1, help="--robot: throw only the first N demos of the split."
+    ),
+    gripper_delay: float = typer.Option(
+        0.03, "--gripper-delay", help="--robot: gripper opening delay after the trigger (s)."
+    ),
+    gripper_jitter: float = typer.Option(
+        0.0, "--gripper-jitter", help="--robot: standard deviation of the delay (s); 0 = none."
+    ),
+    seed: int = typer.Option(0, "--seed", help="--robot: seed of the jitter (+ demo index)."),
 ) -> None:
     """Roll the policy out from every demonstration's start and compare (paper Section 5.5):
     global (Eq. 19), stepwise (Eq. 20) and throw (Eq. 21-25) metrics, plus the robust throw
     metrics (throw_error_robust, target_miss: bottle point, local-polynomial release velocity,
-    the session's drag)."""
+    the session's drag). --robot adds the whole chain: plan, MuJoCo throw, landing miss."""
+    import contextlib
+
     from rich.table import Table
 
     from mimic.evaluation import evaluate, write_result
+    from mimic.evaluation.robot_chain import RobotChainOptions, format_summary, rich_progress
 
-    res = evaluate(run, dataset, split)
+    opts = None
+    bar: Any = contextlib.nullcontext(None)
+    if robot:
+        from mimic.robot import load_robot_config
+
+        opts = RobotChainOptions(
+            load_robot_config(robot_config), gripper_delay, gripper_jitter, seed, robot_max
+        )
+        bar = rich_progress(err_console, robot_max)
+    with bar as advance:
+        res = evaluate(run, dataset, split, robot=opts, progress=advance)
     console.print(f"{run} on {dataset}", highlight=False, soft_wrap=True)
     phys = res.info.get("throw_physics", {})
     if phys:
@@ -547,6 +580,9 @@ def evaluate_cmd(
     for key, value in res.metrics.items():
         table.add_row(key, f"{value:.6g}")
     console.print(table)
+    if res.robot is not None:
+        for line in format_summary(res.robot.summary):
+            console.print(line, highlight=False, soft_wrap=True)
     if out is not None:
         metrics_path, csv_path = write_result(res, out)
         console.print(f"-> {metrics_path}, {csv_path}")
