@@ -99,7 +99,7 @@ _REASONS: tuple[tuple[str, str], ...] = (
     (r"never reaches", "release output never reaches the threshold"),
     (r"straight below", "target straight below the release point"),
     (r"no release pose within .* is reachable", "no reachable release pose"),
-    (r"of (its|the joint-)speed limits?", "target too far for the joint-speed limits"),
+    (r"of (its |the joint-)speed limits?", "target too far for the joint-speed limits"),
     (r"no release trigger state", "no unambiguous release trigger state"),
 )
 _DETAIL: tuple[tuple[str, str], ...] = (
