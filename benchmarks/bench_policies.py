@@ -3,6 +3,8 @@
 1. Rollout of 150 steps for GRU-256 and MLP-256 at batch 1 and 1000: carried state (the default
    engine, and the PyTorch step engine) against the authors' full-history re-run (the network
    re-run over the whole history at every step, quadratic in the length).
+3. fp32 against bf16 products (``--precision bf16``): rollout time, the position drift over
+   150 steps and how far the paper's landing point moves.
 2. Training seconds per epoch of both models on a 45-demonstration dataset (~100-150 steps each,
    a simulated 50-demo compact session, 45 train / 5 val), for 1 and 2 torch threads and a few
    batch sizes, with the share of the time spent in forward, backward and the optimizer.
@@ -84,6 +86,58 @@ def bench_rollout(runs: dict[str, Path], quick: bool) -> None:
                 f"{name:<8}{batch:>6}{fast * 1e3:>10.2f}{step * 1e3:>12.2f}"
                 f"{full * 1e3:>11.1f}{full / fast:>8.1f}"
             )
+
+
+def bench_precision(runs: dict[str, Path], ds_path: Path) -> None:
+    """fp32 against bf16 products (Policy.set_precision): 150-step rollout time at batch 1 and
+    1000, and what bf16 changes: the largest position difference over 150 steps (8 targets
+    across the training range) and the paper throw metric's landing point on the validation
+    and training demos' targets (plane 1 m below the start, as a typical session)."""
+    from mimic.evaluation.ballistics import trajectory_landing
+    from mimic.policies.rollout import bf16_drift, bf16_matmul_available
+
+    ds = load_dataset(ds_path)
+    print(
+        f"\n== precision, 150 steps (ms); bf16 matrix units: "
+        f"{bf16_matmul_available(torch.device('cpu'))}"
+    )
+    print(
+        f"{'model':<8}{'batch':>6}{'fp32 numpy':>12}{'fp32 torch':>12}{'bf16 torch':>12}"
+        f"{'best/bf16':>10}"
+    )
+    for name, run in runs.items():
+        policy = load(run)
+        for batch in (1, 1000):
+            x0 = initial(policy, batch)
+            reps = 5 if batch == 1 else 2
+            policy.set_precision("fp32")
+            fast = best_of(policy.rollout, reps, x0, 150)
+            step = best_of(policy.rollout, reps, x0, 150, engine="torch")
+            policy.set_precision("bf16")
+            low = best_of(policy.rollout, reps, x0, 150)
+            print(
+                f"{name:<8}{batch:>6}{fast * 1e3:>12.1f}{step * 1e3:>12.1f}{low * 1e3:>12.1f}"
+                f"{min(fast, step) / low:>10.2f}"
+            )
+        policy.set_precision("fp32")
+        drift = bf16_drift(policy, steps=150)
+        targets = np.array([s[0, 9:12] for s in ds.sequences("all")])
+        init = policy.initial_features(targets)
+        ref = policy.rollout(init, 150, engine="torch")
+        policy.set_precision("bf16")
+        lowr = policy.rollout(init, 150)
+        miss = []
+        for a, b in zip(ref, lowr, strict=True):
+            _, pa = trajectory_landing(a, -1.0)
+            _, pb = trajectory_landing(b, -1.0)
+            miss.append(float(np.linalg.norm(pa[:2] - pb[:2])))
+        miss = np.asarray(miss)
+        ok = np.isfinite(miss)
+        print(
+            f"{name:<8} bf16 vs fp32: position drift over 150 steps {1000 * drift:.2f} mm; landing "
+            f"point moves median {1000 * np.median(miss[ok]):.2f} mm, worst "
+            f"{1000 * np.max(miss[ok]):.2f} mm ({ok.sum()} of {len(miss)} rollouts release)"
+        )
 
 
 def profile_epoch(ds, model: str, hidden: int, batch_size: int) -> dict[str, float]:
@@ -175,6 +229,7 @@ def main() -> None:
     blas = os.environ.get("OPENBLAS_NUM_THREADS", "default")
     print(f"\n(rollout with {args.threads} torch thread(s), OPENBLAS_NUM_THREADS={blas})")
     bench_rollout(runs, args.quick)
+    bench_precision(runs, args.dataset)
     print(f"\nload average at the end {os.getloadavg()}")
 
 

@@ -503,3 +503,30 @@ def test_bad_snapshots_are_refused(dataset, tmp_path) -> None:
     with pytest.raises(ConfigError, match="not a mimic run"):
         train(dataset, cfg, tmp_path / "x", progress=False, snapshots={1: tmp_path / "keep"})
     assert not (tmp_path / "x").exists() and not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("which", ["gru_run", "mlp_run"])
+def test_bf16_products_stay_close_to_fp32_and_keep_fp32_state(which, request) -> None:
+    from mimic.policies.rollout import bf16_drift, bf16_matmul_available
+
+    run = request.getfixturevalue(which).run_dir
+    policy = load(run, precision="bf16")
+    assert policy.precision == "bf16"
+    init = initial_features(policy, np.array([[-1.2, 0.1, -0.8], [-1.5, -0.2, -0.9]]))
+    low = policy.rollout(init, 60)  # auto engine: torch, the NumPy kernel has no bf16
+    ref = load(run).rollout(init, 60)
+    assert low.dtype == np.float64
+    np.testing.assert_array_equal(low[:, :, 0], ref[:, :, 0])  # carried columns exact
+    np.testing.assert_array_equal(low[:, :, 9:], ref[:, :, 9:])
+    drift = np.abs(low[:, :, 1:4] - ref[:, :, 1:4]).max()
+    assert 0 < drift < 0.01  # bf16 really ran, and rounding did not build up through feedback
+    assert bf16_drift(policy) < 0.01
+    x, state = policy.step(init)
+    if state is not None:
+        assert state.dtype == torch.float32  # the carried state is fp32 between steps
+    with pytest.raises(ValueError, match="no bf16"):
+        policy.rollout(init, 5, engine="numpy")
+    auto = load(run, precision="auto").precision
+    assert auto == ("bf16" if bf16_matmul_available(policy.device) else "fp32")
+    with pytest.raises(ValueError, match="precision"):
+        policy.set_precision("fp8")

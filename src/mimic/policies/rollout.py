@@ -18,6 +18,7 @@ vectors (one per target) run together.
 
 from __future__ import annotations
 
+import copy
 import os
 from typing import Any
 
@@ -57,6 +58,10 @@ class Policy:
         self.dt = 1.0 / float(info.get("rate_hz", RATE_HZ))
         self._kernel: Any = None  # NumPy kernel, folded from the weights on first use
         self._kernel_ready = False
+        self._net_bf16: PolicyNet | None = None  # bf16 copy of the weights (precision bf16)
+        #: "fp32", or "bf16": the network's matrix products in bfloat16 (AMX / AVX-512 BF16
+        #: units), inputs, state and outputs kept in fp32 between steps (see set_precision)
+        self.precision = "fp32"
 
     @property
     def recurrent(self) -> bool:
@@ -70,6 +75,26 @@ class Policy:
         )
 
     # --- public API ---------------------------------------------------------------------------
+    def set_precision(self, precision: str = "auto") -> str:
+        """Choose the precision of the network's products: "fp32", "bf16" or "auto".
+
+        bf16 runs the layers on a bfloat16 copy of the weights (about 2x faster at batch 1000
+        on CPUs with bf16 matrix units) while the pose, quaternion, release feedback and the
+        carried hidden state stay fp32, so rounding does not accumulate through the feedback.
+        "auto" takes bf16 only where the CPU has bf16 matrix units and a 150-step rollout of
+        the training targets stays within ``BF16_DRIFT_M`` of the fp32 one. Returns the choice.
+        """
+        if precision not in ("fp32", "bf16", "auto"):
+            raise ValueError(f"precision must be fp32, bf16 or auto, not {precision!r}")
+        if precision == "auto":
+            precision = "bf16" if bf16_matmul_available(self.device) else "fp32"
+            if precision == "bf16" and bf16_drift(self) > BF16_DRIFT_M:
+                precision = "fp32"
+        self.precision = precision
+        if precision == "bf16" and self._net_bf16 is None:
+            self._net_bf16 = copy.deepcopy(self.net).to(torch.bfloat16).eval()
+        return precision
+
     def initial_state(self, batch: int) -> State:
         """The network state before the first step of ``batch`` trajectories."""
         return self.net.initial_state(batch, self.device)
@@ -104,7 +129,10 @@ class Policy:
         steps = _check_steps(steps)
         if engine not in ("auto", "torch", "numpy"):
             raise ValueError(f"engine must be auto, torch or numpy, not {engine!r}")
-        kernel = self._numpy_kernel() if engine != "torch" else None
+        if self.precision == "bf16" and engine == "numpy":
+            raise ValueError("the NumPy kernel has no bf16: use engine torch or auto")
+        use_numpy = engine != "torch" and self.precision == "fp32"
+        kernel = self._numpy_kernel() if use_numpy else None
         if engine == "numpy" and kernel is None:
             raise ValueError(f"no NumPy kernel for a {self.architecture} policy on {self.device}")
         if kernel is not None:
@@ -191,6 +219,11 @@ class Policy:
         return self._kernel
 
     def _advance(self, x: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
+        if self.precision == "bf16" and self._net_bf16 is not None:
+            y, state = self._net_bf16.step(
+                self._norm.inputs(x).to(torch.bfloat16), _cast_state(state, torch.bfloat16)
+            )
+            return self._next_features(x, y.float()), _cast_state(state, torch.float32)
         y, state = self.net.step(self._norm.inputs(x), state)
         return self._next_features(x, y), state
 
@@ -228,21 +261,71 @@ def _exact_carried(out: np.ndarray, initial: np.ndarray, dt: float) -> np.ndarra
     return out[0] if np.ndim(initial) == 1 else out
 
 
+#: "auto" keeps fp32 when bf16 moves a 150-step rollout's position further than this (m).
+BF16_DRIFT_M = 0.01
+
+
+def bf16_matmul_available(device: torch.device) -> bool:
+    """Whether bf16 matrix products are native on ``device``: CUDA with bf16 support, or a
+    CPU whose oneDNN has bf16 kernels (AVX-512 BF16 or AMX)."""
+    if device.type == "cuda":
+        return bool(torch.cuda.is_bf16_supported())
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
+def bf16_drift(policy: Policy, steps: int | None = None, batch: int = 8) -> float:
+    """Largest position difference (m) between bf16 and fp32 rollouts of ``batch`` targets
+    spread over the training range (run.json ``rollout_defaults``), over ``steps`` steps
+    (default: the longest training demonstration)."""
+    d = policy.info.get("rollout_defaults", {})
+    lo = np.asarray(d.get("target_min", [-1.5, -0.3, -1.0]), dtype=np.float64)
+    hi = np.asarray(d.get("target_max", lo), dtype=np.float64)
+    targets = lo + (hi - lo) * np.linspace(0.0, 1.0, batch)[:, None]
+    steps = int(steps or d.get("steps", 150))
+    init = policy.initial_features(targets)
+    saved = policy.precision
+    try:
+        policy.precision = "fp32"
+        ref = policy.rollout(init, steps, engine="torch")
+        if policy._net_bf16 is None:
+            policy._net_bf16 = copy.deepcopy(policy.net).to(torch.bfloat16).eval()
+        policy.precision = "bf16"
+        low = policy.rollout(init, steps, engine="torch")
+    finally:
+        policy.precision = saved
+    return float(np.max(np.linalg.norm(low[:, :, 1:4] - ref[:, :, 1:4], axis=-1)))
+
+
+def _cast_state(state: State, dtype: torch.dtype) -> State:
+    """The recurrent state (a tensor, a tuple of tensors or None) in ``dtype``."""
+    if state is None:
+        return None
+    if isinstance(state, tuple):
+        return tuple(s.to(dtype) for s in state)
+    return state.to(dtype)
+
+
 def _check_steps(steps: int) -> int:
     if int(steps) != steps or steps < 0:
         raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
     return int(steps)
 
 
-def load(run_dir: str | os.PathLike[str], device: str = "cpu") -> Policy:
+def load(run_dir: str | os.PathLike[str], device: str = "cpu", precision: str = "fp32") -> Policy:
     """Load a run folder written by :func:`mimic.policies.train` as a :class:`Policy`.
 
-    ``device``: "cpu" (default: fastest for small batches), "cuda" or "auto". Raises
-    CheckpointError for a missing, corrupt or foreign checkpoint.
+    ``device``: "cpu" (default: fastest for small batches), "cuda" or "auto"; ``precision``:
+    "fp32" (default), "bf16" or "auto" (:meth:`Policy.set_precision`). Raises CheckpointError
+    for a missing, corrupt or foreign checkpoint.
     """
     from mimic.policies.checkpoint import load_checkpoint
     from mimic.policies.training import pick_device
 
     dev = pick_device(device)
     net, info, norm = load_checkpoint(run_dir, dev)
-    return Policy(net, info, norm, dev)
+    policy = Policy(net, info, norm, dev)
+    policy.set_precision(precision)
+    return policy
