@@ -536,6 +536,12 @@ def evaluate_cmd(
         0.0, "--gripper-jitter", help="--robot: standard deviation of the delay (s); 0 = none."
     ),
     seed: int = typer.Option(0, "--seed", help="--robot: seed of the jitter (+ demo index)."),
+    sim_drag: str = typer.Option(
+        "demo",
+        "--sim-drag",
+        help="--robot: drag of the MuJoCo bottle: 'demo' (each demo's measured k; the planner "
+        "aims with the session's median), 'session' (the planner's k) or 'mujoco' (built-in).",
+    ),
 ) -> None:
     """Roll the policy out from every demonstration's start and compare (paper Section 5.5):
     global (Eq. 19), stepwise (Eq. 20) and throw (Eq. 21-25) metrics, plus the robust throw
@@ -554,7 +560,12 @@ def evaluate_cmd(
         from mimic.robot import load_robot_config
 
         opts = RobotChainOptions(
-            load_robot_config(robot_config), gripper_delay, gripper_jitter, seed, robot_max
+            load_robot_config(robot_config),
+            gripper_delay,
+            gripper_jitter,
+            seed,
+            robot_max,
+            sim_drag,
         )
         bar = rich_progress(err_console, robot_max)
     with bar as advance:
