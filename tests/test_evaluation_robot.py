@@ -14,6 +14,7 @@ import pytest
 from typer.testing import CliRunner
 
 from mimic.cli import app
+from mimic.dataset import load_dataset
 from mimic.evaluation import METRIC_KEYS
 from mimic.evaluation.robot_chain import ROBOT_KEYS, refusal_reason, robot_chain
 from mimic.features import G
@@ -72,6 +73,7 @@ def test_evaluate_robot_writes_the_chain(session, run, tmp_path):
     assert rob["method"] == "throw" and rob["n_demos"] == 3
     assert rob["gripper_delay_s"] == 0.03 and rob["gripper_jitter_s"] == 0.0
     assert "dataset median" in rob["drag_source"]
+    assert rob["sim_drag"] == "demo"  # each demo's measured k flies in MuJoCo
     # every throw is planned or refused with a named reason
     assert rob["n_planned"] + sum(rob["refusals"].values()) == 3
     assert sum(rob["outcomes"].values()) == rob["n_planned"]
@@ -89,6 +91,10 @@ def test_evaluate_robot_writes_the_chain(session, run, tmp_path):
     assert np.isfinite(landed["robot_miss"]).all()
     assert (landed["robot_miss"] < MISS_TOLERANCE).all()
     assert landed["robot_miss"].max() == pytest.approx(rob["miss_worst"])
+    k_demo = {d.id: d.extra.get("drag_coefficient") for d in load_dataset(session).kept()}
+    for _, row in landed.iterrows():
+        assert row["robot_sim_k"] == pytest.approx(k_demo[row["demo"]], rel=1e-9)
+        assert row["robot_plan_k"] == pytest.approx(rob["drag_k"])
     refused = thrown[thrown["robot_status"] == "refused"]
     assert len(refused) == sum(rob["refusals"].values())
     assert (refused["robot_message"].str.len() > 0).all()
@@ -97,8 +103,6 @@ def test_evaluate_robot_writes_the_chain(session, run, tmp_path):
 def test_unplannable_throw_is_counted_not_raised(session):
     """A rollout whose release never fires cannot be planned: counted and named, no exception;
     with nothing planned the misses are NaN (null in JSON)."""
-    from mimic.dataset import load_dataset
-
     ds = load_dataset(session)
     demo = ds.kept()[0]
     feats = ds.sequence(demo.id).copy()
@@ -138,3 +142,15 @@ def test_refusal_reasons_are_short_and_number_free():
         assert refusal_reason(message) == label
     unknown = "something new at 1.25 m and t = 3 s"
     assert refusal_reason(unknown) == "something new at # m and t = # s"
+
+
+def test_bottle_with_k_and_bad_options():
+    from mimic.errors import MimicError
+    from mimic.evaluation.robot_chain import RobotChainOptions, bottle_with_k
+    from mimic.sim.scene import BottleSpec
+
+    assert bottle_with_k(BottleSpec(), 0.123).drag_k == pytest.approx(0.123, rel=1e-12)
+    assert bottle_with_k(BottleSpec(), 0.0).drag_k == 0.0
+    for bad in ({"sim_drag": "air"}, {"gripper_delay_s": -0.01}, {"max_throws": 0}):
+        with pytest.raises(MimicError):
+            RobotChainOptions(**bad)

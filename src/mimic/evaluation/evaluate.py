@@ -288,7 +288,13 @@ def evaluate(
         opts = robot if isinstance(robot, RobotChainOptions) else RobotChainOptions()
         dt = float(getattr(policy, "dt", 1.0 / float(dataset.meta.get("rate_hz", 100.0))))
         chain = robot_chain(
-            rollouts, [d.id for d in demos], dataset.path, dt, opts, progress=progress
+            rollouts,
+            [d.id for d in demos],
+            dataset.path,
+            dt,
+            opts,
+            progress=progress,
+            demo_k=physics.demo_k,
         )
         per_demo = per_demo.merge(chain.per_demo, on="demo", how="left", validate="one_to_one")
     return EvalResult(

@@ -7,6 +7,13 @@ drag and tool-to-object offset, and MuJoCo throws it (:func:`mimic.sim.simulate_
 horizontal distance from where the bottle's centre crossed the target plane to the commanded
 target (the demo's measured target, placed in the robot frame by the planner).
 
+The simulated bottle (``sim_drag``): ``"demo"`` (default) flies MuJoCo's bottle with the drag
+coefficient pre-processing measured for that very demonstration (``dataset.json``
+``drag_coefficient``; the session's median where a demo has none), while the planner aims with the
+session's median: the throw-to-throw spread of a real bottle is part of the miss. ``"session"``
+flies the planner's own k (the miss is then the planner, the arm's tracking and the gripper alone);
+``"mujoco"`` the simulator's built-in empty PET bottle (k = 0.170 1/m), whatever the dataset says.
+
 A throw that cannot be planned (:class:`~mimic.errors.MimicError` from the planner) is counted and
 named, never raised: ``refusals`` counts short, number-free reasons (:func:`refusal_reason`); the
 per-demo table keeps the full message. A planned throw that does not reach the plane (the trigger
@@ -23,7 +30,7 @@ import os
 import re
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,7 +60,12 @@ ROBOT_KEYS: tuple[str, ...] = (
     "gripper_jitter_s",
     "drag_k",
     "drag_source",
+    "sim_drag",
+    "sim_drag_k_median",
 )
+
+#: Where the simulated bottle's drag coefficient comes from (``RobotChainOptions.sim_drag``).
+SIM_DRAG: tuple[str, ...] = ("demo", "session", "mujoco")
 
 #: Progress callback: (throws done, throws in all, demo id just thrown).
 Progress = Callable[[int, int, str], None]
@@ -66,7 +78,8 @@ class RobotChainOptions:
     ``config``: robot config (None: defaults; ``throw.drag_coefficient`` there overrides the
     dataset's k, as in ``mimic plan``); ``gripper_delay_s`` / ``gripper_jitter_s``: the simulated
     gripper's opening delay and its standard deviation (jitter seeded ``seed + demo index``);
-    ``max_throws``: throw only the first N demos of the split (None: all).
+    ``max_throws``: throw only the first N demos of the split (None: all); ``sim_drag``: the
+    simulated bottle's drag, ``"demo"``, ``"session"`` or ``"mujoco"`` (module docstring).
     """
 
     config: Any = None
@@ -74,8 +87,13 @@ class RobotChainOptions:
     gripper_jitter_s: float = 0.0
     seed: int = 0
     max_throws: int | None = None
+    sim_drag: str = "demo"
 
     def __post_init__(self) -> None:
+        if self.sim_drag not in SIM_DRAG:
+            raise MimicError(
+                f"sim_drag must be one of {', '.join(SIM_DRAG)}, not {self.sim_drag!r}"
+            )
         if self.gripper_delay_s < 0 or self.gripper_jitter_s < 0:
             raise MimicError("the gripper delay and jitter must not be negative")
         if self.max_throws is not None and self.max_throws < 1:
@@ -146,13 +164,16 @@ def robot_chain(
     dt: float,
     options: RobotChainOptions | None = None,
     progress: Progress | None = None,
+    demo_k: Mapping[str, float] | None = None,
 ) -> RobotChainResult:
     """Plan (``--method throw``, physics from ``dataset_path``) and throw in MuJoCo each rollout
     (feature sequences [T, 12] at step ``dt``, one per demo of ``demo_ids``); see the module
-    docstring and ``ROBOT_KEYS``."""
+    docstring and ``ROBOT_KEYS``. ``demo_k``: each demo's measured drag coefficient (1/m) for
+    ``sim_drag="demo"`` (a missing demo flies the planner's k)."""
     from mimic.plan import plan_from_features
     from mimic.robot import RobotConfig, plan_trajectory
     from mimic.sim import GripperSpec, simulate_throw
+    from mimic.sim.scene import BottleSpec
 
     started = time.perf_counter()
     opts = options or RobotChainOptions()
@@ -190,8 +211,14 @@ def robot_chain(
         target = np.asarray(traj.target, dtype=np.float64)
         pred = np.asarray(s["predicted_landing"], dtype=np.float64)
         gripper = GripperSpec(opts.gripper_delay_s, opts.gripper_jitter_s, seed=opts.seed + i)
+        bottle = BottleSpec()
+        if opts.sim_drag != "mujoco":
+            k_sim = float(s["drag_k"])
+            if opts.sim_drag == "demo" and demo_k is not None and demo_k.get(demo_id) is not None:
+                k_sim = float(demo_k[demo_id])
+            bottle = bottle_with_k(bottle, k_sim)
         try:
-            res = simulate_throw(traj.to_json(), gripper=gripper)
+            res = simulate_throw(traj.to_json(), gripper=gripper, bottle=bottle)
         except MimicError as exc:  # a trajectory the simulator refuses: named like a refusal
             msg = f"simulation: {exc}"
             row.update(
@@ -218,6 +245,8 @@ def robot_chain(
             robot_landing_y=land[1],
             robot_miss=float(res.miss_distance) if landed else float("inf"),
             robot_predicted_miss=float(np.hypot(*(pred[:2] - target[:2]))),
+            robot_plan_k=float(s["drag_k"]),
+            robot_sim_k=float(bottle.drag_k),
             robot_release_speed=float(s.get("release_speed", np.nan)),
             robot_duration=float(traj.duration),
             robot_torque_saturated_steps=int(res.torque_saturated_steps),
@@ -230,8 +259,18 @@ def robot_chain(
             progress(i + 1, todo, str(demo_id))
     per_demo = pd.DataFrame(rows)
     seconds = time.perf_counter() - started
-    summary = _summary(per_demo, todo, opts, physics, config)
+    summary = _summary(per_demo, todo, opts, physics)
     return RobotChainResult(summary=summary, per_demo=per_demo, seconds=seconds, throws=throws)
+
+
+def bottle_with_k(bottle: Any, k: float) -> Any:
+    """``bottle`` with the drag coefficient Cd that gives ``k`` (1/m; 0: no drag)."""
+    from dataclasses import replace
+
+    if k <= 0:
+        return replace(bottle, drag=False)
+    cd = 2.0 * k * bottle.mass / (bottle.air_density * bottle.reference_area)
+    return replace(bottle, drag=True, drag_coefficient=cd)
 
 
 def _empty_row(demo_id: str) -> dict[str, Any]:
@@ -249,6 +288,8 @@ def _empty_row(demo_id: str) -> dict[str, Any]:
         "robot_landing_y": nan,
         "robot_miss": nan,
         "robot_predicted_miss": nan,
+        "robot_plan_k": nan,
+        "robot_sim_k": nan,
         "robot_release_speed": nan,
         "robot_duration": nan,
         "robot_torque_saturated_steps": 0,
@@ -262,13 +303,13 @@ def _summary(
     todo: int,
     opts: RobotChainOptions,
     physics: dict[str, Any],
-    config: Any,
 ) -> dict[str, Any]:
     thrown = per_demo[per_demo["robot_status"] != "skipped"]
     planned = thrown[thrown["robot_planned"].astype(bool)]
     miss = planned["robot_miss"].to_numpy(dtype=np.float64)
     landed = miss[np.isfinite(miss)]
     pred = planned["robot_predicted_miss"].to_numpy(dtype=np.float64)
+    sim_k = planned["robot_sim_k"].to_numpy(dtype=np.float64)
     refusals = Counter(thrown.loc[thrown["robot_status"] == "refused", "robot_reason"])
     outcomes = Counter(planned["robot_status"])
     secs = (thrown["robot_plan_s"].fillna(0) + thrown["robot_sim_s"].fillna(0)).to_numpy()
@@ -300,6 +341,8 @@ def _summary(
         "gripper_jitter_s": float(opts.gripper_jitter_s),
         "drag_k": None if k is None else float(k),
         "drag_source": physics.get("drag_source"),
+        "sim_drag": opts.sim_drag,
+        "sim_drag_k_median": float(np.median(sim_k)) if len(sim_k) else nan,
     }
     return {key: summary[key] for key in ROBOT_KEYS}
 
@@ -348,6 +391,14 @@ def format_summary(summary: dict[str, Any]) -> list[str]:
         + (f" +- {1000 * s['gripper_jitter_s']:.0f} ms" if s["gripper_jitter_s"] else ", no jitter")
         + f"): {s['n_planned']}/{s['n_demos']} planned, {s['n_landed']} landed on the plane"
     ]
+    k_sim = s["sim_drag_k_median"]
+    lines.append(
+        f"drag: planner k {s['drag_k'] or 0:.3f} 1/m ({s['drag_source']}); MuJoCo bottle "
+        + {"demo": "each demo's own measured k", "session": "the planner's k"}.get(
+            s["sim_drag"], "built-in"
+        )
+        + ("" if k_sim != k_sim else f" (median {k_sim:.3f} 1/m)")
+    )
     if s["n_landed"]:
         lines.append(
             f"landing miss vs the commanded target: median {100 * s['miss_median']:.1f} cm, "
