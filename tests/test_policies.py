@@ -526,7 +526,11 @@ def test_bf16_products_stay_close_to_fp32_and_keep_fp32_state(which, request) ->
         assert state.dtype == torch.float32  # the carried state is fp32 between steps
     with pytest.raises(ValueError, match="no bf16"):
         policy.rollout(init, 5, engine="numpy")
-    auto = load(run, precision="auto").precision
-    assert auto == ("bf16" if bf16_matmul_available(policy.device) else "fp32")
+    auto = load(run, precision="auto")
+    assert auto.precision == ("auto" if bf16_matmul_available(policy.device) else "fp32")
+    np.testing.assert_array_equal(auto.rollout(init, 20), load(run).rollout(init, 20))  # batch 2
+    if auto.precision == "auto":  # a large batch takes bf16
+        big = np.repeat(init, 150, axis=0)
+        assert not np.array_equal(auto.rollout(big, 20), load(run).rollout(big, 20))
     with pytest.raises(ValueError, match="precision"):
         policy.set_precision("fp8")

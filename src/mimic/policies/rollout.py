@@ -62,6 +62,7 @@ class Policy:
         #: "fp32", or "bf16": the network's matrix products in bfloat16 (AMX / AVX-512 BF16
         #: units), inputs, state and outputs kept in fp32 between steps (see set_precision)
         self.precision = "fp32"
+        self._bf16_now = False  # whether the running rollout uses the bf16 weights
 
     @property
     def recurrent(self) -> bool:
@@ -81,18 +82,22 @@ class Policy:
         bf16 runs the layers on a bfloat16 copy of the weights (about 2x faster at batch 1000
         on CPUs with bf16 matrix units) while the pose, quaternion, release feedback and the
         carried hidden state stay fp32, so rounding does not accumulate through the feedback.
-        "auto" takes bf16 only where the CPU has bf16 matrix units and a 150-step rollout of
-        the training targets stays within ``BF16_DRIFT_M`` of the fp32 one. Returns the choice.
+        "auto" is possible only where the device has bf16 matrix units and a 150-step rollout
+        of the training targets stays within ``BF16_DRIFT_M`` of the fp32 one (else fp32); it
+        then uses bf16 for rollouts of at least ``BF16_MIN_BATCH`` trajectories and fp32 (the
+        NumPy kernel) for smaller ones, where bf16's casts cost more than its products save.
+        Returns the choice ("fp32", "bf16" or "auto").
         """
         if precision not in ("fp32", "bf16", "auto"):
             raise ValueError(f"precision must be fp32, bf16 or auto, not {precision!r}")
-        if precision == "auto":
-            precision = "bf16" if bf16_matmul_available(self.device) else "fp32"
-            if precision == "bf16" and bf16_drift(self) > BF16_DRIFT_M:
-                precision = "fp32"
-        self.precision = precision
-        if precision == "bf16" and self._net_bf16 is None:
+        if precision != "fp32" and self._net_bf16 is None:
             self._net_bf16 = copy.deepcopy(self.net).to(torch.bfloat16).eval()
+        if precision == "auto" and (
+            not bf16_matmul_available(self.device) or bf16_drift(self) > BF16_DRIFT_M
+        ):
+            precision = "fp32"
+        self.precision = precision
+        self._bf16_now = precision == "bf16"
         return precision
 
     def initial_state(self, batch: int) -> State:
@@ -108,6 +113,9 @@ class Policy:
         x = self._as_tensor(features)
         if state is None:
             state = self.initial_state(x.shape[0])
+        self._bf16_now = self.precision == "bf16" or (
+            self.precision == "auto" and x.shape[0] >= BF16_MIN_BATCH
+        )
         with torch.inference_mode():
             nxt, state = self._advance(x, state)
         out = nxt.to("cpu", torch.float64).numpy()
@@ -131,7 +139,10 @@ class Policy:
             raise ValueError(f"engine must be auto, torch or numpy, not {engine!r}")
         if self.precision == "bf16" and engine == "numpy":
             raise ValueError("the NumPy kernel has no bf16: use engine torch or auto")
-        use_numpy = engine != "torch" and self.precision == "fp32"
+        self._bf16_now = self.precision == "bf16" or (
+            self.precision == "auto" and x.shape[0] >= BF16_MIN_BATCH and engine != "numpy"
+        )
+        use_numpy = engine != "torch" and not self._bf16_now
         kernel = self._numpy_kernel() if use_numpy else None
         if engine == "numpy" and kernel is None:
             raise ValueError(f"no NumPy kernel for a {self.architecture} policy on {self.device}")
@@ -219,7 +230,7 @@ class Policy:
         return self._kernel
 
     def _advance(self, x: torch.Tensor, state: State) -> tuple[torch.Tensor, State]:
-        if self.precision == "bf16" and self._net_bf16 is not None:
+        if self._bf16_now and self._net_bf16 is not None:
             y, state = self._net_bf16.step(
                 self._norm.inputs(x).to(torch.bfloat16), _cast_state(state, torch.bfloat16)
             )
@@ -263,6 +274,9 @@ def _exact_carried(out: np.ndarray, initial: np.ndarray, dt: float) -> np.ndarra
 
 #: "auto" keeps fp32 when bf16 moves a 150-step rollout's position further than this (m).
 BF16_DRIFT_M = 0.01
+#: "auto" uses bf16 for rollouts of at least this many trajectories (measured: at batch 1 the
+#: NumPy fp32 kernel is 8x faster than bf16 torch, at batch 1000 bf16 is 1.7x faster).
+BF16_MIN_BATCH = 256
 
 
 def bf16_matmul_available(device: torch.device) -> bool:
