@@ -108,6 +108,15 @@ def test_paper_and_small_specs_expand():
     assert {r.dataset for r in paper.runs} == {"compact", "wide"}
     small = plan_sweep(REPO / "sweeps" / "small.toml", "unused")
     assert 2 <= len(small.runs) <= 8
+    # the paper is reproduced without pose input noise; the second spec is the same grid with
+    # today's default (TrainConfig.input_noise = 0.02)
+    from mimic.policies import TrainConfig
+
+    assert all(r.settings["input_noise"] == 0.0 for r in paper.runs)
+    today = plan_sweep(REPO / "sweeps" / "paper-defaults.toml", "unused")
+    assert [r.run_id for r in today.runs] != [] and len(today.runs) == len(paper.runs)
+    assert all(r.settings["input_noise"] == 0.02 for r in today.runs)
+    assert TrainConfig().input_noise == 0.02
 
 
 def test_dry_run_prints_the_runs_and_trains_nothing(sweep_folder):

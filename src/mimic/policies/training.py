@@ -46,11 +46,18 @@ from mimic import __version__
 from mimic.dataset import Dataset, load_dataset
 from mimic.errors import ConfigError, DatasetError
 from mimic.features import FEATURES, OUTPUTS, QUAT
-from mimic.io_utils import atomic_dir
+from mimic.io_utils import atomic_dir, check_output_dir
 from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
 from mimic.policies.data import Batchable, padded_sequences, perturb_pose, transitions
 from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet, get_architecture
+
+
+#: Bounds checked before anything is allocated: a GRU of hidden width 8192 already has 400 M
+#: weights (the paper's widths are 128-1024); 200000 would need hundreds of GB.
+MAX_HIDDEN = 8192
+MAX_EPOCHS = 1_000_000
+MAX_BATCH = 1_000_000
 
 
 @dataclass
@@ -70,7 +77,10 @@ class TrainConfig:
     release_weight: float = 1.0
     huber_delta: float = 1.0
     grad_clip: float | None = 1.0  # max gradient norm; None disables clipping
-    input_noise: float = 0.0  # pose input noise in input std units (data.perturb_pose); 0 = off
+    # pose input noise in input std units (data.perturb_pose); 0 = off, as in the paper. 0.02
+    # by default: on the demo's session it made every GRU rollout release (0.71 of them without)
+    # and cut its val throw error from 0.10 to 0.06 m (closing note of issue 4)
+    input_noise: float = 0.02
     # torch CPU threads while training; None keeps torch's setting. 1 is the default because these
     # small matrix products gain little from a 2nd thread and lose 5-10x when the other core is
     # busy (benchmarks/bench_policies.py).
@@ -98,10 +108,10 @@ def resolve_config(config: TrainConfig) -> TrainConfig:
     cfg.lr = arch.default_lr if cfg.lr is None else cfg.lr
     cfg.batch_size = arch.default_batch_size if cfg.batch_size is None else cfg.batch_size
     checks = {
-        "hidden": cfg.hidden >= 1,
-        "epochs": cfg.epochs >= 1,
+        "hidden": 1 <= cfg.hidden <= MAX_HIDDEN,
+        "epochs": 1 <= cfg.epochs <= MAX_EPOCHS,
         "lr": cfg.lr > 0 and math.isfinite(cfg.lr),
-        "batch_size": cfg.batch_size >= 1,
+        "batch_size": 1 <= cfg.batch_size <= MAX_BATCH,
         "val_every": cfg.val_every >= 1,
         "release_weight": cfg.release_weight >= 0,
         "huber_delta": cfg.huber_delta > 0,
@@ -111,7 +121,8 @@ def resolve_config(config: TrainConfig) -> TrainConfig:
     bad = [k for k, ok in checks.items() if not ok]
     if bad:
         raise ConfigError(
-            f"invalid training settings: {', '.join(f'{k}={getattr(cfg, k)!r}' for k in bad)}"
+            f"invalid training settings: {', '.join(f'{k}={getattr(cfg, k)!r}' for k in bad)} "
+            f"(hidden 1-{MAX_HIDDEN}, epochs 1-{MAX_EPOCHS}, batch_size 1-{MAX_BATCH}, lr > 0)"
         )
     return cfg
 
@@ -164,7 +175,7 @@ def train(
     change the training; its exceptions propagate.
     """
     out = Path(out)
-    _check_out(out)
+    _check_out(out, (dataset.path if isinstance(dataset, Dataset) else Path(dataset),))
     cfg = resolve_config(config)
     shots = _check_snapshots(snapshots or {}, cfg.epochs, out)
     ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
@@ -427,11 +438,15 @@ def mean_quaternion(quats: np.ndarray) -> np.ndarray:
     return q
 
 
-def _check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"{out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / RUN_JSON).is_file():
-        raise ConfigError(f"{out}: folder exists and is not a mimic run; refusing to overwrite it")
+def _check_out(out: Path, inputs: tuple[Path, ...] = ()) -> None:
+    """A run folder replaces only a run folder (one with run.json), never an input."""
+    check_output_dir(
+        out,
+        own=lambda p: (p / RUN_JSON).is_file(),
+        kind="a mimic run",
+        inputs=inputs,
+        error=ConfigError,
+    )
 
 
 def _write_run(out: Path, net: PolicyNet, info: dict[str, Any], history: list[dict]) -> None:
