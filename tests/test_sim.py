@@ -165,9 +165,9 @@ def test_weak_gains_track_worse():
     """The error measure is honest: a sluggish servo with saturating torques lags visibly."""
     from mimic.sim import ControlSpec
 
-    fast = simulate_throw(min_jerk_throw(duration=0.5, release_index=None))
+    fast = simulate_throw(min_jerk_throw(duration=0.8, release_index=None))
     slow = simulate_throw(
-        min_jerk_throw(duration=0.5, release_index=None),
+        min_jerk_throw(duration=0.8, release_index=None),
         control=ControlSpec(bandwidth_hz=0.5),
         bottle=BottleSpec(),
     )

@@ -24,7 +24,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console()
-err_console = Console(stderr=True)
+#: soft_wrap: a message is never hard-wrapped at 80 columns when stderr is not a terminal
+err_console = Console(stderr=True, soft_wrap=True)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -256,7 +257,11 @@ def simulate_cmd(
         if family is None or given(name) or key not in opts:
             opts[key] = value
     if drag_k is not None:
-        opts["drag_k"] = numbers(drag_k, 2, ":", "--drag-k") if ":" in drag_k else float(drag_k)
+        opts["drag_k"] = (
+            numbers(drag_k, 2, ":", "--drag-k")
+            if ":" in drag_k
+            else numbers(drag_k, 1, ":", "--drag-k")[0]
+        )
     for key, value in (
         ("net", net),
         ("stamp_clock", stamp_clock),
@@ -291,6 +296,11 @@ def simulate_cmd(
     style = opts["style"]
     if out.exists() and not force:
         raise MimicError(f"{out}: already exists (pass --force to overwrite it)")
+    if out.exists() and not truth_path(out).is_file():  # --force replaces only its own output
+        raise MimicError(
+            f"{out}: exists and is not a recording mimic simulate wrote (no {truth_path(out).name}"
+            " beside it); not overwriting it"
+        )
     with Progress(
         TextColumn("{task.description}"),
         BarColumn(),
@@ -375,10 +385,12 @@ def preprocess_cmd(
         bar.update(task, description="done", completed=1.0)
     s = result.summary
     for w in s["warnings"]:
-        err_console.print(f"[yellow]warning:[/] {w}", highlight=False, soft_wrap=True)
+        err_console.print(f"[yellow]warning:[/] {rich_escape(w)}", highlight=False)
     for f in s["files"]:
         if f["status"] != "ok":
-            err_console.print(f"[bold red]file skipped:[/] {f['reason']}", highlight=False)
+            err_console.print(
+                f"[bold red]error:[/] file skipped: {rich_escape(f['reason'])}", highlight=False
+            )
     table = Table(title=f"mimic preprocess -> {out}")
     table.add_column("demonstrations")
     table.add_column("count", justify="right")
@@ -395,7 +407,10 @@ def preprocess_cmd(
         if f["status"] == "ok":
             console.print(f"{f['path']}: {describe_file_summary(f)}", highlight=False)
     if result.dataset is not None:
-        console.print(f"dataset {result.dataset.dataset_id} written to {out}")
+        skipped = f" ({bad} of {len(s['files'])} files skipped)" if bad else ""
+        console.print(f"dataset {result.dataset.dataset_id} written to {out}{skipped}")
+    if bad:  # like inspect: the good files are processed, the exit code says one was not
+        raise typer.Exit(1)
 
 
 # --- Policies (mimic.policies) ----------------------------------------------------------------
@@ -426,10 +441,10 @@ def train_cmd(
         help="Predict the next pose itself instead of the step-to-step change (residual).",
     ),
     input_noise: float = typer.Option(
-        0.0,
+        0.02,
         "--input-noise",
         help="Gaussian noise on the pose inputs during training, in input standard deviations "
-        "(e.g. 0.02; targets corrected, so the policy learns to steer back). 0 = off.",
+        "(targets corrected, so the policy learns to steer back). 0 = off, as in the paper.",
     ),
     val_every: int = typer.Option(5, "--val-every", help="Epochs between validation losses."),
     threads: int = typer.Option(
@@ -466,6 +481,12 @@ def train_cmd(
     )
 
 
+#: rollout: a target this far (m) outside the training targets' box is warned about; beyond
+#: TARGET_REFUSE_M it is refused unless --force.
+TARGET_WARN_M = 0.05
+TARGET_REFUSE_M = 0.5
+
+
 @app.command("rollout")
 @friendly_errors
 def rollout_cmd(
@@ -484,12 +505,45 @@ def rollout_cmd(
         help="Steps to generate, at the training dataset's rate (default: longest demo).",
     ),
     out: Path = typer.Option(..., "--out", help="Plan CSV to write (time, pose, release, target)."),
+    precision: str = typer.Option(
+        "fp32",
+        "--precision",
+        help="fp32, bf16 (the network's products in bfloat16; pose and state fp32) or auto "
+        "(bf16 for batches of 256 or more where the CPU has bf16 matrix units and the drift "
+        "check holds; a single plan is fastest in fp32).",
+    ),
+    force: bool = typer.Option(
+        False,
+        "--force",
+        help="Roll out for a target far outside the training targets' range anyway.",
+    ),
 ) -> None:
-    """Generate a Cartesian plan for one target by rolling the policy out autoregressively."""
+    """Generate a Cartesian plan for one target by rolling the policy out autoregressively.
+
+    A target outside the range of the training targets (run.json) by more than 5 cm is warned
+    about; one more than 0.5 m outside it is refused unless --force."""
+    import numpy as np
+
+    from mimic.io_utils import check_output_file
     from mimic.plan import write_plan_csv
     from mimic.policies import load
+    from mimic.policies.rollout import target_excess
 
-    policy = load(run)
+    check_output_file(out)
+    policy = load(run, precision=precision)
+    excess = target_excess(policy.info, np.asarray(target, dtype=float))
+    if excess > TARGET_WARN_M:
+        rd = policy.info["rollout_defaults"]
+        box = " .. ".join(
+            "(" + ", ".join(f"{v:+.2f}" for v in rd[k]) + ")" for k in ("target_min", "target_max")
+        )
+        what = (
+            f"{run}: target ({', '.join(f'{v:g}' for v in target)}) is {excess:.3g} m outside "
+            f"the training targets {box}: the policy never saw such a throw"
+        )
+        if excess > TARGET_REFUSE_M and not force:
+            raise MimicError(f"{what} (pass --force to roll out anyway)")
+        err_console.print(f"[yellow]warning:[/] {rich_escape(what)}", highlight=False)
     try:
         plan = policy.plan(target, start_orientation, steps)
     except ValueError as exc:
@@ -656,6 +710,13 @@ def sweep_cmd(
             "snapshots)"
         )
         return
+    from mimic.policies.training import config_from_settings
+
+    for r in plan_sweep(spec, out).runs:  # every run's settings checked before any work
+        try:
+            config_from_settings(r.settings)
+        except MimicError as exc:
+            raise MimicError(f"{spec}: run {r.run_id}: {exc}") from None
     summary = run_sweep(
         spec, out, backend=backend, workers=workers, threads=threads, address=address
     )
@@ -684,7 +745,14 @@ def report_cmd(
     """Comparison figures (paper Figures 6, 7, 8), the share of always-releasing models per
     architecture, and an index.html with the figures and the results table."""
     from mimic.evaluation.report import make_report
+    from mimic.evaluation.sweep import load_table
 
+    table = load_table(sweep_dir)  # a table that is not a sweep's: one line, before any figure
+    metrics = [c for c in table.columns if str(c).startswith(("train_", "val_", "all_"))]
+    lacks = [c for c in ("run_id", "model") if c not in table.columns]
+    if lacks or not metrics:
+        what = f"columns {lacks}" if lacks else "metric columns (train_*, val_*)"
+        raise MimicError(f"{sweep_dir}: not a mimic sweep results table (no {what})")
     index = make_report(sweep_dir, out, metric=metric)
     console.print(f"report -> {index}")
 
@@ -735,6 +803,7 @@ def plan_cmd(
     """Plan a UR5e joint trajectory for a Cartesian plan: IK, timing, release trigger, export."""
     import numpy as np
 
+    from mimic.io_utils import atomic_path, check_output_file
     from mimic.plan import read_plan_csv
     from mimic.robot import (
         load_robot_config,
@@ -747,14 +816,21 @@ def plan_cmd(
     cfg = load_robot_config(config)
     if method is not None and method not in ("retime", "exact", "throw"):
         raise MimicError(f"--method must be 'retime', 'exact' or 'throw', not {method!r}")
+    for path in (out, urscript_path):  # before any work: a bad output path fails at once
+        if path is not None:
+            check_output_file(path)
+    if urscript_path is not None and Path(urscript_path).resolve() == Path(out).resolve():
+        raise MimicError(f"{out}: --out and --urscript are the same file")
     plan = read_plan_csv(plan_csv)
     extra = {}
     if (method or cfg.timing.method) == "throw":
         extra = {"drag_k": drag_k, "dataset": dataset}
     traj = plan_trajectory(plan, cfg, method=method, scale_to_fit=scale_to_fit or None, **extra)
-    write_trajectory_json(traj, out)
-    if urscript_path is not None:
-        write_urscript(traj, urscript_path)
+    # both outputs or neither: TRAJ.json is renamed into place only once the URScript is written
+    with atomic_path(out) as tmp_traj:
+        write_trajectory_json(traj, tmp_traj)
+        if urscript_path is not None:
+            write_urscript(traj, urscript_path)
     s, rep = traj.summary, traj.report
     say = functools.partial(console.print, soft_wrap=True, highlight=False)
     opt = s["time_optimal_duration"]
@@ -827,13 +903,19 @@ def sim_throw(
     seed: int = typer.Option(0, "--seed", help="Seed of the gripper's delay jitter."),
 ) -> None:
     """Throw the bottle in a MuJoCo simulation of the UR5e and report where it lands."""
-    from mimic.io_utils import write_json_atomic
-    from mimic.sim import GripperSpec, simulate_throw
+    from mimic.io_utils import check_output_file, write_json_atomic
+    from mimic.sim import GripperSpec, load_trajectory, simulate_throw
 
-    if gripper_delay < 0 or gripper_jitter < 0:
-        raise MimicError("--gripper-delay and --gripper-jitter must not be negative")
+    if not (0 <= gripper_delay <= 1.0 and 0 <= gripper_jitter <= 1.0):
+        raise MimicError("--gripper-delay and --gripper-jitter must lie in [0, 1] s")
+    for path in (out, video):
+        if path is not None:
+            check_output_file(path)
+    tr = load_trajectory(traj)  # checks the file, its stored limits and the UR5e's own
+    if tr.release_positions is None:
+        raise MimicError(f"{traj}: has no release trigger (release is empty): nothing to throw")
     gripper = GripperSpec(delay_s=gripper_delay, jitter_s=gripper_jitter, seed=seed)
-    result = simulate_throw(traj, target=target, video=video, gripper=gripper)
+    result = simulate_throw(tr, target=target, video=video, gripper=gripper)
     if out is not None:
         write_json_atomic(out, result.to_dict())
     say = functools.partial(console.print, soft_wrap=True, highlight=False)
@@ -885,6 +967,17 @@ def sim_throw(
         say(f"video: {result.video}")
     if out is not None:
         say(f"result: {out}")
+    failed = []
+    if result.torque_saturated_steps:
+        failed.append(
+            f"joint torques saturated in {result.torque_saturated_steps} control steps (the arm "
+            "cannot follow this trajectory)"
+        )
+    if not result.released:
+        failed.append("the release trigger never fired (the bottle stayed in the gripper)")
+    if failed:  # the result is still written: it is what happened, but not a valid throw
+        kept = f"; result written to {out} for inspection" if out is not None else ""
+        raise MimicError(f"{traj}: " + " and ".join(failed) + kept)
 
 
 # --- Whole pipeline (mimic.pipeline) ----------------------------------------------------------
@@ -902,8 +995,14 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Seed of the simulated sessions and the training."),
 ) -> None:
     """Run the whole pipeline: simulate, pre-process, train, evaluate, plan, throw, report."""
+    from mimic.io_utils import check_output_dir
     from mimic.pipeline import DemoSettings, run_demo
 
+    check_output_dir(  # the demo adds to its own folder (reusing what is there), never a user's
+        out,
+        own=lambda p: any((p / name).exists() for name in ("sessions", "datasets", "runs")),
+        kind="a mimic demo folder",
+    )
     settings = DemoSettings.quick(seed) if quick else DemoSettings(seed=seed)
     result = run_demo(out, settings, console)
     console.print(f"[bold green]demo finished[/]: open {result.index}")

@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import os
 import sys
+import types
+import typing
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from mimic.errors import ConfigError
 
@@ -19,10 +21,36 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 
-class StrictModel(BaseModel):
-    """Base of every config section: unknown keys are rejected, values validated on assignment."""
+def _wants_tuple(annotation: Any) -> bool:
+    """Does a field's type take a tuple (``tuple[...]``, or a union with one)?"""
+    origin = typing.get_origin(annotation)
+    if origin is tuple:
+        return True
+    if origin in (typing.Union, types.UnionType):
+        return any(_wants_tuple(a) for a in typing.get_args(annotation))
+    return False
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+class StrictModel(BaseModel):
+    """Base of every config section: unknown keys are rejected, values validated on assignment,
+    and types are strict: ``rate_hz = true`` or ``rate_hz = "100"`` is an error, never 1 Hz or
+    100 Hz (an integer is still a float: ``rate_hz = 100``); NaN and infinities are refused (a NaN
+    bound is never enforced). TOML arrays fill tuple fields."""
+
+    model_config = ConfigDict(
+        extra="forbid", validate_assignment=True, strict=True, allow_inf_nan=False
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _arrays_as_tuples(cls, data: Any) -> Any:
+        # strict mode takes only tuples for tuple fields; TOML (and JSON) give lists
+        if isinstance(data, dict):
+            for name, field in cls.model_fields.items():
+                key = field.alias or name
+                if isinstance(data.get(key), list) and _wants_tuple(field.annotation):
+                    data = {**data, key: tuple(data[key])}
+        return data
 
 
 M = TypeVar("M", bound=BaseModel)
@@ -33,10 +61,16 @@ def load_toml_model(path: str | os.PathLike[str] | None, model: type[M]) -> M:
     if path is None:
         return model()
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a folder, not a config file")
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such config file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text (UTF-8 TOML) file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
     try:

@@ -164,6 +164,16 @@ def write_dataset(
     return load_dataset(path)
 
 
+def is_dataset_dir(path: str | os.PathLike[str]) -> bool:
+    """True when ``path`` is a folder whose dataset.json says it is a mimic dataset (the only
+    kind of folder ``mimic preprocess --overwrite`` replaces)."""
+    try:
+        meta = json.loads((Path(path) / "dataset.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(meta, dict) and meta.get("format") == FORMAT
+
+
 def load_dataset(path: str | os.PathLike[str]) -> Dataset:
     """Load a dataset folder written by ``write_dataset`` (or ``mimic preprocess``)."""
     path = Path(path)
@@ -179,6 +189,18 @@ def load_dataset(path: str | os.PathLike[str]) -> Dataset:
         raise DatasetError(f"{meta_file}: not a mimic dataset (format {meta.get('format')!r})")
     if list(meta.get("features", [])) != list(FEATURES):
         raise DatasetError(f"{meta_file}: feature columns {meta.get('features')} differ")
+    if not isinstance(meta, dict):
+        raise DatasetError(f"{meta_file}: not a mimic dataset (not a JSON object)")
+    version = meta.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise DatasetError(
+            f"{meta_file}: schema_version {version!r} is not supported (this mimic reads "
+            f"{SCHEMA_VERSION}; re-run mimic preprocess)"
+        )
+    for key, kind in (("dataset_id", str), ("demos", list)):
+        if not isinstance(meta.get(key), kind):
+            why = "missing" if key not in meta else f"not a {kind.__name__}"
+            raise DatasetError(f"{meta_file}: {key!r} is {why} (an incomplete dataset.json)")
     rate = meta.setdefault("rate_hz", RATE_HZ)
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < 1e4:
         raise DatasetError(f"{meta_file}: rate_hz {rate!r} is not a rate in Hz")
@@ -188,7 +210,18 @@ def load_dataset(path: str | os.PathLike[str]) -> Dataset:
         steps = pd.read_parquet(steps_file)
     except Exception as exc:  # pyarrow raises several types for corrupt files
         raise DatasetError(f"{steps_file}: unreadable ({exc})") from None
-    demos = [_demo_from_json(d) for d in meta["demos"]]
+    try:
+        demos = [_demo_from_json(d) for d in meta["demos"]]
+    except (TypeError, AttributeError) as exc:
+        raise DatasetError(f"{meta_file}: malformed demos entry ({exc})") from None
+    missing_cols = [c for c in ("demo", "step", *FEATURES) if c not in steps.columns]
+    if missing_cols:
+        raise DatasetError(f"{steps_file}: missing columns {missing_cols}")
+    for col in ("step", *FEATURES):
+        if not pd.api.types.is_numeric_dtype(steps[col]) or pd.api.types.is_bool_dtype(steps[col]):
+            bad = pd.to_numeric(steps[col], errors="coerce").isna() & steps[col].notna()
+            where = f" (row {int(np.flatnonzero(bad.to_numpy())[0])})" if bad.any() else ""
+            raise DatasetError(f"{steps_file}: column {col!r} is not numeric{where}")
     # never trust the row order: sort by (demo, step) and require steps 0..n-1 per demo
     steps = steps.sort_values(["demo", "step"], kind="stable", ignore_index=True)
     first = np.r_[True, steps["demo"].to_numpy()[1:] != steps["demo"].to_numpy()[:-1]]
@@ -199,6 +232,14 @@ def load_dataset(path: str | os.PathLike[str]) -> Dataset:
         bad = steps["demo"].to_numpy()[np.flatnonzero(steps["step"].to_numpy() != expect)[0]]
         raise DatasetError(f"{steps_file}: steps of demo {bad!r} are not 0, 1, 2, ... (rows lost?)")
     values = steps[list(FEATURES)].to_numpy(dtype=np.float64)
+    finite = np.isfinite(values)
+    if not finite.all():
+        row, col = (int(v[0]) for v in np.nonzero(~finite))
+        raise DatasetError(
+            f"{steps_file}: NaN or infinite value in column {FEATURES[col]!r} of demo "
+            f"{steps['demo'].iloc[row]!r} (step {int(steps['step'].iloc[row])}): the data is "
+            "broken, not the training settings"
+        )
     sequences: dict[str, np.ndarray] = {}
     ids = steps["demo"].to_numpy()
     if len(ids):

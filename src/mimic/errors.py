@@ -41,3 +41,8 @@ class CheckpointError(MimicError):
 
 class PlanningError(MimicError):
     """A Cartesian plan cannot become a safe robot trajectory; says which waypoint and why."""
+
+
+class OutputError(MimicError):
+    """An output cannot be written there, or writing it would replace something that is not
+    this command's own output (a user's folder, an input): names the path and the reason."""

@@ -10,9 +10,11 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
+
+from mimic.errors import MimicError, OutputError
 
 
 @contextlib.contextmanager
@@ -75,6 +77,7 @@ def atomic_dir(target: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    _apply_umask(tmp, 0o777)  # mkdtemp makes it 0700: the output respects the umask
     try:
         yield tmp
         if target.exists():
@@ -88,3 +91,75 @@ def atomic_dir(target: str | os.PathLike[str]) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _apply_umask(path: Path, mode: int) -> None:
+    """Give ``path`` ``mode`` less the umask (mkstemp/mkdtemp create 0600/0700)."""
+    with contextlib.suppress(OSError):
+        os.chmod(path, mode & ~_umask())
+
+
+def _check_parent(path: Path, error: type[MimicError] = OutputError) -> None:
+    """OutputError unless ``path``'s folder exists or can be made, and is writable."""
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise error(f"{path}: cannot be written ({parent} is a file, not a folder)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise error(f"{path}: cannot be written ({parent} is not writable)")
+
+
+def check_output_file(path: str | os.PathLike[str]) -> Path:
+    """Check before any work that ``path`` can be written as a file: not a folder, its folder
+    writable (or creatable). An existing file is replaced atomically when the output is done."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder; give a file name for this output")
+    _check_parent(path)
+    return path
+
+
+def check_output_dir(
+    path: str | os.PathLike[str],
+    *,
+    own: Callable[[Path], bool],
+    kind: str,
+    overwrite: bool | None = None,
+    flag: str = "--overwrite",
+    inputs: Iterable[str | os.PathLike[str]] = (),
+    error: type[MimicError] = OutputError,
+) -> Path:
+    """Check before any work that the output folder ``path`` may be written.
+
+    An existing ``path`` is only ever replaced when it is this command's own output
+    (``own(path)``, e.g. a folder with a mimic dataset.json; an empty folder counts too) and
+    never when it is, or holds, one of ``inputs``. ``overwrite``: False refuses an existing
+    output of the command until ``flag`` is given; None replaces it without asking (a run
+    folder). ``kind`` names the output in the message ("a mimic dataset"); ``error`` is the
+    exception raised.
+    """
+    path = Path(path)
+    resolved = path.resolve()
+    for inp in inputs:
+        src = Path(inp).resolve()
+        if resolved == src:
+            raise error(f"{path}: is the input {inp}; refusing to replace it")
+        if resolved in src.parents:
+            raise error(f"{path}: holds the input {inp}; refusing to replace it")
+    if path.exists() or path.is_symlink():
+        if not path.is_dir():
+            raise error(f"{path}: exists and is not {kind} (a file); refusing to replace it")
+        empty = not any(path.iterdir())
+        if not empty and not own(path):
+            raise error(f"{path}: exists and is not {kind}; refusing to replace it")
+        if not empty and overwrite is False:
+            raise error(f"{path}: already exists (use {flag} to replace it)")
+    _check_parent(path, error)
+    return path

@@ -22,6 +22,12 @@ from mimic.errors import MimicError
 from mimic.features import DT, POS, QUAT, TARGET, G
 from mimic.io_utils import atomic_path
 
+#: Bounds of a plan read from a file, checked before anything is sized by it: a throw lasts
+#: seconds, and its waypoints are one dataset step (10-100 ms) apart.
+MAX_PLAN_DURATION_S = 60.0
+MAX_PLAN_STEP_S = 1.0
+MAX_WAYPOINTS = 100_000
+
 PLAN_COLUMNS = ("time", "x", "y", "z", "qx", "qy", "qz", "qw", "release", "tx", "ty", "tz")
 
 
@@ -86,9 +92,38 @@ def read_plan_csv(path: str | os.PathLike[str]) -> CartesianPlan:
         raise MimicError(f"{path}: not a mimic plan (missing columns {missing})")
     if len(df) < 2:
         raise MimicError(f"{path}: a plan needs at least two waypoints")
+    if len(df) > MAX_WAYPOINTS:
+        raise MimicError(
+            f"{path}: {len(df)} waypoints, more than a plan may have ({MAX_WAYPOINTS})"
+        )
+    cols = [c for c in PLAN_COLUMNS if c in df.columns]
+    for c in cols:
+        num = pd.to_numeric(df[c], errors="coerce")
+        bad = num.isna() & df[c].notna()
+        if bad.any() or df[c].dtype == bool:
+            row = int(np.flatnonzero(bad.to_numpy())[0]) if bad.any() else 0
+            cell = str(df[c].iloc[row])[:20]
+            raise MimicError(f"{path}: column {c!r}, row {row + 1}: {cell!r} is not a number")
+        df[c] = num.astype(np.float64)
     arr = df[list(PLAN_COLUMNS[:9])].to_numpy(dtype=np.float64)
     if not np.isfinite(arr).all():
-        raise MimicError(f"{path}: plan contains NaN or infinite values")
+        row, col = (int(v[0]) for v in np.nonzero(~np.isfinite(arr)))
+        raise MimicError(
+            f"{path}: plan contains NaN or infinite values (column {PLAN_COLUMNS[col]!r}, "
+            f"row {row + 1})"
+        )
+    times = arr[:, 0]
+    steps = np.diff(times)
+    if abs(times[0]) > 1e-6 or np.any(steps <= 0):
+        row = 1 if abs(times[0]) > 1e-6 else int(np.flatnonzero(steps <= 0)[0]) + 2
+        raise MimicError(f"{path}: column 'time' must start at 0 and increase (row {row})")
+    if steps.max() > MAX_PLAN_STEP_S or times[-1] > MAX_PLAN_DURATION_S:
+        k = int(np.argmax(steps))
+        raise MimicError(
+            f"{path}: column 'time' jumps by {steps[k]:.6g} s after row {k + 1} (ends at "
+            f"{times[-1]:.6g} s): a plan is waypoints at most {MAX_PLAN_STEP_S:g} s apart "
+            f"over at most {MAX_PLAN_DURATION_S:g} s"
+        )
     target = None
     if all(c in df.columns for c in ("tx", "ty", "tz")):
         t = df[["tx", "ty", "tz"]].to_numpy(dtype=np.float64)[0]

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from mimic.dataset import Dataset, DemoInfo, write_dataset
+from mimic.dataset import Dataset, DemoInfo, is_dataset_dir, write_dataset
 from mimic.demos.assemble import assemble_features, split_train_val
 from mimic.demos.config import EventsConfig, SessionConfig, TargetConfig
 from mimic.demos.events import (
@@ -50,6 +50,7 @@ from mimic.demos.target import (
     shrink_drag,
 )
 from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
+from mimic.io_utils import _apply_umask, check_output_dir
 from mimic.recording.clock import ClockReport, recover_capture_clock
 from mimic.recording.model import BodyTrack
 
@@ -678,8 +679,15 @@ def preprocess(
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     out_path = Path(out) if out is not None else None
-    if out_path is not None and out_path.exists() and not overwrite:
-        raise DatasetError(f"{out_path}: already exists (use --overwrite to replace it)")
+    if out_path is not None:  # never replace what is not a dataset, nor an input; check first
+        check_output_dir(
+            out_path,
+            own=is_dataset_dir,
+            kind="a mimic dataset",
+            overwrite=overwrite,
+            inputs=paths,
+            error=DatasetError,
+        )
     if not 0.0 <= val_fraction < 1.0:
         raise ConfigError(f"--val-fraction must be in [0, 1), not {val_fraction}")
     stems = Counter(Path(p).stem for p in paths)
@@ -694,6 +702,7 @@ def preprocess(
     if out_path is not None and figures:
         out_path.parent.mkdir(parents=True, exist_ok=True)
         fig_dir = Path(tempfile.mkdtemp(prefix=f".{out_path.name}.figures.", dir=out_path.parent))
+        _apply_umask(fig_dir, 0o777)
     n = len(paths)
     try:
         for i, path in enumerate(paths):
@@ -785,6 +794,7 @@ def preprocess(
             ) as fh:
                 json.dump(_jsonable(summary), fh, indent=2)
                 summary_file = Path(fh.name)
+            _apply_umask(summary_file, 0o666)
             extra = {"summary.json": summary_file}
             if fig_dir is not None:
                 extra["figures"] = fig_dir

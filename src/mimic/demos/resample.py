@@ -88,6 +88,12 @@ def clean_track(track: BodyTrack, keep_bursts: bool = False) -> tuple[BodyTrack,
     n_zero = int((np.all(p == 0.0, axis=1) & np.isfinite(q).all(axis=1)).sum())
     if n_zero:
         warnings.append(f"{track.name}: {n_zero} all-zero poses treated as lost tracking")
+    n_zero_q = int((~(qnorm > 1e-6) & np.isfinite(q).all(axis=1) & ~np.all(p == 0.0, axis=1)).sum())
+    if n_zero_q:
+        warnings.append(f"{track.name}: {n_zero_q} zero quaternions treated as lost tracking")
+    n_nan = int((~np.isfinite(p).all(axis=1) | ~np.isfinite(q).all(axis=1)).sum())
+    if n_nan:
+        warnings.append(f"{track.name}: {n_nan} NaN samples (tracking lost)")
     p[lost] = np.nan
     q[lost] = np.nan
     ok = ~lost

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 from pathlib import Path
 from typing import Any
 
 import torch
 from safetensors import SafetensorError, safe_open
-from safetensors.torch import save_file
+from safetensors.torch import save
 
 from mimic.errors import CheckpointError, ConfigError
 from mimic.features import FEATURES
@@ -36,8 +37,21 @@ def save_checkpoint(run_dir: str | os.PathLike[str], net: PolicyNet, info: dict[
     tensors = {k: v.detach().to("cpu").contiguous() for k, v in net.state_dict().items()}
     meta = {"format": FORMAT, "version": str(FORMAT_VERSION), "architecture": info["architecture"]}
     with atomic_path(run_dir / WEIGHTS) as tmp:
-        save_file(tensors, str(tmp), metadata=meta)
+        tmp.write_bytes(_reproducible(save(tensors, metadata=meta)))
     write_json_atomic(run_dir / RUN_JSON, info)
+
+
+def _reproducible(blob: bytes) -> bytes:
+    """The same safetensors file with its header's metadata in sorted key order: safetensors
+    writes the metadata map in a random order each run, so equal weights gave files with
+    different hashes. Tensors and offsets are untouched (the header keeps its length)."""
+    (n,) = struct.unpack("<Q", blob[:8])
+    header = json.loads(blob[8 : 8 + n])
+    meta = header.pop("__metadata__", None)
+    ordered = ({"__metadata__": dict(sorted(meta.items()))} if meta is not None else {}) | header
+    text = json.dumps(ordered, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 8)
+    return struct.pack("<Q", len(text)) + text + blob[8 + n :]
 
 
 def read_run_info(run_dir: str | os.PathLike[str]) -> dict[str, Any]:

@@ -134,7 +134,7 @@ class Policy:
         "auto" picks NumPy when the policy is on the CPU and has a kernel, else torch.
         """
         x = self._as_tensor(initial)
-        steps = _check_steps(steps)
+        steps = _check_steps(steps, x.shape[0])
         if engine not in ("auto", "torch", "numpy"):
             raise ValueError(f"engine must be auto, torch or numpy, not {engine!r}")
         if self.precision == "bf16" and engine == "numpy":
@@ -165,7 +165,7 @@ class Policy:
         :meth:`rollout` to float tolerance. Used by the tests and the benchmark.
         """
         x = self._as_tensor(initial)
-        steps = _check_steps(steps)
+        steps = _check_steps(steps, x.shape[0])
         with torch.inference_mode():
             traj = torch.empty(x.shape[0], steps + 1, N_FEATURES, device=self.device)
             traj[:, 0] = x
@@ -189,6 +189,8 @@ class Policy:
         tgt = np.atleast_2d(np.asarray(targets, dtype=np.float64))
         if tgt.shape[1] != 3:
             raise ValueError(f"targets must have shape [B, 3], got {np.shape(targets)}")
+        if not np.isfinite(tgt).all():
+            raise ValueError(f"target must be finite numbers x y z, got {tgt[0].tolist()}")
         reference = np.asarray(self.info["rollout_defaults"]["start_orientation"], dtype=float)
         q = reference if start_orientation is None else np.asarray(start_orientation, dtype=float)
         norm = np.linalg.norm(q)
@@ -322,10 +324,34 @@ def _cast_state(state: State, dtype: torch.dtype) -> State:
     return state.to(dtype)
 
 
-def _check_steps(steps: int) -> int:
-    if int(steps) != steps or steps < 0:
-        raise ValueError(f"steps must be a non-negative integer, got {steps!r}")
+#: Longest rollout (steps): 1000 s at 100 Hz, minutes more than any throw; bounded before the
+#: trajectory array is allocated (1e8 steps would be ~10 GB per rollout).
+MAX_STEPS = 100_000
+#: Most feature values one batched rollout may hold (B x (steps + 1) x 12 float64: 2.4 GB).
+MAX_ROLLOUT_VALUES = 300_000_000
+
+
+def _check_steps(steps: int, batch: int = 1) -> int:
+    if int(steps) != steps or not 0 <= steps <= MAX_STEPS:
+        raise ValueError(f"--steps / steps must be an integer from 0 to {MAX_STEPS}, got {steps!r}")
+    if batch * (int(steps) + 1) * N_FEATURES > MAX_ROLLOUT_VALUES:
+        raise ValueError(
+            f"a rollout of {batch} x {int(steps)} steps is too large (at most "
+            f"{MAX_ROLLOUT_VALUES // N_FEATURES} values per feature): roll out in smaller batches"
+        )
     return int(steps)
+
+
+def target_excess(info: dict, target: np.ndarray) -> float:
+    """How far (m) ``target`` lies outside the box of the training targets (run.json
+    ``rollout_defaults.target_min/max``); 0 inside, NaN when the run does not record it."""
+    rd = info.get("rollout_defaults", {})
+    if "target_min" not in rd or "target_max" not in rd:
+        return float("nan")
+    lo = np.asarray(rd["target_min"], dtype=float)
+    hi = np.asarray(rd["target_max"], dtype=float)
+    t = np.asarray(target, dtype=float)
+    return float(np.linalg.norm(np.maximum(lo - t, 0.0) + np.maximum(t - hi, 0.0)))
 
 
 def load(run_dir: str | os.PathLike[str], device: str = "cpu", precision: str = "fp32") -> Policy:

@@ -52,7 +52,6 @@ from mimic.policies.data import Batchable, padded_sequences, perturb_pose, trans
 from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet, get_architecture
 
-
 #: Bounds checked before anything is allocated: a GRU of hidden width 8192 already has 400 M
 #: weights (the paper's widths are 128-1024); 200000 would need hundreds of GB.
 MAX_HIDDEN = 8192
@@ -125,6 +124,31 @@ def resolve_config(config: TrainConfig) -> TrainConfig:
             f"(hidden 1-{MAX_HIDDEN}, epochs 1-{MAX_EPOCHS}, batch_size 1-{MAX_BATCH}, lr > 0)"
         )
     return cfg
+
+
+def config_from_settings(settings: Mapping[str, Any]) -> TrainConfig:
+    """A TrainConfig from plain settings (a sweep spec's), every value type-checked first: a
+    string or a boolean where a number belongs is a ConfigError naming the key, before any
+    work (never a traceback after the first runs were trained)."""
+    import typing
+
+    hints = typing.get_type_hints(TrainConfig)
+    for key, value in settings.items():
+        if key not in hints:
+            raise ConfigError(f"unknown training setting {key!r}")
+        allowed = typing.get_args(hints[key]) or (hints[key],)
+        ok = any(
+            (value is None and t is type(None))
+            or (t is bool and isinstance(value, bool))
+            or (t is int and isinstance(value, int) and not isinstance(value, bool))
+            or (t is float and isinstance(value, (int, float)) and not isinstance(value, bool))
+            or (t is str and isinstance(value, str))
+            for t in allowed
+        )
+        if not ok:
+            want = " or ".join(getattr(t, "__name__", str(t)) for t in allowed)
+            raise ConfigError(f"setting {key} = {value!r} must be {want}")
+    return resolve_config(TrainConfig(**settings))
 
 
 def pick_device(name: str) -> torch.device:

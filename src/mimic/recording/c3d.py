@@ -91,9 +91,45 @@ def read_c3d_markers(path: str | os.PathLike[str]) -> C3DMarkers:
         res = np.asarray(residuals, dtype=np.float64)
         if res.shape[1:] == data.shape[1:]:
             xyz[np.transpose(res[0] < 0)] = np.nan
+    _check_complete(path, xyz.shape[0])
     first = int(c3d["header"]["points"]["first_frame"])  # zero-based in ezc3d
     times = (first + np.arange(xyz.shape[0], dtype=np.float64)) / rate
     return C3DMarkers(str(path), labels, times, xyz, rate, first + 1)
+
+
+def _check_complete(path: Path, frames_read: int) -> None:
+    """RecordingError when the file is shorter than its own header says (a truncated copy):
+    ezc3d reads what is there and shrinks the frame count to match, without a word."""
+    import struct
+
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(512)
+            size = path.stat().st_size
+            if len(head) < 512:
+                return
+            fh.seek(max(int(head[0]) - 1, 0) * 512 + 3)
+            proc = fh.read(1)
+    except OSError:
+        return
+    endian = ">" if proc and proc[0] == 86 else "<"  # 84 Intel, 85 DEC, 86 MIPS (big-endian)
+    points, analog, first, last = struct.unpack(endian + "4H", head[2:10])
+    (scale,) = struct.unpack(endian + "f", head[12:16])
+    (start,) = struct.unpack(endian + "H", head[16:18])
+    if proc and proc[0] == 85:  # DEC floats: sign is all that matters here
+        scale = -1.0 if head[15] & 0x80 else 1.0
+    frames = last - first + 1
+    if frames <= frames_read or start < 1 or points + analog == 0:
+        return
+    word = 4 if scale < 0 else 2
+    frame_bytes = (4 * points + analog) * word
+    held = max((size - (start - 1) * 512) // frame_bytes, 0)
+    if held < frames:
+        raise RecordingError(
+            path,
+            f"truncated: the header counts {frames} frames, the file holds {min(held, frames_read)}"
+            " (an incomplete copy?)",
+        )
 
 
 def default_marker_sets(labels: Sequence[str]) -> dict[str, list[str]]:

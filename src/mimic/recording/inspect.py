@@ -25,7 +25,10 @@ from mimic.recording.model import BodyTrack, Recording
 def summarize_track(track: BodyTrack) -> dict[str, Any]:
     """Counts, rate, duration, largest tracking gap and NaN samples of one track."""
     n = len(track)
-    valid = track.valid
+    # drivers publish all-zero poses / zero quaternions when tracking is lost: not tracked
+    qn = np.linalg.norm(np.nan_to_num(track.orientations), axis=1)
+    zero = track.valid & ((qn < 1e-6) | np.all(track.positions == 0.0, axis=1))
+    valid = track.valid & ~zero
     t = track.times
     start = float(t[0]) if n else None
     duration = track.duration
@@ -43,6 +46,7 @@ def summarize_track(track: BodyTrack) -> dict[str, Any]:
         "samples": n,
         "tracked": int(valid.sum()),
         "nan": int(n - valid.sum()),
+        "zero_poses": int(zero.sum()),
         "rate_hz": rate,
         "duration_s": duration,
         "start_s": start,

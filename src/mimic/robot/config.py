@@ -99,8 +99,9 @@ class LimitsConfig(StrictModel):
     #: TOPP-RA enforces velocity and acceleration limits only at its grid points: it plans with
     #: the limits scaled by this factor, and the result is checked densely against the full limits.
     margin: float = Field(0.95, gt=0, le=1)
-    #: Dense check rate of the final trajectory (Hz).
-    check_rate_hz: float = Field(1000.0, gt=0)
+    #: Dense check rate of the final trajectory (Hz), 100-100000: slower would skip the dense
+    #: check between grid points; faster only costs memory (1e9 Hz would be ~10^10 samples).
+    check_rate_hz: float = Field(1000.0, ge=100.0, le=100_000.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> LimitsConfig:
@@ -173,8 +174,9 @@ class ReleaseConfig(StrictModel):
 
     #: The release waypoint is the first whose release output reaches this.
     threshold: float = Field(0.5, gt=0, le=1)
-    #: The gripper opens when every joint is within this of the release joint state (rad).
-    tolerance: float = Field(0.05, gt=0)
+    #: The gripper opens when every joint is within this of the release joint state (rad), at
+    #: most 0.5 rad (a wider trigger fires far from the release, e.g. at t = 0).
+    tolerance: float = Field(0.05, gt=0, le=0.5)
 
 
 class TimingConfig(StrictModel):
@@ -206,21 +208,21 @@ class ThrowConfig(StrictModel):
     speed_margin: float = Field(0.1, ge=0, lt=1)
     #: Launch elevations searched (deg above horizontal) and the grid step.
     elevation_deg: tuple[float, float] = (10.0, 60.0)
-    elevation_step_deg: float = Field(5.0, gt=0)
+    elevation_step_deg: float = Field(5.0, ge=0.1)
     #: Joint jerk limits of the run-up and braking (deg/s^3): an assumption (UR publishes none);
     #: 3000 deg/s^3 ramps to the 300 deg/s^2 acceleration limit in 0.1 s.
     jerk_deg_s3: Vec6 = (3000.0, 3000.0, 3000.0, 3000.0, 3000.0, 3000.0)
     #: Candidate release poses sampled in the search ball (plus the plan's own release pose).
-    candidates: int = Field(1500, ge=1)
+    candidates: int = Field(1500, ge=1, le=1_000_000)
     #: Candidates tried for a run-up and braking that keep every limit, nearest first.
-    max_attempts: int = Field(40, ge=1)
+    max_attempts: int = Field(40, ge=1, le=100_000)
     #: Drag coefficient k (1/m) of a = -g e_z - k |v| v; None: the dataset's (median of the kept
     #: demonstrations' fitted k), else :data:`mimic.robot.throw.DEFAULT_DRAG_K` (0.17, an empty
     #: 0.5 l PET bottle).
     drag_coefficient: float | None = Field(None, ge=0)
     gravity: float = Field(9.81, gt=0)
     #: RK4 step of the ballistic search (s); the chosen release is re-solved at a tenth of it.
-    flight_step_s: float = Field(0.004, gt=0)
+    flight_step_s: float = Field(0.004, ge=1e-4, le=0.05)
     #: Gripper opening delay (s) the trigger compensates: it fires this long before the release.
     gripper_delay_s: float = Field(0.03, ge=0)
     #: Seed of the candidate sampling (same seed, same plan).
@@ -244,7 +246,7 @@ class ControllerConfig(StrictModel):
     """URScript export."""
 
     #: Control rate of the arm (Hz): 500 on e-Series. servoj streams one sample per period.
-    rate_hz: float = Field(500.0, gt=0)
+    rate_hz: float = Field(500.0, ge=10.0, le=10_000.0)
     servoj_lookahead_s: float = Field(0.1, ge=0.03, le=0.2)
     servoj_gain: float = Field(300.0, ge=100, le=2000)
     #: movej to the start configuration before the throw (rad/s, rad/s^2).

@@ -18,6 +18,16 @@ from mimic.errors import MimicError
 from mimic.robot import ur5e
 
 TRAJ_FORMAT = "mimic-joint-trajectory"
+TRAJ_VERSION = 1
+#: A TRAJ.json is a throw: at most this long, with points at most this far apart; checked before
+#: the simulation sizes its reference arrays by the duration (a 1e6 s jump would be 10^9 steps).
+MAX_DURATION_S = 120.0
+MAX_POINT_GAP_S = 5.0
+#: The UR5e's own joint speed limit (data sheet: 180 deg/s on every joint of the e-Series).
+UR5E_VELOCITY = np.deg2rad(180.0)
+#: Slack on the limit checks: the planner holds the limits on its dense grid, the Hermite
+#: interpolation of the exported points may overshoot them very slightly.
+LIMIT_SLACK = 1.05
 
 
 class SimulationError(MimicError):
@@ -145,6 +155,22 @@ def _parse(data: dict[str, Any], source: str) -> ThrowTrajectory:
         raise ValueError("points contain NaN or infinite values")
     if abs(times[0]) > 1e-9 or np.any(np.diff(times) <= 0):
         raise ValueError("time_from_start must start at 0 and increase strictly")
+    version = data.get("version", TRAJ_VERSION)
+    if version != TRAJ_VERSION:
+        raise ValueError(f"version {version!r} is not supported (this mimic reads {TRAJ_VERSION})")
+    if times[-1] > MAX_DURATION_S or np.diff(times).max() > MAX_POINT_GAP_S:
+        k = int(np.argmax(np.diff(times)))
+        raise ValueError(
+            f"time_from_start jumps by {np.diff(times)[k]:.6g} s after point {k} and ends at "
+            f"{times[-1]:.6g} s: a throw lasts at most {MAX_DURATION_S:g} s with points at most "
+            f"{MAX_POINT_GAP_S:g} s apart"
+        )
+    acc = None
+    if all(p.get("accelerations") is not None for p in points):
+        acc = np.array([p["accelerations"] for p in points], dtype=np.float64)
+        if acc.shape != pos.shape or not np.isfinite(acc).all():
+            acc = None
+    check_limits(times, pos, vel, acc, (data.get("robot_config") or {}).get("limits"))
     rel = data.get("release") or {}
     release_positions = _vector(rel.get("positions"), 6, "release.positions")
     tolerance = float(rel.get("tolerance", 0.05))
@@ -168,6 +194,78 @@ def _parse(data: dict[str, Any], source: str) -> ThrowTrajectory:
         timing=data.get("timing"),
         raw=data,
     )
+
+
+def check_limits(
+    times: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    accelerations: np.ndarray | None,
+    limits: dict[str, Any] | None,
+) -> None:
+    """ValueError when the trajectory breaks the limits stored in its TRAJ.json
+    (``robot_config.limits``, as ``mimic plan`` wrote them) or the UR5e's own (joint ranges,
+    180 deg/s): a re-timed or hand-edited file is refused instead of being "tracked" by a
+    simulated arm that no real one could follow. Velocities are checked at the points and
+    densely on the interpolant, accelerations at the points and between them (the velocity
+    change per interval)."""
+    from pydantic import ValidationError
+
+    from mimic.robot.config import LimitsConfig
+
+    stored = None
+    if limits:
+        try:
+            stored = LimitsConfig.model_validate(limits)
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            where = ".".join(str(p) for p in first["loc"])
+            raise ValueError(f"robot_config.limits are invalid ({where}: {first['msg']})") from None
+    names = ur5e.JOINT_NAMES
+    lower = np.asarray(ur5e.JOINT_LOWER)
+    upper = np.asarray(ur5e.JOINT_UPPER)
+    bounds = [("the UR5e's own", lower, upper)]
+    if stored is not None:
+        bounds.append(("the stored", stored.lower, stored.upper))
+    for which, lo, hi in bounds:
+        out = (positions < lo - 1e-6) | (positions > hi + 1e-6)
+        if out.any():
+            i, j = (int(v[0]) for v in np.nonzero(out))
+            raise ValueError(
+                f"point {i}: {names[j]} at {positions[i, j]:.3f} rad is outside {which} joint "
+                f"range [{lo[j]:.3f}, {hi[j]:.3f}] rad"
+            )
+    n = int(min(max(times[-1], 0.0) * 1000.0, 200_000)) + 2
+    grid = np.linspace(0.0, times[-1], n)
+    dense = np.abs(CubicHermiteSpline(times, positions, velocities, axis=0)(grid, 1)).max(axis=0)
+    peak_v = np.maximum(np.abs(velocities).max(axis=0), dense)
+    v_limits = [("the UR5e's own", np.full(6, UR5E_VELOCITY))]
+    if stored is not None:
+        v_limits.insert(0, ("the stored", stored.velocity))
+    for which, limit in v_limits:
+        ratio = peak_v / limit
+        if ratio.max() > LIMIT_SLACK:
+            j = int(np.argmax(ratio))
+            raise ValueError(
+                f"{names[j]} reaches {peak_v[j]:.2f} rad/s, x{ratio[j]:.2f} {which} velocity "
+                f"limit of {limit[j]:.2f} rad/s: no real arm follows it (re-plan it with "
+                "mimic plan)"
+            )
+    if stored is not None:
+        mean_a = np.abs(np.diff(velocities, axis=0) / np.diff(times)[:, None]).max(axis=0)
+        peak_a = (
+            mean_a
+            if accelerations is None
+            else np.maximum(mean_a, np.abs(accelerations).max(axis=0))
+        )
+        ratio = peak_a / stored.acceleration
+        if ratio.max() > LIMIT_SLACK:
+            j = int(np.argmax(ratio))
+            raise ValueError(
+                f"{names[j]} reaches {peak_a[j]:.2f} rad/s^2, x{ratio[j]:.2f} the stored "
+                f"acceleration limit of {stored.acceleration[j]:.2f} rad/s^2 (re-plan it with "
+                "mimic plan)"
+            )
 
 
 def trajectory_dict(

@@ -327,6 +327,11 @@ def _check_options(
     return drag_k
 
 
+#: Most demonstrations one simulated session holds (~1 day of recording, ~10 GB of samples
+#: would be 100x that): bounded before any array is sized by it.
+MAX_DEMOS = 10_000
+
+
 def simulate_session(
     n_demos: int,
     seed: int,
@@ -374,8 +379,11 @@ def simulate_session(
     """
     if style not in STYLES:
         raise ConfigError(f"unknown style {style!r} (choose from {', '.join(STYLES)})")
-    if n_demos < 1:
-        raise ConfigError("n_demos must be at least 1")
+    if not 1 <= n_demos <= MAX_DEMOS:
+        raise ConfigError(
+            f"--demos / n_demos must lie in [1, {MAX_DEMOS}], got {n_demos} (about 10 s of "
+            "recording each)"
+        )
     for name, f in (
         ("aborted_fraction", aborted_fraction),
         ("occluded_fraction", occluded_fraction),
