@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -561,9 +562,10 @@ def plan_throw_motion(
             f"{100 * allowed:.0f}% of its speed limit ({lp_refused} poses solved by the exact "
             "velocity LP)"
         )
-    common = max(set(reasons), key=reasons.count)
+    # the most frequent reason, ties broken by first occurrence (set order would vary per run)
+    common = Counter(reasons).most_common(1)[0][0]
     raise PlanningError(
-        f"no throw within the limits: {attempts} release poses fast enough for the target "
+        f"no throw within the limits: {len(reasons)} release poses fast enough for the target "
         f"(nearest the plan's release first) tried, each refused by the run-up or braking "
         f"(most often: {common})"
     )
