@@ -440,7 +440,7 @@ CASES: list[Case] = [
     C("preprocess-batch-one-bad", "preprocess",
       lambda w, d: ["preprocess", str(_truncate(w.bag, d / "cut.bag", 0.3)), str(w.bag),
                     "--out", str(d / "o"), "--no-figures"],
-      says=("cut.bag", "file skipped"), new=("o",), stdout=("written to",)),
+      code=0, says=("cut.bag", "file skipped"), new=("o",), stdout=("1 of 2 files skipped",)),
     C("preprocess-millimetres", "preprocess",
       lambda w, d: ["preprocess", str(_bag_with(w, d, "mm.bag", _scale(1000.0))),
                     "--out", str(d / "o")],
@@ -902,6 +902,8 @@ def test_bad_input(case: Case, world: World, world_snapshot: dict, tmp_path: Pat
     lines = [ln for ln in err.splitlines() if ln.startswith(kind)]
     if case.code != 0:
         assert len(lines) == 1, f"expected one {kind} line:\n{err}"
+        assert err.strip().splitlines()[-1] == lines[0], f"the error line goes on:\n{err}"
+        assert lines[0].isprintable(), f"unprintable bytes in {lines[0]!r}"
     if case.says:
         hits = [ln for ln in lines if all(s.lower() in ln.lower() for s in case.says)]
         assert hits, f"no {kind} line names {case.says}:\n{err}"

@@ -30,6 +30,14 @@ err_console = Console(stderr=True, soft_wrap=True)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def one_line(exc: BaseException | str) -> str:
+    """A message as one printable line: wrapped library messages joined, control and binary
+    bytes escaped (never dumped raw to the terminal), rich markup escaped."""
+    text = " ".join(str(exc).split())
+    text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+    return rich_escape(text)
+
+
 def friendly_errors(func: F) -> F:
     """Turn a MimicError (and a missing file) into one red line on stderr and exit code 1."""
 
@@ -38,9 +46,7 @@ def friendly_errors(func: F) -> F:
         try:
             return func(*args, **kwargs)
         except (MimicError, FileNotFoundError) as exc:
-            err_console.print(
-                f"[bold red]error:[/] {rich_escape(str(exc))}", highlight=False, soft_wrap=True
-            )
+            err_console.print(f"[bold red]error:[/] {one_line(exc)}", highlight=False)
             raise typer.Exit(1) from None
 
     return wrapper  # type: ignore[return-value]
@@ -94,9 +100,7 @@ def inspect_cmd(
             summary = summarize_recording(path, z_up=z_up)
         except MimicError as exc:
             failed += 1
-            err_console.print(
-                f"[bold red]error:[/] {rich_escape(str(exc))}", highlight=False, soft_wrap=True
-            )
+            err_console.print(f"[bold red]error:[/] {one_line(exc)}", highlight=False)
             results.append({"path": str(path), "error": str(exc)})
             continue
         results.append(summary)
@@ -385,11 +389,11 @@ def preprocess_cmd(
         bar.update(task, description="done", completed=1.0)
     s = result.summary
     for w in s["warnings"]:
-        err_console.print(f"[yellow]warning:[/] {rich_escape(w)}", highlight=False)
+        err_console.print(f"[yellow]warning:[/] {one_line(w)}", highlight=False)
     for f in s["files"]:
         if f["status"] != "ok":
             err_console.print(
-                f"[bold red]error:[/] file skipped: {rich_escape(f['reason'])}", highlight=False
+                f"[yellow]warning:[/] file skipped: {one_line(f['reason'])}", highlight=False
             )
     table = Table(title=f"mimic preprocess -> {out}")
     table.add_column("demonstrations")
@@ -408,9 +412,9 @@ def preprocess_cmd(
             console.print(f"{f['path']}: {describe_file_summary(f)}", highlight=False)
     if result.dataset is not None:
         skipped = f" ({bad} of {len(s['files'])} files skipped)" if bad else ""
-        console.print(f"dataset {result.dataset.dataset_id} written to {out}{skipped}")
-    if bad:  # like inspect: the good files are processed, the exit code says one was not
-        raise typer.Exit(1)
+        console.print(
+            f"dataset {result.dataset.dataset_id} written to {out}{skipped}", soft_wrap=True
+        )
 
 
 # --- Policies (mimic.policies) ----------------------------------------------------------------
