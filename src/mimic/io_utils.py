@@ -77,7 +77,7 @@ def atomic_dir(target: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    _apply_umask(tmp, 0o777)  # mkdtemp makes it 0700: the output respects the umask
+    apply_umask(tmp, 0o777)  # mkdtemp makes it 0700: the output respects the umask
     try:
         yield tmp
         if target.exists():
@@ -99,7 +99,7 @@ def _umask() -> int:
     return mask
 
 
-def _apply_umask(path: Path, mode: int) -> None:
+def apply_umask(path: Path, mode: int) -> None:
     """Give ``path`` ``mode`` less the umask (mkstemp/mkdtemp create 0600/0700)."""
     with contextlib.suppress(OSError):
         os.chmod(path, mode & ~_umask())

@@ -50,7 +50,7 @@ from mimic.demos.target import (
     shrink_drag,
 )
 from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
-from mimic.io_utils import _apply_umask, check_output_dir
+from mimic.io_utils import apply_umask, check_output_dir
 from mimic.recording.clock import ClockReport, recover_capture_clock
 from mimic.recording.model import BodyTrack
 
@@ -702,7 +702,7 @@ def preprocess(
     if out_path is not None and figures:
         out_path.parent.mkdir(parents=True, exist_ok=True)
         fig_dir = Path(tempfile.mkdtemp(prefix=f".{out_path.name}.figures.", dir=out_path.parent))
-        _apply_umask(fig_dir, 0o777)
+        apply_umask(fig_dir, 0o777)
     n = len(paths)
     try:
         for i, path in enumerate(paths):
@@ -794,7 +794,7 @@ def preprocess(
             ) as fh:
                 json.dump(_jsonable(summary), fh, indent=2)
                 summary_file = Path(fh.name)
-            _apply_umask(summary_file, 0o666)
+            apply_umask(summary_file, 0o666)
             extra = {"summary.json": summary_file}
             if fig_dir is not None:
                 extra["figures"] = fig_dir
