@@ -594,6 +594,13 @@ CASES: list[Case] = [
     C("evaluate-bad-split", "evaluate",
       lambda w, d: ["evaluate", str(w.run), "--dataset", str(w.ds), "--split", "test"],
       says=("test",)),
+    C("evaluate-out-is-a-folder", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset", str(w.ds), "--out", _user_folder(d)],
+      says=("mine", "folder")),
+    C("evaluate-csv-beside-is-a-folder", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset", str(w.ds), "--out",
+                    str(Path(_user_folder(d, "m_per_demo.csv")).with_name("m.json"))],
+      says=("m_per_demo.csv", "folder")),
     # --- sweep --------------------------------------------------------------------------------
     C("sweep-spec-missing", "sweep",
       lambda w, d: ["sweep", str(d / "none.toml"), "--out", str(d / "o")],

@@ -610,8 +610,13 @@ def evaluate_cmd(
     from rich.table import Table
 
     from mimic.evaluation import evaluate, write_result
+    from mimic.evaluation.evaluate import per_demo_path
     from mimic.evaluation.robot_chain import RobotChainOptions, format_summary, rich_progress
+    from mimic.io_utils import check_output_file
 
+    if out is not None:  # before any rollout: both outputs must be writable files
+        check_output_file(out)
+        check_output_file(per_demo_path(out))
     opts = None
     bar: Any = contextlib.nullcontext(None)
     if robot:
