@@ -289,3 +289,25 @@ def test_backend_errors_are_clear(sweep_folder, monkeypatch):
     with pytest.raises(MimicError, match="pip install"):
         run_sweep(spec, sweep_folder / "out", backend="ray", progress=False)
     assert not list((sweep_folder / "out").glob("runs/*/result.json"))
+
+
+def test_ctrl_c_drops_the_queue_and_still_writes_the_table(sweep_folder, monkeypatch):
+    """SIGINT in the main process: the finished runs are tabled, the queued ones dropped, and
+    the same command resumes (they were the issue's 'waits for every queued run, no table')."""
+    from mimic.errors import MimicError
+    from mimic.evaluation import sweep as sweep_mod
+
+    real = sweep_mod.execute_task
+
+    def first_then_ctrl_c(tasks, workers, threads, address, done):
+        done(real(tasks[0]))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_mod, "_run_local", first_then_ctrl_c)
+    spec, out = write_spec(sweep_folder), sweep_folder / "out"
+    with pytest.raises(MimicError, match=r"interrupted with 1 of 3 runs complete"):
+        run_sweep(spec, out, workers=1, progress=False)
+    assert len(load_table(out)) == 1  # the finished run is in the table
+    monkeypatch.undo()
+    again = run_sweep(spec, out, workers=1, progress=False)
+    assert again.n_trained == 2 and again.n_failed == 0

@@ -437,6 +437,7 @@ def run_sweep(
         if t["dataset"] in broken:
             results.extend(_failure(r, DatasetError(broken[t["dataset"]])) for r in t["runs"])
     todo = sorted((t for t in tasks if t["dataset"] not in broken), key=lambda t: -t["cost"])
+    interrupted = False
     if todo:
         runner = _run_local if backend == "local" else _run_ray
         n_runs = sum(len(t["runs"]) for t in todo)
@@ -447,10 +448,19 @@ def run_sweep(
                     results.append(res)
                     advance(res)
 
-            runner(todo, workers, threads, address, done)
+            try:
+                runner(todo, workers, threads, address, done)
+            except KeyboardInterrupt:  # Ctrl-C: queued runs dropped, finished ones tabled
+                interrupted = True
     failures = [r for r in results if r.get("status") != "ok"]
     table = results_table(plan)
     parquet, csv = write_table(table, plan.out)
+    if interrupted:
+        complete = len(plan.runs) - len(plan.pending())
+        raise MimicError(
+            f"{plan.out}: sweep interrupted with {complete} of {len(plan.runs)} runs complete "
+            f"({csv.name} holds them); run the same command again to resume"
+        )
     return SweepSummary(
         n_runs=len(plan.runs),
         n_tasks=len(tasks),
@@ -513,11 +523,15 @@ def _run_local(
         max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(threads,)
     ) as pool:
         futures = {pool.submit(execute_task, t): t for t in tasks}
-        for fut in as_completed(futures):
-            try:
-                done(fut.result())
-            except Exception as exc:  # a worker died (e.g. out of memory)
-                done(_task_failure(futures[fut], exc))
+        try:
+            for fut in as_completed(futures):
+                try:
+                    done(fut.result())
+                except Exception as exc:  # a worker died (e.g. out of memory)
+                    done(_task_failure(futures[fut], exc))
+        except KeyboardInterrupt:  # drop the queued tasks instead of waiting for all of them
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
 
 
 def _run_ray(
