@@ -15,7 +15,7 @@ from mimic.demos.config import SessionConfig
 from mimic.demos.events import AXES
 
 if TYPE_CHECKING:
-    from mimic.demos.pipeline import DemoAnalysis, RecordingAnalysis
+    from mimic.demos.analysis import DemoAnalysis, RecordingAnalysis
 
 
 def _save(fig: Figure, path: Path) -> None:

@@ -1,9 +1,11 @@
 """The whole pre-processing stage (paper Section 5.2): recordings in, a validated dataset out.
 
-Per recording: clean and resample every body (Eq. 8), split at the datum (Eq. 9), find each
-demonstration's events (Eq. 10-15), fit its flight and target (Fig. 4), assemble its features
+Per recording: the bodies' roles (``bodies``), the capture clock (``mimic.recording.clock``),
+clean and resample every body (Eq. 8), split at the datum (Eq. 9), find each demonstration's
+events (Eq. 10-15), fit its flight and target (Fig. 4, ``flight``), assemble its features
 (Eq. 16). A demonstration that fails a step is kept in the list as ``rejected`` with a reason;
-a file that cannot be read is reported and the other files are processed.
+a file that cannot be read is reported and the other files are processed. What is found is
+held in the dataclasses of ``analysis``; ``summary`` words it for the user.
 """
 
 from __future__ import annotations
@@ -15,16 +17,16 @@ import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from mimic.dataset import Dataset, DemoInfo, is_dataset_dir, write_dataset
+from mimic.dataset import DemoInfo, is_dataset_dir, write_dataset
+from mimic.demos.analysis import DemoAnalysis, PreprocessResult, RecordingAnalysis
 from mimic.demos.assemble import assemble_features, split_train_val
-from mimic.demos.config import EventsConfig, SessionConfig, TargetConfig
+from mimic.demos.bodies import ROLES, infer_roles, read_bodies
+from mimic.demos.config import EventsConfig, SessionConfig
 from mimic.demos.events import (
     AXES,
     EventError,
@@ -35,170 +37,35 @@ from mimic.demos.events import (
     find_net_passed,
     find_release,
     local_quadratic_derivatives,
-    refine_release_flight,
 )
-from mimic.demos.resample import Grid, clean_track, resample_bodies
+from mimic.demos.flight import fit_free_flight, fit_targets, refine_release
+from mimic.demos.resample import clean_track, resample_bodies
 from mimic.demos.signals import samples
-from mimic.demos.split import DwellSpot, Segment, dwell_spots, split_at_datum
-from mimic.demos.target import (
-    FlightFit,
-    TargetError,
-    drag_bounds,
-    fit_drag_state,
-    fit_flight,
-    integrate_drag,
-    shrink_drag,
-)
+from mimic.demos.split import dwell_spots, split_at_datum
+from mimic.demos.summary import describe_file_summary, jsonable, no_demo_reason
+from mimic.demos.target import TargetError, drag_bounds, shrink_drag
 from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
 from mimic.io_utils import apply_umask, check_output_dir
-from mimic.recording.clock import ClockReport, recover_capture_clock
+from mimic.recording.clock import recover_capture_clock
 from mimic.recording.model import BodyTrack
 
-ROLES = ("effector", "object", "net")
+__all__ = [
+    "DemoAnalysis",
+    "PreprocessResult",
+    "RecordingAnalysis",
+    "analyse_recording",
+    "describe_file_summary",
+    "infer_roles",
+    "preprocess",
+    "read_bodies",
+]
+
 #: Speed below which the effector counts as resting when the datum is searched (m/s).
 DWELL_SPEED = 0.05
 STEPS = ("read", "resample", "split", "events", "target", "assemble", "figures", "write")
 
 #: Called with a description and the fraction of the work done (0..1).
 ProgressFn = Callable[[str, float], None]
-
-
-@dataclass
-class DemoAnalysis:
-    """Everything found about one demonstration (kept or rejected), for the dataset and figures."""
-
-    info: DemoInfo
-    segment: Segment
-    code: str = "ok"
-    events: Events | None = None
-    motion_start: int | None = None
-    fits: dict[str, FlightFit] = field(default_factory=dict)
-    features: np.ndarray | None = None
-    signals: dict[str, np.ndarray] = field(default_factory=dict)  # segment-local, for figures
-    signal_offset: int = 0
-
-
-@dataclass
-class RecordingAnalysis:
-    """One recording's grid and demonstrations."""
-
-    source: str
-    grid: Grid
-    speed: np.ndarray
-    net_xyz: np.ndarray
-    demos: list[DemoAnalysis]
-    warnings: list[str]
-    drag_coefficient: float | None  # the recording's estimate (1/m)
-    datum_xy: tuple[float, float] | None = None  # the datum used (configured or found)
-    throw_axis: str = "-x"  # the throw axis used (configured or found)
-    clock: ClockReport | None = None
-    spots: list[DwellSpot] = field(default_factory=list)
-    drag_spread: float = 0.0  # between-throw standard deviation of k (1/m)
-
-
-@dataclass
-class PreprocessResult:
-    """What ``preprocess`` returns: the written dataset (None without ``out``), every
-    demonstration found (kept and rejected) and a summary (counts, reasons, files, timings)."""
-
-    dataset: Dataset | None
-    demos: list[DemoInfo]
-    summary: dict[str, Any]
-    analyses: list[RecordingAnalysis] = field(default_factory=list, repr=False)
-
-
-def _name_candidates(name: str) -> list[str]:
-    """``name`` and its path segments, so ``/mocap_node/Bottle/Odom`` matches a body ``Bottle``."""
-    return [name] + [s for s in name.split("/") if s and s != name]
-
-
-def read_bodies(
-    path: str | os.PathLike[str], config: SessionConfig, notes: list[str] | None = None
-) -> dict[str, BodyTrack]:
-    """Read the effector, object and net tracks of one recording (role -> BodyTrack).
-
-    The configured names are tried first; if one is missing, the file's bodies are matched by the
-    names' path segments (a bag topic config then also reads the session's Motive CSV export);
-    failing that, the roles are inferred from the motion (:func:`infer_roles`) and what was
-    chosen is appended to ``notes``.
-    """
-    from mimic.recording import read_recording
-
-    names = {role: getattr(config.bodies, role) for role in ROLES}
-    try:
-        rec = read_recording(path, bodies=list(names.values()), z_up=config.bodies.z_up)
-        return {role: rec.bodies[n] for role, n in names.items()}
-    except RecordingError as first:
-        try:
-            rec = read_recording(path, z_up=config.bodies.z_up)
-        except RecordingError:
-            raise first from None
-        out = {}
-        for role, n in names.items():
-            hit = next((c for c in _name_candidates(n) if c in rec.bodies), None)
-            if hit is None:
-                break
-            out[role] = rec.bodies[hit]
-        else:
-            return out
-        roles = infer_roles(rec.bodies, config.events.gravity)
-        if roles is None:
-            raise RecordingError(
-                path,
-                f"{first.args[-1] if first.args else first}; the roles could not be inferred "
-                "from the motion either: set [bodies] effector, object and net",
-            ) from None
-        if notes is not None:
-            chosen = ", ".join(f"{role} = {roles[role]!r}" for role in ROLES)
-            notes.append(
-                f"{path}: configured bodies not found; inferred from the motion: {chosen} "
-                "(set [bodies] to choose)"
-            )
-        return {role: rec.bodies[roles[role]] for role in ROLES}
-
-
-def infer_roles(bodies: dict[str, BodyTrack], gravity: float = 9.81) -> dict[str, str] | None:
-    """Which body plays which role, from how it moves (None when fewer than three bodies move
-    or rest as needed): the net is the most static body (smallest spread of its positions),
-    the object the one that falls freely most often (samples whose acceleration is within
-    3 m/s^2 of gravity at a speed above 1 m/s), the effector the remaining body that stays
-    closest to the object (median distance)."""
-    stats = {}
-    h = 0.04  # s: differences over this baseline are immune to stamp jitter and bursts
-    for name, tr in bodies.items():
-        ok = tr.valid
-        if ok.sum() < 50:
-            continue
-        t, p = tr.times[ok], tr.positions[ok]
-        spread = float(np.linalg.norm(np.std(p, axis=0)))
-        grid = np.arange(t[0], t[-1], h)
-        if len(grid) < 5:
-            continue
-        q = np.column_stack([np.interp(grid, t, p[:, i]) for i in range(3)])
-        v = (q[2:] - q[:-2]) / (2 * h)
-        acc = (q[2:] - 2 * q[1:-1] + q[:-2]) / h**2
-        falling = np.linalg.norm(acc + [0.0, 0.0, gravity], axis=1) < 3.0
-        sp = np.linalg.norm(v, axis=1)
-        stats[name] = (spread, float(np.mean(falling & (sp > 1.0))), tr)
-    if len(stats) < 3:
-        return None
-    net = min(stats, key=lambda n: stats[n][0])
-    movers = [n for n in stats if n != net]
-    obj = max(movers, key=lambda n: stats[n][1])
-    rest = [n for n in movers if n != obj]
-    to = stats[obj][2]
-
-    def median_distance(n: str) -> float:
-        tr = stats[n][2]
-        ok = tr.valid
-        p = np.column_stack(
-            [np.interp(to.times, tr.times[ok], tr.positions[ok, i]) for i in range(3)]
-        )
-        d = np.linalg.norm(p - to.positions, axis=1)
-        return float(np.nanmedian(d))
-
-    eff = min(rest, key=median_distance)
-    return {"effector": eff, "object": obj, "net": net}
 
 
 def _nanmedian_rows(x: np.ndarray) -> np.ndarray:
@@ -287,7 +154,7 @@ def analyse_recording(
         if d.events is None:
             continue
         try:
-            free[j] = _fit_free_flight(d, times, po, ev, tg, k_bounds, dt)
+            free[j] = fit_free_flight(d, times, po, ev, tg, k_bounds, dt)
         except TargetError as exc:
             _reject(d, exc.code, exc.detail, times, config)
     # drag coefficient: given, or per throw shrunk toward the recording's estimate
@@ -309,11 +176,11 @@ def analyse_recording(
         if j not in free or d.events is None:
             continue
         d.info.extra["drag_coefficient_free"] = free[j][1]
-        errors = _fit_targets(d, times, po, k_of[j], free[j][0], ev, tg)
+        errors = fit_targets(d, times, po, k_of[j], free[j][0], ev, tg)
         if tg.method not in errors and ev.refine_release == "flight" and "drag" in d.fits:
             try:
                 try:
-                    start = _refine_release(d, times, grid, config)
+                    start = refine_release(d, times, grid, config)
                 except TargetError:
                     # held samples may lead a segment searched from before the Eq. 13 release:
                     # once more from just after it (the conservative start), if flight is left
@@ -325,17 +192,17 @@ def analyse_recording(
                         raise
                     d.events.freefall = (late, d.events.freefall[1])
                     d.info.extra["freefall"][0] = float(times[late])
-                    errors = _fit_targets(d, times, po, k_of[j], None, ev, tg)
+                    errors = fit_targets(d, times, po, k_of[j], None, ev, tg)
                     if tg.method in errors:
                         raise errors[tg.method] from None
-                    start = _refine_release(d, times, grid, config)
+                    start = refine_release(d, times, grid, config)
             except TargetError as exc:
                 errors[tg.method] = exc
             else:
                 if start is not None:  # held samples led the segment: refit from the release
                     d.events.freefall = (start, d.events.freefall[1])
                     d.info.extra["freefall"][0] = float(times[start])
-                    errors = _fit_targets(d, times, po, k_of[j], None, ev, tg)
+                    errors = fit_targets(d, times, po, k_of[j], None, ev, tg)
         if tg.method in errors:
             exc = errors[tg.method]
             _reject(d, exc.code, exc.detail, times, config)
@@ -475,169 +342,6 @@ def _find_events(
     info.extra["freefall"] = [float(times[ff[0]]), float(times[ff[1] - 1])]
 
 
-def _fit_free_flight(
-    d: DemoAnalysis,
-    times: np.ndarray,
-    po: np.ndarray,
-    ev: EventsConfig,
-    tg: TargetConfig,
-    k_bounds: tuple[float, float],
-    dt: float,
-) -> tuple[np.ndarray, float, float]:
-    """Free drag fit (state, k, k's standard error) of a demonstration's free-fall samples.
-
-    While the fit leaves an RMS residual above ``max_fit_rms`` the segment's end is cut back
-    (by a tenth at a time, never below ``min_freefall_s``): the samples closest to a contact
-    are the ones a smoothed acceleration test misses. A flight that never fits is rejected
-    ("bad_flight_fit"): kept, it would put the target where the net is.
-    """
-    e = d.events
-    assert e is not None
-    a, b = e.freefall
-    need = samples(ev.min_freefall_s, dt)
-    rms = np.inf
-
-    def fit(lo: int, hi: int) -> tuple[np.ndarray, float, float, float]:
-        return fit_drag_state(times[lo:hi] - times[lo], po[lo:hi], gravity=ev.gravity,
-                              k_bounds=k_bounds)  # fmt: skip
-
-    state, k, rms, k_std = fit(a, b)
-    while rms > tg.max_fit_rms:
-        cut = max(1, (b - a) // 10)
-        if b - a - cut < need:
-            raise TargetError(
-                "bad_flight_fit",
-                f"the free-fall samples are not a drag flight (fit rms {100 * rms:.1f} cm > "
-                f"{100 * tg.max_fit_rms:.1f} cm over {(b - a) * dt:.2f} s)",
-            )
-        # cut the end that fits worse: the tail near a contact, or the head near the hand
-        head, tail = fit(a + cut, b), fit(a, b - cut)
-        if head[2] < tail[2]:
-            a, (state, k, rms, k_std) = a + cut, head
-        else:
-            b, (state, k, rms, k_std) = b - cut, tail
-    if (a, b) != e.freefall:
-        e.freefall = (a, b)
-        d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
-    return state, k, k_std
-
-
-def _fit_targets(
-    d: DemoAnalysis,
-    times: np.ndarray,
-    po: np.ndarray,
-    k: float,
-    warm: np.ndarray | None,
-    ev: EventsConfig,
-    tg: TargetConfig,
-) -> dict[str, TargetError]:
-    """Both flight fits (parabola, drag with ``k``) of the free-fall segment and their targets;
-    the errors of the methods that failed."""
-    assert d.events is not None
-    tau, p, tau_min = _flight_samples(d.events, times, po)
-    errors: dict[str, TargetError] = {}
-    for method in ("parabola", "drag"):
-        try:
-            d.fits[method] = fit_flight(
-                method,
-                tau,
-                p,
-                tg.plane_z,
-                gravity=ev.gravity,
-                drag_coefficient=k,
-                max_extrapolation_s=tg.max_extrapolation_s,
-                tau_min=tau_min,
-                initial_state=warm if method == "drag" else None,
-            )
-            d.info.extra[f"target_{method}"] = d.fits[method].target.tolist()
-        except TargetError as exc:
-            d.fits.pop(method, None)
-            errors[method] = exc
-            d.info.extra[f"target_{method}"] = None
-    return errors
-
-
-def _refine_release(
-    d: DemoAnalysis, times: np.ndarray, grid: Grid, config: SessionConfig
-) -> int | None:
-    """Replace the Eq. 13 release time by the held/flying switch (events.refine_release_flight).
-
-    Returns the grid index the free-fall segment must start from when the release falls after
-    its first sample (held samples that passed the drag test at a low rate), else None."""
-    e, fit = d.events, d.fits["drag"]
-    assert e is not None and fit.state is not None and d.motion_start is not None
-    dt = 1.0 / config.resample.rate_hz
-    pe, qe, po = grid.positions["effector"], grid.orientations["effector"], grid.positions["object"]
-    ms = d.motion_start
-    rest = slice(max(0, ms - samples(0.5, dt)), ms + 1)
-    ok = np.isfinite(pe[rest]).all(1) & np.isfinite(qe[rest]).all(1) & np.isfinite(po[rest]).all(1)
-    if not ok.any():
-        return None
-    rot = Rotation.from_quat(qe[rest][ok])
-    r_local = np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
-    d.info.extra["object_offset"] = r_local.tolist()  # object in the effector frame, held (m)
-    f0 = e.freefall[0]
-    lo = max(ms + 1, e.release_index - samples(0.25, dt))
-    hi = min(len(times), f0 + samples(0.05 + config.events.freefall_lookback_s, dt))
-    if hi - lo < 6:
-        return None
-    win = slice(lo, hi)
-    att = np.full((hi - lo, 3), np.nan)
-    good = np.isfinite(pe[win]).all(1) & np.isfinite(qe[win]).all(1)
-    if good.any():
-        att[good] = pe[win][good] + Rotation.from_quat(qe[win][good]).apply(r_local)
-    k = np.array([fit.drag_coefficient or 0.0])
-    g = config.events.gravity
-    back = integrate_drag(fit.state[None], k, g, -dt, f0 - lo)[0, ::-1]  # lo .. f0
-    fwd = integrate_drag(fit.state[None], k, g, dt, hi - 1 - f0)[0, 1:]  # f0+1 .. hi-1
-    flight = np.vstack([back, fwd])
-    t_r = refine_release_flight(times[win], att, flight[:, 3:], dt, config.events)
-    ev = config.events
-    flags = d.info.extra.setdefault("flags", [])
-    if t_r is None or not times[lo] < t_r < times[hi - 1]:
-        raise TargetError(
-            "release_unexplained",
-            "the fitted flight never meets the object as held by the effector (no release)",
-        )
-    # evidence that agrees: at the refined time the flight traced back meets the held object
-    # in position too, and the distance-growth estimate (Eq. 13) follows it closely
-    t_w = times[win]
-    gap_xyz = [np.interp(t_r, t_w, flight[:, i] - att[:, i]) for i in range(3)]
-    gap = float(np.linalg.norm(gap_xyz))
-    lag = float(d.info.extra.get("release_eq13_time", t_r)) - t_r
-    d.info.extra["release_gap_m"] = gap
-    if not np.isfinite(gap) or gap > ev.release_gap_m:
-        flags.append(
-            f"release_inconsistent: the flight traced back to the release passes {100 * gap:.1f}"
-            f" cm from the held object (limit {100 * ev.release_gap_m:.1f} cm)"
-        )
-    if abs(lag) > ev.release_disagree_s:
-        flags.append(
-            f"release_inconsistent: Eq. 13 release {1000 * lag:+.0f} ms from the flight's "
-            f"(limit {1000 * ev.release_disagree_s:.0f} ms)"
-        )
-    e.release_time = t_r
-    e.release_index = int(np.searchsorted(times, t_r - 1e-9))
-    d.info.release_time = t_r
-    d.info.extra["release_method"] = "flight"
-    if t_r <= times[f0]:
-        return None
-    start = int(np.searchsorted(times, t_r + ev.freefall_skip_s - 1e-9))
-    if e.freefall[1] - start < samples(ev.min_freefall_s, dt):
-        raise TargetError(
-            "flight_occluded", "too little free flight is seen after the release to fit it"
-        )
-    return start
-
-
-def _flight_samples(
-    e: Events, times: np.ndarray, po: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Free-fall samples: times relative to the first one, positions, and release on that clock."""
-    a, b = e.freefall
-    return times[a:b] - times[a], po[a:b], e.release_time - float(times[a])
-
-
 def _reject(
     demo: DemoAnalysis, code: str, detail: str, times: np.ndarray, cfg: SessionConfig
 ) -> None:
@@ -762,7 +466,7 @@ def preprocess(
         kept = [d for d in demos if d.info.ok]
         if not kept:
             raise MimicError(
-                "no demonstration kept: " + "; ".join(_no_demo_reason(r, config) for r in analyses)
+                "no demonstration kept: " + "; ".join(no_demo_reason(r, config) for r in analyses)
             )
         splits = split_train_val([d.info.id for d in kept], val_fraction, seed)
         for d in kept:
@@ -792,7 +496,7 @@ def preprocess(
             with tempfile.NamedTemporaryFile(
                 "w", suffix=".json", dir=out_path.parent, delete=False, prefix=f".{out_path.name}."
             ) as fh:
-                json.dump(_jsonable(summary), fh, indent=2)
+                json.dump(jsonable(summary), fh, indent=2)
                 summary_file = Path(fh.name)
             apply_umask(summary_file, 0o666)
             extra = {"summary.json": summary_file}
@@ -815,59 +519,3 @@ def preprocess(
     finally:
         if fig_dir is not None and fig_dir.exists():
             shutil.rmtree(fig_dir, ignore_errors=True)
-
-
-def describe_file_summary(f: dict[str, Any]) -> str:
-    """One line on what pre-processing found in a file: datum, clock, drag."""
-    parts = []
-    if f.get("datum_xy") is not None:
-        parts.append(f"datum ({f['datum_xy'][0]:.2f}, {f['datum_xy'][1]:.2f}) m")
-    if f.get("clock"):
-        c = f["clock"]
-        rate = f", {c['rate_hz']:.3f} Hz" if c.get("rate_hz") else ""
-        parts.append(f"{c['kind']} stamps{rate} ({c['action']})")
-    if f.get("drag_coefficient") is not None:
-        parts.append(
-            f"drag k {f['drag_coefficient']:.3f} 1/m, between throws +-{f['drag_spread']:.3f}"
-        )
-    return "; ".join(parts)
-
-
-def _no_demo_reason(rec: RecordingAnalysis, config: SessionConfig) -> str:
-    """Why a recording gave no demonstration: what it holds and which key to set."""
-    spots = ", ".join(sp.describe() for sp in rec.spots[:4]) or "none"
-    head = f"{rec.source}: dwell spots {spots}"
-    if rec.datum_xy is None:
-        return (
-            f"{head}; no rest spot is followed by a throw: set [split] datum_xy = [x, y] (where "
-            "the tool rests before each throw) or check [bodies] effector"
-        )
-    datum = f"({rec.datum_xy[0]:.2f}, {rec.datum_xy[1]:.2f})"
-    if not rec.demos:
-        return (
-            f"{head}; no rest of {config.split.dwell_s:g} s at the datum {datum} is followed by a "
-            "motion: set [split] datum_xy (or dwell_s, tolerance_xy)"
-        )
-    reasons = Counter(d.code for d in rec.demos)
-    listed = ", ".join(f"{c} x{n}" for c, n in reasons.most_common())
-    hint = {
-        "no_release": "[bodies] object (is it the thrown body?) or [events] release_distance",
-        "flight_occluded": "[events] freefall_accel_tol or min_freefall_s",
-        "bad_flight_fit": "[target] max_fit_rms",
-        "net_not_passed": "[bodies] net or [events] throw_axis",
-        "no_plane_crossing": "[target] plane_z",
-    }.get(reasons.most_common(1)[0][0], "the [events] thresholds")
-    n = len(rec.demos)
-    return f"{head}; {n} candidate throws at {datum}, all rejected ({listed}): check {hint}"
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if np.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj

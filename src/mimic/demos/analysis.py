@@ -1,0 +1,61 @@
+"""What pre-processing finds: per demonstration and per recording (for the dataset, the
+figures and the summary), and what ``preprocess`` returns. Plain dataclasses with no logic, so
+``figures`` and ``flight`` can import them without importing the pipeline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mimic.dataset import Dataset, DemoInfo
+from mimic.demos.events import Events
+from mimic.demos.resample import Grid
+from mimic.demos.split import DwellSpot, Segment
+from mimic.demos.target import FlightFit
+from mimic.recording.clock import ClockReport
+
+
+@dataclass
+class DemoAnalysis:
+    """Everything found about one demonstration (kept or rejected), for the dataset and figures."""
+
+    info: DemoInfo
+    segment: Segment
+    code: str = "ok"
+    events: Events | None = None
+    motion_start: int | None = None
+    fits: dict[str, FlightFit] = field(default_factory=dict)
+    features: np.ndarray | None = None
+    signals: dict[str, np.ndarray] = field(default_factory=dict)  # segment-local, for figures
+    signal_offset: int = 0
+
+
+@dataclass
+class RecordingAnalysis:
+    """One recording's grid and demonstrations."""
+
+    source: str
+    grid: Grid
+    speed: np.ndarray
+    net_xyz: np.ndarray
+    demos: list[DemoAnalysis]
+    warnings: list[str]
+    drag_coefficient: float | None  # the recording's estimate (1/m)
+    datum_xy: tuple[float, float] | None = None  # the datum used (configured or found)
+    throw_axis: str = "-x"  # the throw axis used (configured or found)
+    clock: ClockReport | None = None
+    spots: list[DwellSpot] = field(default_factory=list)
+    drag_spread: float = 0.0  # between-throw standard deviation of k (1/m)
+
+
+@dataclass
+class PreprocessResult:
+    """What ``preprocess`` returns: the written dataset (None without ``out``), every
+    demonstration found (kept and rejected) and a summary (counts, reasons, files, timings)."""
+
+    dataset: Dataset | None
+    demos: list[DemoInfo]
+    summary: dict[str, Any]
+    analyses: list[RecordingAnalysis] = field(default_factory=list, repr=False)

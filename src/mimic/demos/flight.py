@@ -1,0 +1,178 @@
+"""Each demonstration's flight (paper Fig. 4 and the release it starts from): the free drag
+fit with its fit-quality gate, both target fits, and the release refined where the held object
+and the fitted flight meet."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mimic.demos.analysis import DemoAnalysis
+from mimic.demos.config import EventsConfig, SessionConfig, TargetConfig
+from mimic.demos.events import Events, refine_release_flight
+from mimic.demos.resample import Grid
+from mimic.demos.signals import samples
+from mimic.demos.target import TargetError, fit_drag_state, fit_flight, integrate_drag
+
+
+def fit_free_flight(
+    d: DemoAnalysis,
+    times: np.ndarray,
+    po: np.ndarray,
+    ev: EventsConfig,
+    tg: TargetConfig,
+    k_bounds: tuple[float, float],
+    dt: float,
+) -> tuple[np.ndarray, float, float]:
+    """Free drag fit (state, k, k's standard error) of a demonstration's free-fall samples.
+
+    While the fit leaves an RMS residual above ``max_fit_rms`` the segment's end is cut back
+    (by a tenth at a time, never below ``min_freefall_s``): the samples closest to a contact
+    are the ones a smoothed acceleration test misses. A flight that never fits is rejected
+    ("bad_flight_fit"): kept, it would put the target where the net is.
+    """
+    e = d.events
+    assert e is not None
+    a, b = e.freefall
+    need = samples(ev.min_freefall_s, dt)
+    rms = np.inf
+
+    def fit(lo: int, hi: int) -> tuple[np.ndarray, float, float, float]:
+        return fit_drag_state(times[lo:hi] - times[lo], po[lo:hi], gravity=ev.gravity,
+                              k_bounds=k_bounds)  # fmt: skip
+
+    state, k, rms, k_std = fit(a, b)
+    while rms > tg.max_fit_rms:
+        cut = max(1, (b - a) // 10)
+        if b - a - cut < need:
+            raise TargetError(
+                "bad_flight_fit",
+                f"the free-fall samples are not a drag flight (fit rms {100 * rms:.1f} cm > "
+                f"{100 * tg.max_fit_rms:.1f} cm over {(b - a) * dt:.2f} s)",
+            )
+        # cut the end that fits worse: the tail near a contact, or the head near the hand
+        head, tail = fit(a + cut, b), fit(a, b - cut)
+        if head[2] < tail[2]:
+            a, (state, k, rms, k_std) = a + cut, head
+        else:
+            b, (state, k, rms, k_std) = b - cut, tail
+    if (a, b) != e.freefall:
+        e.freefall = (a, b)
+        d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
+    return state, k, k_std
+
+
+def fit_targets(
+    d: DemoAnalysis,
+    times: np.ndarray,
+    po: np.ndarray,
+    k: float,
+    warm: np.ndarray | None,
+    ev: EventsConfig,
+    tg: TargetConfig,
+) -> dict[str, TargetError]:
+    """Both flight fits (parabola, drag with ``k``) of the free-fall segment and their targets;
+    the errors of the methods that failed."""
+    assert d.events is not None
+    tau, p, tau_min = flight_samples(d.events, times, po)
+    errors: dict[str, TargetError] = {}
+    for method in ("parabola", "drag"):
+        try:
+            d.fits[method] = fit_flight(
+                method,
+                tau,
+                p,
+                tg.plane_z,
+                gravity=ev.gravity,
+                drag_coefficient=k,
+                max_extrapolation_s=tg.max_extrapolation_s,
+                tau_min=tau_min,
+                initial_state=warm if method == "drag" else None,
+            )
+            d.info.extra[f"target_{method}"] = d.fits[method].target.tolist()
+        except TargetError as exc:
+            d.fits.pop(method, None)
+            errors[method] = exc
+            d.info.extra[f"target_{method}"] = None
+    return errors
+
+
+def refine_release(
+    d: DemoAnalysis, times: np.ndarray, grid: Grid, config: SessionConfig
+) -> int | None:
+    """Replace the Eq. 13 release time by the held/flying switch (events.refine_release_flight).
+
+    Returns the grid index the free-fall segment must start from when the release falls after
+    its first sample (held samples that passed the drag test at a low rate), else None."""
+    e, fit = d.events, d.fits["drag"]
+    assert e is not None and fit.state is not None and d.motion_start is not None
+    dt = 1.0 / config.resample.rate_hz
+    pe, qe, po = grid.positions["effector"], grid.orientations["effector"], grid.positions["object"]
+    ms = d.motion_start
+    rest = slice(max(0, ms - samples(0.5, dt)), ms + 1)
+    ok = np.isfinite(pe[rest]).all(1) & np.isfinite(qe[rest]).all(1) & np.isfinite(po[rest]).all(1)
+    if not ok.any():
+        return None
+    rot = Rotation.from_quat(qe[rest][ok])
+    r_local = np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
+    d.info.extra["object_offset"] = r_local.tolist()  # object in the effector frame, held (m)
+    f0 = e.freefall[0]
+    lo = max(ms + 1, e.release_index - samples(0.25, dt))
+    hi = min(len(times), f0 + samples(0.05 + config.events.freefall_lookback_s, dt))
+    if hi - lo < 6:
+        return None
+    win = slice(lo, hi)
+    att = np.full((hi - lo, 3), np.nan)
+    good = np.isfinite(pe[win]).all(1) & np.isfinite(qe[win]).all(1)
+    if good.any():
+        att[good] = pe[win][good] + Rotation.from_quat(qe[win][good]).apply(r_local)
+    k = np.array([fit.drag_coefficient or 0.0])
+    g = config.events.gravity
+    back = integrate_drag(fit.state[None], k, g, -dt, f0 - lo)[0, ::-1]  # lo .. f0
+    fwd = integrate_drag(fit.state[None], k, g, dt, hi - 1 - f0)[0, 1:]  # f0+1 .. hi-1
+    flight = np.vstack([back, fwd])
+    t_r = refine_release_flight(times[win], att, flight[:, 3:], dt, config.events)
+    ev = config.events
+    flags = d.info.extra.setdefault("flags", [])
+    if t_r is None or not times[lo] < t_r < times[hi - 1]:
+        raise TargetError(
+            "release_unexplained",
+            "the fitted flight never meets the object as held by the effector (no release)",
+        )
+    # evidence that agrees: at the refined time the flight traced back meets the held object
+    # in position too, and the distance-growth estimate (Eq. 13) follows it closely
+    t_w = times[win]
+    gap_xyz = [np.interp(t_r, t_w, flight[:, i] - att[:, i]) for i in range(3)]
+    gap = float(np.linalg.norm(gap_xyz))
+    lag = float(d.info.extra.get("release_eq13_time", t_r)) - t_r
+    d.info.extra["release_gap_m"] = gap
+    if not np.isfinite(gap) or gap > ev.release_gap_m:
+        flags.append(
+            f"release_inconsistent: the flight traced back to the release passes {100 * gap:.1f}"
+            f" cm from the held object (limit {100 * ev.release_gap_m:.1f} cm)"
+        )
+    if abs(lag) > ev.release_disagree_s:
+        flags.append(
+            f"release_inconsistent: Eq. 13 release {1000 * lag:+.0f} ms from the flight's "
+            f"(limit {1000 * ev.release_disagree_s:.0f} ms)"
+        )
+    e.release_time = t_r
+    e.release_index = int(np.searchsorted(times, t_r - 1e-9))
+    d.info.release_time = t_r
+    d.info.extra["release_method"] = "flight"
+    if t_r <= times[f0]:
+        return None
+    start = int(np.searchsorted(times, t_r + ev.freefall_skip_s - 1e-9))
+    if e.freefall[1] - start < samples(ev.min_freefall_s, dt):
+        raise TargetError(
+            "flight_occluded", "too little free flight is seen after the release to fit it"
+        )
+    return start
+
+
+def flight_samples(
+    e: Events, times: np.ndarray, po: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Free-fall samples: times relative to the first one, positions, and release on that clock."""
+    a, b = e.freefall
+    return times[a:b] - times[a], po[a:b], e.release_time - float(times[a])

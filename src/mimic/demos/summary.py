@@ -1,0 +1,68 @@
+"""What the summary says about a recording: one line per file (datum, clock, drag), and why a
+recording gave no demonstration (what it holds, which key to set)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from mimic.demos.analysis import RecordingAnalysis
+from mimic.demos.config import SessionConfig
+
+
+def describe_file_summary(f: dict[str, Any]) -> str:
+    """One line on what pre-processing found in a file: datum, clock, drag."""
+    parts = []
+    if f.get("datum_xy") is not None:
+        parts.append(f"datum ({f['datum_xy'][0]:.2f}, {f['datum_xy'][1]:.2f}) m")
+    if f.get("clock"):
+        c = f["clock"]
+        rate = f", {c['rate_hz']:.3f} Hz" if c.get("rate_hz") else ""
+        parts.append(f"{c['kind']} stamps{rate} ({c['action']})")
+    if f.get("drag_coefficient") is not None:
+        parts.append(
+            f"drag k {f['drag_coefficient']:.3f} 1/m, between throws +-{f['drag_spread']:.3f}"
+        )
+    return "; ".join(parts)
+
+
+def no_demo_reason(rec: RecordingAnalysis, config: SessionConfig) -> str:
+    """Why a recording gave no demonstration: what it holds and which key to set."""
+    spots = ", ".join(sp.describe() for sp in rec.spots[:4]) or "none"
+    head = f"{rec.source}: dwell spots {spots}"
+    if rec.datum_xy is None:
+        return (
+            f"{head}; no rest spot is followed by a throw: set [split] datum_xy = [x, y] (where "
+            "the tool rests before each throw) or check [bodies] effector"
+        )
+    datum = f"({rec.datum_xy[0]:.2f}, {rec.datum_xy[1]:.2f})"
+    if not rec.demos:
+        return (
+            f"{head}; no rest of {config.split.dwell_s:g} s at the datum {datum} is followed by a "
+            "motion: set [split] datum_xy (or dwell_s, tolerance_xy)"
+        )
+    reasons = Counter(d.code for d in rec.demos)
+    listed = ", ".join(f"{c} x{n}" for c, n in reasons.most_common())
+    hint = {
+        "no_release": "[bodies] object (is it the thrown body?) or [events] release_distance",
+        "flight_occluded": "[events] freefall_accel_tol or min_freefall_s",
+        "bad_flight_fit": "[target] max_fit_rms",
+        "net_not_passed": "[bodies] net or [events] throw_axis",
+        "no_plane_crossing": "[target] plane_z",
+    }.get(reasons.most_common(1)[0][0], "the [events] thresholds")
+    n = len(rec.demos)
+    return f"{head}; {n} candidate throws at {datum}, all rejected ({listed}): check {hint}"
+
+
+def jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
