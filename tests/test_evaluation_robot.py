@@ -24,26 +24,15 @@ MISS_TOLERANCE = 0.02
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory) -> Path:
-    """A small pre-processed compact session (12 demonstrations), as in test_robot_throw."""
-    from mimic.demos import preprocess
-    from mimic.simulate import simulate_to_file
-
-    tmp = tmp_path_factory.mktemp("chain")
-    bag = tmp / "session.bag"
-    simulate_to_file(bag, 12, seed=0, style="compact")
-    preprocess([bag], out=tmp / "ds", figures=False)
-    return tmp / "ds"
+def session(throw_session) -> Path:
+    """The small compact session of conftest (the one test_robot_throw plans on)."""
+    return throw_session
 
 
 @pytest.fixture(scope="module")
-def run(session, tmp_path_factory) -> Path:
-    """A tiny GRU (48 units, 40 epochs, ~3 s), the one test_robot_throw lands in MuJoCo."""
-    from mimic.policies import TrainConfig, train
-
-    out = tmp_path_factory.mktemp("chain-run") / "run"
-    train(session, TrainConfig(model="gru", hidden=48, epochs=40, seed=0, input_noise=0.02), out)
-    return out
+def run(tiny_gru_run) -> Path:
+    """The tiny GRU of conftest, the one test_robot_throw lands in MuJoCo."""
+    return tiny_gru_run
 
 
 def test_evaluate_robot_writes_the_chain(session, run, tmp_path):

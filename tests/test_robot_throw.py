@@ -144,16 +144,9 @@ def test_runup_distance_is_what_ruckig_needs():
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory) -> Path:
-    """A small pre-processed compact session (12 demonstrations)."""
-    from mimic.demos import preprocess
-    from mimic.simulate import simulate_to_file
-
-    tmp = tmp_path_factory.mktemp("throw")
-    bag = tmp / "session.bag"
-    simulate_to_file(bag, 12, seed=0, style="compact")
-    preprocess([bag], out=tmp / "ds", figures=False)
-    return tmp / "ds"
+def session(throw_session) -> Path:
+    """The small pre-processed compact session of conftest (12 demonstrations)."""
+    return throw_session
 
 
 @pytest.fixture(scope="module")
@@ -234,15 +227,14 @@ def test_throw_lands_on_target_in_mujoco(demo_throw, tmp_path):
     assert np.median(misses) < 0.04
 
 
-def test_trained_policy_throw_lands_on_target(session, tmp_path):
+def test_trained_policy_throw_lands_on_target(session, tiny_gru_run, tmp_path):
     """End to end: a (tiny) GRU's rollout to a new target -> plan --method throw with the
     run's dataset -> MuJoCo: lands within 1.5 cm (no jitter; compensated 30 ms delay)."""
     from mimic.pipeline.demo import new_targets
     from mimic.plan import plan_from_features, write_plan_csv
-    from mimic.policies import TrainConfig, load, train
+    from mimic.policies import load
 
-    run = tmp_path / "run"
-    train(session, TrainConfig(model="gru", hidden=48, epochs=40, seed=0, input_noise=0.02), run)
+    run = tiny_gru_run
     policy = load(run)
     from mimic.dataset import load_dataset
 
