@@ -194,13 +194,7 @@ def robot_chain(
         try:
             traj = plan_trajectory(plan, config, method="throw", dataset=dataset_path)
         except MimicError as exc:
-            msg = str(exc)
-            row.update(
-                robot_status="refused",
-                robot_reason=refusal_reason(msg),
-                robot_message=msg,
-                robot_plan_s=time.perf_counter() - t0,
-            )
+            _refused(row, str(exc), robot_plan_s=time.perf_counter() - t0)
             rows.append(row)
             if progress is not None:
                 progress(i + 1, todo, str(demo_id))
@@ -220,11 +214,9 @@ def robot_chain(
         try:
             res = simulate_throw(traj.to_json(), gripper=gripper, bottle=bottle)
         except MimicError as exc:  # a trajectory the simulator refuses: named like a refusal
-            msg = f"simulation: {exc}"
-            row.update(
-                robot_status="refused",
-                robot_reason=refusal_reason(msg),
-                robot_message=msg,
+            _refused(
+                row,
+                f"simulation: {exc}",
                 robot_plan_s=t1 - t0,
                 robot_sim_s=time.perf_counter() - t1,
             )
@@ -345,6 +337,16 @@ def _summary(
         "sim_drag_k_median": float(np.median(sim_k)) if len(sim_k) else nan,
     }
     return {key: summary[key] for key in ROBOT_KEYS}
+
+
+def _refused(row: dict[str, Any], message: str, **seconds: float) -> None:
+    """Mark a per-demo row refused: its short reason label, the full message, the seconds spent."""
+    row.update(
+        robot_status="refused",
+        robot_reason=refusal_reason(message),
+        robot_message=message,
+        **seconds,
+    )
 
 
 def rich_progress(console: Any, total: int | None = None) -> Any:
