@@ -18,7 +18,10 @@ stamps by the capture times of their frames. The estimator:
    good, a stall only for the burst it holds back (the median ignores it). Samples held back in
    a burst (the next arrives within a quarter period) are left out of that count and take the
    dropouts of the on-time sample that ends their burst; each step of ``D`` is then moved to
-   the split that fits the levels on either side best (capped L1), one level at a time;
+   the split that fits the levels on either side best (capped L1), one level at a time (two
+   levels may share a sample). Where frames were lost just before a burst, some may have been
+   lost inside it: the burst's held samples are then placed where their positions fit their
+   neighbours (:mod:`mimic.recording.held_frames`);
 3. the line ``s = a + b k`` fitted to the samples whose residual is within 3 robust deviations
    (bursts and late frames excluded); the capture time of sample i is ``a + b k_i``, on one line
    shared by all bodies, so they stay aligned. ``a`` keeps the median latency (a constant offset
@@ -33,6 +36,7 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import median_filter
 
+from mimic.recording.held_frames import place_held_frames
 from mimic.recording.model import BodyTrack
 
 #: Camera rates mocap systems run at; the nominal rate is the nearest within 2 %.
@@ -90,8 +94,17 @@ class Lattice:
     frames: list[np.ndarray]
     residuals: list[np.ndarray]  # stamp minus lattice time (s), per body
 
-    def capture_times(self, j: int) -> np.ndarray:
-        return self.t_ref + self.a + self.b * self.frames[j]
+    def capture_times(self, j: int, frames: np.ndarray | None = None) -> np.ndarray:
+        """Capture times of body ``j``'s samples (or of the given ``frames``)."""
+        return self.t_ref + self.a + self.b * (self.frames[j] if frames is None else frames)
+
+
+def _held_frames(lat: Lattice, j: int, stamps: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Body ``j``'s frames with bursts next to a dropped frame placed by their positions
+    (:func:`mimic.recording.held_frames.place_held_frames`)."""
+    if len(stamps) < 2:
+        return lat.frames[j]
+    return place_held_frames(lat.frames[j], on_time(stamps, lat.b), positions)
 
 
 def _frame_indices(s: np.ndarray, period: float, window: int) -> np.ndarray:
@@ -147,9 +160,17 @@ def _dropouts(s: np.ndarray, index: np.ndarray, period: float, window: int) -> n
             if hi - lo < 2:
                 break
             seg = d[lo:hi]
-            below = np.concatenate([[0.0], np.cumsum(np.minimum(np.abs(seg - (level - 1)), 0.6))])
-            above = np.cumsum(np.minimum(np.abs(seg - level), 0.6)[::-1])[::-1]  # t.. at level
-            j = lo + 1 + int(np.argmin(below[1:-1] + above[1:]))  # split strictly inside
+            # each side's cost is the distance to its nearest level of the jump: a sample two
+            # levels up is not indifferent to the first split (it belongs above it)
+            to_below = np.abs(seg - np.clip(np.rint(seg), l0, level - 1))
+            to_above = np.abs(seg - np.clip(np.rint(seg), level, l_top))
+            below = np.concatenate([[0.0], np.cumsum(np.minimum(to_below, 0.6))])
+            above = np.cumsum(np.minimum(to_above, 0.6)[::-1])[::-1]  # t.. at level or above
+            # split strictly inside the window, or at its start where two levels may share a
+            # sample (the level before, or the step before, was placed there)
+            at_lo = int(level > l0 + 1 or (m > 0 and lo == steps[m - 1]))
+            first = 1 - at_lo
+            j = lo + first + int(np.argmin(below[first:-1] + above[first:]))
             lost[lo:j] = level - 1
             lost[j:hi] = level
             lo = j
@@ -476,7 +497,8 @@ def recover_capture_clock(
             for i, j in enumerate(members):
                 tr = ordered[names[j]]
                 times = tr.times.copy()
-                times[np.isfinite(times)] = lat.capture_times(i)
+                ok = np.isfinite(times)
+                times[ok] = lat.capture_times(i, _held_frames(lat, i, times[ok], tr.positions[ok]))
                 out[names[j]] = _replace_times(tr, times)
                 snapped += 1
         elif rep.rate_hz is not None and rep.burst_share > 0:
