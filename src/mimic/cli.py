@@ -3,9 +3,10 @@ function. Errors a user can act on (MimicError) are printed as one line with a n
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
@@ -14,7 +15,9 @@ from rich.console import Console
 from rich.markup import escape as rich_escape
 
 from mimic import __version__
+from mimic.cli_options import given_settings, model_options
 from mimic.errors import ConfigError, MimicError
+from mimic.mocap_sim.config import SimConfig
 
 app = typer.Typer(
     name="mimic",
@@ -73,32 +76,6 @@ def friendly_errors(func: F) -> F:
 #: "!key": the flag is the key's negation). A given option overrides the config file's value;
 #: tests/test_config_models.py checks that every such option's default is the model's.
 OPTION_KEYS: dict[str, tuple[str, dict[str, str]]] = {
-    "simulate": (
-        "simulate",
-        {
-            "demos": "demos",
-            "seed": "seed",
-            "family": "family",
-            "fmt": "format",
-            "style": "style",
-            "aborted": "aborted_fraction",
-            "occluded": "occluded_fraction",
-            "camera_rate": "camera_rate_hz",
-            "dropout": "dropout_rate",
-            "occlusions": "occlusions_per_min",
-            "msgtype": "msgtype",
-            "net": "net",
-            "stamp_clock": "stamp_clock",
-            "clock_drift": "clock_drift_ppm",
-            "marker_offset": "marker_offset_m",
-            "position_noise": "position_noise_m",
-            "y_up": "y_up",
-            "drag_k": "drag_k",  # parsed from LO:HI by the command
-            "tumbling": "tumbling",
-            "forward_fill": "forward_fill_hz",
-            "window": "window_s",
-        },
-    ),
     "train": (
         "train",
         {
@@ -309,126 +286,39 @@ def inspect_cmd(
 # --- Simulated sessions (mimic.mocap_sim) ------------------------------------------------------
 
 
+@contextlib.contextmanager
+def _demo_progress(total: int, last: str) -> Iterator[Callable[[int, int], None]]:
+    """A transient bar on stderr while ``total`` demonstrations are simulated; ``last`` is shown
+    once they all are (while the file is written). Yields the ``progress(done, total)`` call."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("simulating demonstrations", total=total)
+
+        def advance(done: int, total: int) -> None:
+            bar.update(task, completed=done)
+            if done == total:
+                bar.update(task, description=last)
+
+        yield advance
+
+
 @app.command("simulate", short_help="Simulate a throwing session (recording + truth file).")
 @friendly_errors
+@model_options(SimConfig)
 def simulate_cmd(
     ctx: typer.Context,
     out: Path = typer.Argument(
         ...,
         help="Recording to write: .bag (ROS 1), a folder or .db3 (ROS 2), .mcap, .csv (Motive), "
         ".c3d (markers).",
-    ),
-    demos: int = typer.Option(10, "--demos", "-n", min=1, help="Number of demonstrations."),
-    seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same file)."),
-    style: str = typer.Option(
-        "compact",
-        "--style",
-        help="compact: yaw within +-30 deg, targets 1.5-1.8 m; wide: +-90 deg, 1.6-3.6 m.",
-    ),
-    fmt: str | None = typer.Option(
-        None,
-        "--format",
-        help="ros1, ros2 (sqlite3), ros2-mcap, motive-csv or c3d (default: from OUT's suffix; "
-        "a folder: ros2 or the family's ROS 2 storage; else the family's, else ros1).",
-    ),
-    aborted: float = typer.Option(
-        0.0, "--aborted", min=0.0, max=1.0, help="Fraction of throws swung but never released."
-    ),
-    occluded: float = typer.Option(
-        0.0, "--occluded", min=0.0, max=1.0, help="Fraction of throws whose flight is not tracked."
-    ),
-    camera_rate: float = typer.Option(120.0, "--camera-rate", help="Mocap camera rate (Hz)."),
-    dropout: float = typer.Option(
-        0.002, "--dropout", min=0.0, max=1.0, help="Probability that a body's frame is lost."
-    ),
-    occlusions: float = typer.Option(
-        0.0, "--occlusions", min=0.0, help="Extra occlusion gaps (0.05-0.4 s) per body per minute."
-    ),
-    msgtype: str = typer.Option(
-        "nav_msgs/msg/Odometry",
-        "--msgtype",
-        help="Bag message type: nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped or "
-        "geometry_msgs/msg/TransformStamped.",
-    ),
-    family: str | None = typer.Option(
-        None,
-        "--family",
-        help="Named session family (default, arrival, short-slide, rotated, fast, paper, "
-        "tumbling; see mimic.mocap_sim.families); options given explicitly override the family's.",
-    ),
-    drag_k: str | None = typer.Option(
-        None,
-        "--drag-k",
-        help="Drag k (1/m, a = -g e_z - k|v|v) of every throw, or LO:HI drawn per throw; "
-        "within 0.05-1.0 (default: the bottle's 0.168).",
-    ),
-    net: str | None = typer.Option(
-        None,
-        "--net",
-        help="Catch net: flat (settles at once), slide (inclined, slides down at 0.8-2 m/s for "
-        "0.3-1 s) or drop (gives way, falls 8-30 cm). Default flat.",
-    ),
-    net_position: str | None = typer.Option(
-        None,
-        "--net-position",
-        help="X,Y,Z of the net's front edge in the throw frame (throws along -x; default "
-        "-0.06,0.32,0.4).",
-    ),
-    net_slope: float | None = typer.Option(
-        None,
-        "--net-slope",
-        help="Net slope in degrees: > 0 a backstop rising away from the thrower, < 0 a chute "
-        "falling away (default: 0, 35 for a slide net).",
-    ),
-    catch_delay: str | None = typer.Option(
-        None,
-        "--catch-delay",
-        help="LO:HI seconds after release the bottle must touch the net (short visible flights).",
-    ),
-    stamp_clock: str | None = typer.Option(
-        None,
-        "--stamp-clock",
-        help="Header stamps: exposure (camera time, default) or arrival (recorder's arrival "
-        "time: latency, stalls, bursts 20 us apart).",
-    ),
-    clock_drift: float | None = typer.Option(
-        None, "--clock-drift-ppm", help="Camera clock runs this many ppm fast (default 0)."
-    ),
-    marker_offset: float | None = typer.Option(
-        None,
-        "--marker-offset",
-        help="Distance (m) of the tracked pivots of bottle and tool from the bottle centre / "
-        "nominal tool point (random directions; default 0).",
-    ),
-    throw_axis: str | None = typer.Option(
-        None, "--throw-axis", help="World axis of the throws: -x (default), +x, +y or -y."
-    ),
-    datum: str | None = typer.Option(
-        None, "--datum", help="X,Y of the datum in the published world (default 0.94,0.32)."
-    ),
-    position_noise: float | None = typer.Option(
-        None, "--position-noise", min=0.0, help="Mocap position noise std per axis (m, 0.0002)."
-    ),
-    y_up: bool = typer.Option(
-        False, "--y-up", help="motive-csv: write Motive's default Y-up axes (read with z_up)."
-    ),
-    tumbling: bool = typer.Option(
-        False,
-        "--tumbling",
-        help="Tumbling bottle: 1-3 rev/s about a random axis, k varying with the attitude, the "
-        "tracked pivot 2-4 cm off the centre of mass.",
-    ),
-    forward_fill: float | None = typer.Option(
-        None,
-        "--forward-fill",
-        help="Resample the delivered stream onto a grid of this rate (Hz) by forward fill "
-        "(bags only; the paper family: 100 Hz of 10-50 ms bursts).",
-    ),
-    window: float | None = typer.Option(
-        None,
-        "--window",
-        help="Keep only a window of this many seconds per demonstration, starting 0-0.4 s "
-        "before the motion (the paper family: 1.5).",
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
     config: Path | None = typer.Option(
@@ -438,68 +328,21 @@ def simulate_cmd(
         help="Simulation TOML (the keys of mimic.mocap_sim.config.SimConfig, [geometry]); the "
         "options given here override it.",
     ),
+    **settings: Any,
 ) -> None:
     """Simulate a throwing session as a mocap driver records it, plus OUT.truth.json (truth).
 
     Settings: the defaults, then --family's, then the --config file's keys, then the options
-    given here."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
+    given here (every option is a key of the --config file: docs/config.md)."""
     from mimic.config import override
-    from mimic.mocap_sim import simulate_to_file
-    from mimic.mocap_sim.config import (
-        check_output,
-        describe_truth,
-        load_sim_config,
-        session_options,
-    )
+    from mimic.mocap_sim.config import load_sim_config
+    from mimic.mocap_sim.files import check_output, describe_truth, session_format, write_session
 
-    def numbers(text: str, n: int, sep: str, what: str) -> tuple[float, ...]:
-        try:
-            vals = tuple(float(x) for x in text.split(sep))
-        except ValueError:
-            vals = ()
-        if len(vals) != n:
-            raise MimicError(f"{what} must be {n} numbers separated by {sep!r}, got {text!r}")
-        return vals
-
-    overrides, _ = _options(ctx, "simulate")
-    if drag_k is not None:
-        overrides["drag_k"] = (
-            numbers(drag_k, 2, ":", "--drag-k")
-            if ":" in drag_k
-            else numbers(drag_k, 1, ":", "--drag-k")[0]
-        )
-    geometry: dict[str, Any] = {}
-    if net_position is not None:
-        geometry["net_position"] = numbers(net_position, 3, ",", "--net-position")
-    if net_slope is not None:
-        geometry["net_slope_deg"] = net_slope
-    if catch_delay is not None:
-        geometry["catch_delay_s"] = numbers(catch_delay, 2, ":", "--catch-delay")
-    if throw_axis is not None:
-        geometry["throw_axis"] = throw_axis
-    if datum is not None:
-        geometry["world_datum_xy"] = numbers(datum, 2, ",", "--datum")
-    cfg = override(load_sim_config(config), overrides, {"geometry": geometry})
-    opts = session_options(cfg, out)
+    top, sections = given_settings(ctx, SimConfig)
+    cfg = override(load_sim_config(config), top, sections)
     check_output(out, force)
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-    ) as bar:
-        task = bar.add_task("simulating demonstrations", total=cfg.demos)
-
-        def advance(done: int, total: int) -> None:
-            bar.update(task, completed=done)
-            if done == total:
-                bar.update(task, description=f"writing {opts['fmt']}")
-
-        truth = simulate_to_file(out, cfg.demos, cfg.seed, progress=advance, **opts)
+    with _demo_progress(cfg.demos, f"writing {session_format(out, cfg)}") as advance:
+        truth = write_session(cfg, out, progress=advance)
     console.print(describe_truth(truth, out, cfg), highlight=False, soft_wrap=True)
 
 

@@ -1,40 +1,33 @@
-"""Settings of ``mimic simulate``: one pydantic model a TOML file fills (``--config sim.toml``),
-the command-line options override it, and :func:`session_options` turns it into the keywords of
-:func:`mimic.mocap_sim.simulate_to_file`.
+"""Settings of ``mimic simulate``: one pydantic model a TOML file fills (``--config sim.toml``);
+the command's options are generated from its fields (:mod:`mimic.cli_options`), so a new setting
+is one field here, and :func:`mimic.mocap_sim.simulate_session` takes the model.
 
 Precedence, lowest first: the model's defaults, the named ``family``'s settings
-(:mod:`mimic.mocap_sim.families`), the keys the TOML file sets, the options given on the command
-line. Value ranges are checked by :func:`mimic.mocap_sim.simulate_session` (the same checks for the
-Python API and the command line); the model checks types and names.
+(:func:`mimic.mocap_sim.families.resolve_family`), the keys the TOML file sets, the options given
+on the command line. Simple bounds (``ge``/``le``) are the fields' own, so the TOML file and the
+command line check them alike; the ranges that depend on other settings are checked by
+:func:`mimic.mocap_sim.simulate_session`. A field's ``json_schema_extra`` may name its option
+(``{"cli": ["--demos", "-n"]}``, default ``--field-name``) and how it is written
+(``"metavar": "LO:HI"``).
 """
 
 from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, ValidationError
 
-from mimic.config import StrictModel, load_toml_model
-from mimic.errors import ConfigError, MimicError
-from mimic.mocap_sim.net import DEFAULT_SLOPE_DEG, NetPlane
+from mimic.config import StrictModel, describe_errors, load_toml_model
+from mimic.errors import ConfigError
+from mimic.mocap_sim.plane import DEFAULT_SLOPE_DEG, NetPlane
 
 Pair = tuple[float, float]
 
 #: published throw axis -> yaw (deg) of the world transform from the throw frame (throws along -x)
 THROW_AXES = {"-x": 0.0, "+x": 180.0, "+y": -90.0, "-y": 90.0}
-
-#: Output format of a recording by its suffix (a suffix-less path is a ROS 2 bag folder).
-SUFFIX_FORMATS = {
-    ".bag": "ros1",
-    ".db3": "ros2",
-    ".mcap": "ros2-mcap",
-    ".csv": "motive-csv",
-    ".c3d": "c3d",
-}
 
 
 class SessionGeometry(StrictModel):
@@ -55,16 +48,21 @@ class SessionGeometry(StrictModel):
     }
 
     datum_xy: Pair = Field(
-        (0.94, 0.32), description="Datum (the tool's holder) x, y in the throw frame (m)."
+        (0.94, 0.32),
+        description="Datum (the tool's holder) x, y in the throw frame (m).",
+        json_schema_extra={"metavar": "X,Y"},
     )
     datum_tolerance_xy: Pair = Field(
-        (0.05, 0.05), description="Half-widths of the datum box written to the truth file (m)."
+        (0.05, 0.05),
+        description="Half-widths of the datum box written to the truth file (m).",
+        json_schema_extra={"metavar": "DX,DY"},
     )
     datum_z: float = Field(1.0, description="Height of the tool resting in its holder (m).")
     plane_z: float = Field(0.0, description="Height of the target plane, the floor (m).")
     net_position: tuple[float, float, float] = Field(
         (-0.06, 0.32, 0.4),
         description="Net front edge x, y and surface height z in the throw frame (m).",
+        json_schema_extra={"metavar": "X,Y,Z"},
     )
     net_length_m: float = Field(
         4.0, description="Net length from its front edge, along -x when flat (m)."
@@ -74,15 +72,19 @@ class SessionGeometry(StrictModel):
         None,
         description="Net slope (deg): > 0 rises away from the thrower, < 0 a chute; None: the net "
         "kind's default (0 flat, 35 slide, 0 drop).",
+        json_schema_extra={"cli": "--net-slope"},
     )
     catch_delay_s: Pair | None = Field(
         None,
         description="Keep only throws whose bottle touches the net lo-hi seconds after release "
         "(s; None: any).",
+        json_schema_extra={"cli": "--catch-delay", "metavar": "LO:HI"},
     )
     throw_axis: str = Field("-x", description="World axis of the throws: -x, +x, +y or -y.")
     world_datum_xy: Pair | None = Field(
-        None, description="Datum x, y in the published world (m; None: datum_xy)."
+        None,
+        description="Datum x, y in the published world (m; None: datum_xy).",
+        json_schema_extra={"cli": "--datum", "metavar": "X,Y"},
     )
 
     def world_transform(self) -> tuple[float, np.ndarray, np.ndarray]:
@@ -113,7 +115,12 @@ class SimConfig(StrictModel):
         description="Named session family (default, arrival, short-slide, rotated, fast, paper, "
         "tumbling); the other keys override its settings.",
     )
-    demos: int = Field(10, description="Number of demonstrations.")
+    demos: int = Field(
+        10,
+        ge=1,
+        description="Number of demonstrations.",
+        json_schema_extra={"cli": ["--demos", "-n"]},
+    )
     seed: int = Field(0, description="Seed of every random draw (same seed, same file).")
     style: str = Field(
         "compact",
@@ -131,17 +138,43 @@ class SimConfig(StrictModel):
         description="Bag message type: nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped or "
         "geometry_msgs/msg/TransformStamped.",
     )
-    aborted_fraction: float = Field(0.0, description="Fraction of throws swung, never released.")
-    occluded_fraction: float = Field(
-        0.0, description="Fraction of throws whose flight is not tracked."
+    aborted_fraction: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="Fraction of throws swung, never released.",
+        json_schema_extra={"cli": "--aborted"},
     )
-    camera_rate_hz: float = Field(120.0, description="Mocap camera rate (Hz, 10-1000).")
-    dropout_rate: float = Field(0.002, description="Probability that a body's frame is lost (0-1).")
+    occluded_fraction: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="Fraction of throws whose flight is not tracked.",
+        json_schema_extra={"cli": "--occluded"},
+    )
+    camera_rate_hz: float = Field(
+        120.0,
+        description="Mocap camera rate (Hz, 10-1000).",
+        json_schema_extra={"cli": "--camera-rate"},
+    )
+    dropout_rate: float = Field(
+        0.002,
+        ge=0.0,
+        le=1.0,
+        description="Probability that a body's frame is lost (0-1).",
+        json_schema_extra={"cli": "--dropout"},
+    )
     occlusions_per_min: float = Field(
-        0.0, description="Extra occlusion gaps (0.05-0.4 s) per body per minute."
+        0.0,
+        ge=0.0,
+        description="Extra occlusion gaps (0.05-0.4 s) per body per minute.",
+        json_schema_extra={"cli": "--occlusions"},
     )
     position_noise_m: float = Field(
-        0.0002, description="Mocap position noise, standard deviation per axis (m)."
+        0.0002,
+        ge=0.0,
+        description="Mocap position noise, standard deviation per axis (m).",
+        json_schema_extra={"cli": "--position-noise"},
     )
     orientation_noise_rad: float = Field(
         0.002, description="Mocap orientation noise, standard deviation (rad)."
@@ -150,6 +183,7 @@ class SimConfig(StrictModel):
         None,
         description="Drag k (1/m, a = -g e_z - k|v|v) of every throw, or [lo, hi] drawn per "
         "throw (see drag_k_distribution); within 0.05-1.0 (None: the bottle's 0.168).",
+        json_schema_extra={"metavar": "K|LO:HI"},
     )
     drag_k_distribution: str = Field(
         "uniform",
@@ -171,6 +205,7 @@ class SimConfig(StrictModel):
         0.0,
         description="Distance of the tracked pivots of bottle and tool from the bottle centre / "
         "nominal tool point (m, random directions).",
+        json_schema_extra={"cli": "--marker-offset"},
     )
     grip_distance_m: float | None = Field(
         None,
@@ -181,35 +216,45 @@ class SimConfig(StrictModel):
         None,
         description="Resample the delivered stream onto this grid by forward fill (Hz; bags "
         "only; stamps on the grid, repeats bit-identical; None: publish every frame).",
+        json_schema_extra={"cli": "--forward-fill"},
     )
     burst_interval_s: Pair | None = Field(
         None,
         description="With forward_fill_hz: the driver delivers frames in bursts [lo, hi] s apart "
         "(triangular, mode hi); None: every frame at its arrival.",
+        json_schema_extra={"metavar": "LO:HI"},
     )
     window_s: float | None = Field(
         None,
         description="Keep only a window of this many seconds per demonstration (pre-cut "
         "windows, no samples between them; None: the whole session).",
+        json_schema_extra={"cli": "--window"},
     )
     window_lead_s: Pair = Field(
         (0.0, 0.4),
         description="A window starts this many seconds (drawn from [lo, hi]) before the motion.",
+        json_schema_extra={"metavar": "LO:HI"},
     )
     tumbling: bool = Field(
         False,
         description="Tumbling bottle: spin about a random axis, attitude-dependent drag, tracked "
         "pivot off the centre of mass.",
     )
-    tumble_spin_rev_s: Pair = Field((1.0, 3.0), description="Tumbling: spin rate range (rev/s).")
+    tumble_spin_rev_s: Pair = Field(
+        (1.0, 3.0),
+        description="Tumbling: spin rate range (rev/s).",
+        json_schema_extra={"metavar": "LO:HI"},
+    )
     tumble_drag_variation: Pair = Field(
         (0.3, 0.5),
         description="Tumbling: eps range of k(theta) = k (1 - eps cos 2 theta), theta between the "
         "long axis and the velocity.",
+        json_schema_extra={"metavar": "LO:HI"},
     )
     tumble_com_offset_m: Pair = Field(
         (0.02, 0.04),
         description="Tumbling: distance range of the tracked pivot from the centre of mass (m).",
+        json_schema_extra={"metavar": "LO:HI"},
     )
     y_up: bool = Field(False, description="motive-csv: write Motive's default Y-up axes.")
     geometry: SessionGeometry = Field(
@@ -222,92 +267,10 @@ def load_sim_config(path: str | os.PathLike[str] | None) -> SimConfig:
     return load_toml_model(path, SimConfig)
 
 
-def session_options(config: SimConfig, out: str | os.PathLike[str]) -> dict[str, Any]:
-    """The :func:`simulate_to_file` keywords (``fmt``, ``style``, ...; not ``n_demos``/``seed``)
-    of ``config`` for output ``out``: the family's, overridden by every key ``config`` sets (all
-    of them without a family), the format from ``out``'s suffix unless ``config.format`` says."""
-    from mimic.mocap_sim.families import family_options
-
-    family = config.family
-    opts = family_options(family) if family else {}
-    given = config.model_fields_set
-    for key in SimConfig.model_fields:
-        if key in ("family", "demos", "seed", "format", "geometry"):
-            continue
-        if family is None or key in given or key not in opts:
-            value = getattr(config, key)
-            if key in ("drag_k", "grip_distance_m") and value is None:
-                continue  # None: the bottle's k (the family's, if it has one)
-            if key == "y_up" and not value:
-                continue
-            opts[key] = value
-    geo_given = config.geometry.model_fields_set
-    if geo_given:
-        base = opts.get("geometry") or SessionGeometry()
-        changes = {k: getattr(config.geometry, k) for k in geo_given}
-        opts["geometry"] = SessionGeometry.model_validate({**_set_fields(base), **changes})
-    opts["fmt"] = output_format(out, config.format, opts.get("fmt"))
-    return opts
-
-
-def _set_fields(model: StrictModel) -> dict[str, Any]:
-    return {k: getattr(model, k) for k in model.model_fields_set}
-
-
-def output_format(
-    out: str | os.PathLike[str], fmt: str | None, family_fmt: str | None = None
-) -> str:
-    """The recording format: ``fmt`` if given, else from ``out``'s suffix; a suffix-less path (a
-    ROS 2 bag folder) is ros2 or the family's ROS 2 storage; else the family's, else ros1."""
-    if fmt is not None:
-        return fmt
-    path = Path(out)
-    by_suffix = SUFFIX_FORMATS.get(path.suffix.lower())
-    if by_suffix is not None:
-        return by_suffix
-    if path.suffix == "":
-        return family_fmt if family_fmt in ("ros2", "ros2-mcap") else "ros2"
-    return family_fmt or "ros1"
-
-
-def check_output(out: str | os.PathLike[str], force: bool) -> None:
-    """Refuse to replace ``out`` unless ``force``, and even then unless it is a recording
-    ``mimic simulate`` wrote (its ``.truth.json`` beside it): MimicError naming the path."""
-    from mimic.mocap_sim.session import truth_path
-
-    out = Path(out)
-    if out.exists() and not force:
-        raise MimicError(f"{out}: already exists (pass --force to overwrite it)")
-    if out.exists() and not truth_path(out).is_file():  # --force replaces only its own output
-        raise MimicError(
-            f"{out}: exists and is not a recording mimic simulate wrote (no {truth_path(out).name}"
-            " beside it); not overwriting it"
-        )
-
-
-def describe_truth(truth: dict[str, Any], out: str | os.PathLike[str], config: SimConfig) -> str:
-    """The one-line summary ``mimic simulate`` prints of what it wrote."""
-    from mimic.mocap_sim.session import truth_path
-
-    rows = truth["demos"]
-    n_ab = sum(d["kind"] == "aborted" for d in rows)
-    n_oc = sum(d["kind"] == "flight_occluded" for d in rows)
-    rec = truth["recording"]
-    fam = f"family {config.family}, " if config.family else ""
-    extra = ""
-    delivery = truth.get("delivery") or {}
-    stamps = "grid" if delivery.get("forward_fill_hz") else truth["stamp_clock"]
-    if delivery.get("forward_fill_hz"):
-        bursts = " of bursts" if delivery.get("burst_interval_s") else ""
-        extra += f", forward-filled {delivery['forward_fill_hz']:g} Hz grid{bursts}"
-    if delivery.get("window_s"):
-        extra += f", {len(rows)} windows of {delivery['window_s']:g} s"
-    if truth.get("tumble"):
-        extra += ", tumbling bottle"
-    return (
-        f"wrote {rec['format']} recording {out} and truth {truth_path(out)}: {len(rows)} demos "
-        f"({n_ab} aborted, {n_oc} flight occluded), {fam}style {truth['style']}, seed "
-        f"{truth['seed']}, {truth['duration_s']:.1f} s at {truth['camera_rate_hz']:g} Hz, "
-        f"{truth['net']['kind']} net, {stamps} stamps, throws along "
-        f"{truth['throw_axis']}{extra}"
-    )
+def sim_config(**values: Any) -> SimConfig:
+    """A :class:`SimConfig` from keyword values (the Python API's keywords): a wrong name, type
+    or bound is a ConfigError naming the key and the value, as in a TOML file."""
+    try:
+        return SimConfig.model_validate(values)
+    except ValidationError as exc:
+        raise ConfigError(describe_errors(exc, SimConfig)) from None

@@ -1,10 +1,12 @@
 """Named families of simulated sessions: the variations real sessions have, for benchmarks.
 
-Each family is a dict of :func:`mimic.mocap_sim.simulate_to_file` keywords (``style``, ``fmt``,
-``msgtype`` and :func:`mimic.mocap_sim.simulate_session` options), so
-``simulate_to_file(out, n, seed, **family_options("arrival"))`` writes one (and
-``mimic simulate OUT --family arrival`` from the command line; explicit options override the
-family's). Every family gives physically valid throws (truth targets exact on the drag ODE).
+Each family is a dict of :class:`~mimic.mocap_sim.config.SimConfig` keys plus the recording
+format it prefers (``fmt``: used when the output's suffix does not decide) and, for some, the
+bodies' topics (``topics``). ``SimConfig(family="arrival")`` simulates one
+(:func:`resolve_family`: the keys the config sets itself override the family's), as does
+``mimic simulate OUT --family arrival``; ``family_options(name)`` gives the keywords of
+:func:`mimic.mocap_sim.simulate_to_file`. Every family gives physically valid throws (truth
+targets exact on the drag ODE).
 
 - ``default``: the reference session, like the real recordings (ROS 1 Odometry at 120 Hz,
   exposure stamps, one k = 0.168 1/m, flat net at z = 0.4 settling in ~0.1 s, datum (0.94, 0.32),
@@ -38,8 +40,9 @@ from __future__ import annotations
 import copy
 from typing import Any
 
+from mimic.config import StrictModel
 from mimic.errors import ConfigError
-from mimic.mocap_sim.config import SessionGeometry
+from mimic.mocap_sim.config import SessionGeometry, SimConfig
 
 POSE = "geometry_msgs/msg/PoseStamped"
 ODOM = "nav_msgs/msg/Odometry"
@@ -141,3 +144,44 @@ def family_options(name: str) -> dict[str, Any]:
         raise ConfigError(
             f"unknown session family {name!r} (choose from {', '.join(FAMILIES)})"
         ) from None
+
+
+#: the keys of a family that are not SimConfig keys: how the session is written
+_FILE_KEYS = ("fmt", "topics")
+#: keys whose None means "the default": a None given does not override the family's value
+_NONE_IS_UNSET = ("drag_k", "grip_distance_m")
+
+
+def family_format(name: str | None) -> str | None:
+    """The recording format family ``name`` prefers (None: no family)."""
+    return None if name is None else family_options(name).get("fmt")
+
+
+def family_topics(name: str | None) -> dict[str, str] | None:
+    """The topics of family ``name``'s bodies, where it names them (else None: the default)."""
+    return None if name is None else family_options(name).get("topics")
+
+
+def _set_fields(model: StrictModel) -> dict[str, Any]:
+    return {k: getattr(model, k) for k in model.model_fields_set}
+
+
+def resolve_family(config: SimConfig) -> SimConfig:
+    """``config`` with its family's settings under the keys ``config`` sets itself (those of
+    ``[geometry]`` key by key); ``config`` itself without a family. Idempotent: the resolved
+    config sets the family's keys, so resolving it again changes nothing."""
+    if config.family is None:
+        return config
+    family = family_options(config.family)
+    for key in _FILE_KEYS:
+        family.pop(key, None)
+    own = {
+        k: v
+        for k, v in _set_fields(config).items()
+        if k != "geometry" and not (k in _NONE_IS_UNSET and v is None)
+    }
+    base = family.pop("geometry", None) or SessionGeometry()
+    geometry = {**_set_fields(base), **_set_fields(config.geometry)}
+    return SimConfig.model_validate(
+        {**family, **own, "geometry": SessionGeometry.model_validate(geometry)}
+    )

@@ -24,10 +24,8 @@ tumbling bottle (:mod:`.tumble`) draw from generators of their own (``[seed, 3]`
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -40,7 +38,7 @@ from mimic.mocap_sim.bottle import (
     solve_release_velocity,
     tumble,
 )
-from mimic.mocap_sim.config import SessionGeometry
+from mimic.mocap_sim.config import SessionGeometry, SimConfig
 from mimic.mocap_sim.delivery import (
     burst_arrivals,
     burst_times,
@@ -48,6 +46,7 @@ from mimic.mocap_sim.delivery import (
     window_grid,
     window_mask,
 )
+from mimic.mocap_sim.families import family_topics, resolve_family
 from mimic.mocap_sim.human import (
     STYLES,
     Quintic,
@@ -372,111 +371,164 @@ def _check_options(
 #: would be 100x that): bounded before any array is sized by it.
 MAX_DEMOS = 10_000
 
+#: The recording's clock at its start (s) unless a caller gives another (frame-grid formats: 0).
+DEFAULT_EPOCH = 1_700_000_000.0
+
+
+@dataclass(frozen=True)
+class _Streams:
+    """The session's random streams, one per concern, so that a variation that draws leaves the
+    others' draws as they were: the motion and the transport (``seed``), the session variations
+    (``[seed, 1]``: per-throw k, net parameters, marker offsets), the tumble (``[seed, 2]``) and
+    the delivery regime (``[seed, 3]``: bursts, windows)."""
+
+    motion: np.random.Generator
+    variation: np.random.Generator
+    tumble: np.random.Generator
+    delivery: np.random.Generator
+
+    @classmethod
+    def of(cls, seed: int) -> _Streams:
+        return cls(
+            np.random.default_rng(seed),
+            np.random.default_rng([seed, 1]),
+            np.random.default_rng([seed, 2]),
+            np.random.default_rng([seed, 3]),
+        )
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """The checked settings of one session, in the forms the steps use."""
+
+    cfg: SimConfig  # family resolved
+    style: ThrowStyle
+    geo: SessionGeometry
+    grip: np.ndarray  # bottle centre in the tool frame
+    bottle: Bottle
+    drag_k: float | tuple[float, float] | None  # normalized
+    ranges: TumbleRanges
+    transport: TransportConfig
+    topics: dict[str, str]  # body key -> topic
+    epoch: float
+
 
 def simulate_session(
-    n_demos: int,
-    seed: int,
-    style: str = "compact",
+    config: SimConfig,
     *,
-    aborted_fraction: float = 0.0,
-    occluded_fraction: float = 0.0,
-    camera_rate_hz: float = 120.0,
-    dropout_rate: float = 0.002,
-    occlusions_per_min: float = 0.0,
-    position_noise_m: float = 0.0002,
-    orientation_noise_rad: float = 0.002,
-    epoch: float = 1_700_000_000.0,
-    geometry: SessionGeometry | None = None,
-    bottle: Bottle | None = None,
-    drag_k: float | tuple[float, float] | None = None,
-    net: str = "flat",
-    stamp_clock: str = "exposure",
-    clock_drift_ppm: float = 0.0,
-    marker_offset_m: float = 0.0,
     topics: Mapping[str, str] | None = None,
+    epoch: float = DEFAULT_EPOCH,
+    bottle: Bottle | None = None,
     progress: Callable[[int, int], None] | None = None,
-    grip_distance_m: float | None = None,
-    drag_k_distribution: str = "uniform",
-    forward_fill_hz: float | None = None,
-    burst_interval_s: tuple[float, float] | None = None,
-    window_s: float | None = None,
-    window_lead_s: tuple[float, float] = (0.0, 0.4),
-    tumbling: bool = False,
-    tumble_spin_rev_s: tuple[float, float] = (1.0, 3.0),
-    tumble_drag_variation: tuple[float, float] = (0.3, 0.5),
-    tumble_com_offset_m: tuple[float, float] = (0.02, 0.04),
 ) -> SimulatedSession:
-    """Simulate ``n_demos`` demonstrations of ``style`` ("compact" or "wide") with ``seed``.
+    """Simulate the session ``config`` describes (its family resolved, :func:`resolve_family`):
+    ``config.demos`` demonstrations of ``config.style`` with ``config.seed``.
 
-    Returns the mocap output after transport plus the truth dict (schema of the truth file).
-    Session variations (defaults: the reference session):
-
-    - ``drag_k``: k (1/m, of a = -g e_z - k|v|v) of every throw (a float) or drawn uniformly per
-      throw from a ``(lo, hi)`` range, within 0.05-0.30; None: ``bottle``'s k (0.168).
-    - ``net``: "flat" (caught, settles in ~0.1 s), "slide" (an inclined net; slides down at
-      0.8-2 m/s for 0.3-1 s, then rests) or "drop" (gives way: braked fall 8-30 cm, rests);
-      the net's placement, slope and the allowed catch delay are in ``geometry``.
-    - ``stamp_clock``: "exposure" (camera time + 0.2 ms jitter) or "arrival" (header stamp =
-      the recorder's arrival time: latency, stalls, bursts 20 us apart); ``clock_drift_ppm``:
-      the camera clock runs that fast, frames are 1 / (rate (1 + drift)) apart on the true clock.
-    - ``marker_offset_m``: the tracked pivots of bottle and tool sit that far from the bottle
-      centre / nominal tool point (fixed body-frame vectors, random directions per session).
-    - ``geometry.throw_axis`` / ``world_datum_xy``: the published world frame.
-    - ``topics``: topic per body key ("effector", "object", "net"; default :data:`TOPICS`).
-    - ``grip_distance_m``: the bottle's centre in the gripper sits that far from the tool's
-      nominal point (None: 0.065 m; the paper's session: ~0.20 m).
-    - ``drag_k_distribution``: "uniform" on the ``drag_k`` range, or "lognormal" with the range
-      as its quartiles (the paper's per-throw fits: 0.15-0.54).
-    - ``forward_fill_hz``, ``burst_interval_s``, ``window_s``, ``window_lead_s``: the paper's
-      recording regime (:mod:`.delivery`): frames delivered in bursts, forward-filled onto a
-      grid (stamps on the grid, repeats bit-identical; the stamp clock does not apply), and
-      pre-cut per-demonstration windows with gaps between them.
-    - ``tumbling``: the bottle spins ``tumble_spin_rev_s`` about a random axis, its k varies
-      with its attitude by ``tumble_drag_variation`` and the tracked pivot sits
-      ``tumble_com_offset_m`` off its centre of mass (:mod:`.tumble`).
+    Returns the mocap output after transport plus the truth dict (schema of the truth file). The
+    settings are :class:`SimConfig`'s fields (see their descriptions, or docs/config.md); the
+    defaults give the reference session. Besides the config: ``topics`` (topic per body key
+    "effector", "object", "net"; default the family's, else :data:`TOPICS`), ``epoch`` (the
+    clock at the recording's start), ``bottle`` (default :class:`mimic.physics.Bottle`: k 0.168)
+    and ``progress(done, total)``, called after each demonstration.
 
     The session's motion draws come from ``seed``'s generator in the same order whatever the
     stamp clock, so two sessions differing only in ``stamp_clock`` share their motion exactly.
-    ``progress(done, total)`` is called after each demonstration.
     """
-    if style not in STYLES:
-        raise ConfigError(f"unknown style {style!r} (choose from {', '.join(STYLES)})")
-    if not 1 <= n_demos <= MAX_DEMOS:
-        raise ConfigError(
-            f"--demos / n_demos must lie in [1, {MAX_DEMOS}], got {n_demos} (about 10 s of "
-            "recording each)"
+    setup = _setup(resolve_family(config), topics, epoch, bottle)
+    streams = _Streams.of(setup.cfg.seed)
+    cfg = setup.cfg
+    com_offset = draw_com_offset(streams.tumble, setup.ranges) if cfg.tumbling else None
+    path, demos = _simulate_demos(setup, streams, progress)
+    path.hold(0.6)  # back at the datum, shorter than a dwell: no further demonstration
+    t_end = path.end_time + 0.2
+    path.hold(0.2)
+    # camera frames on the true clock; a drifting camera clock runs rate * (1 + drift) fast
+    true_rate = cfg.camera_rate_hz * (1.0 + cfg.clock_drift_ppm * 1e-6)
+    frames = frame_times(epoch, t_end, true_rate)
+    offsets = _marker_offsets(streams.variation, cfg.marker_offset_m)
+    if com_offset is not None:  # the tracked pivot = com + R (marker offset + com offset)
+        offsets["object"] = offsets["object"] + com_offset
+    true = _true_poses(path, demos, frames, setup.geo, cfg.net, offsets, setup.grip)
+    if cfg.window_s is not None:
+        _cut_windows(
+            streams.delivery, demos, cfg.window_s, cfg.window_lead_s, epoch, cfg.forward_fill_hz
         )
-    for name, f in (
-        ("aborted_fraction", aborted_fraction),
-        ("occluded_fraction", occluded_fraction),
-        ("dropout_rate", dropout_rate),
-    ):
-        if not 0.0 <= f <= 1.0:
-            raise ConfigError(f"{name} must lie in [0, 1], got {f}")
-    if aborted_fraction + occluded_fraction > 1.0:
-        raise ConfigError("aborted_fraction + occluded_fraction must not exceed 1")
-    if not 10.0 <= camera_rate_hz <= 1000.0:
-        raise ConfigError(f"camera_rate_hz must lie in [10, 1000], got {camera_rate_hz}")
-    geo = geometry or SessionGeometry()
-    drag_k = _check_options(drag_k, net, stamp_clock, clock_drift_ppm, marker_offset_m, geo)
-    _check_regime(
-        grip_distance_m,
-        drag_k_distribution,
-        forward_fill_hz,
-        burst_interval_s,
-        window_s,
-        window_lead_s,
-        (tumble_spin_rev_s, tumble_drag_variation, tumble_com_offset_m),
-    )
+    truth = _session_truth(setup, demos, frames, com_offset, true_rate, offsets)
+    yaw, m, o = setup.geo.world_transform()
+    if yaw != 0.0 or o.any():
+        true = {key: _to_world(pos, quat, yaw, m, o) for key, (pos, quat) in true.items()}
+        _truth_to_world(truth, yaw, m, o)
+    return _deliver(setup, streams, demos, frames, true, truth)
+
+
+def _setup(
+    cfg: SimConfig, topics: Mapping[str, str] | None, epoch: float, bottle: Bottle | None
+) -> _Setup:
+    """Check ``cfg`` (ConfigError naming the key) and derive what the steps use."""
+    drag_k = _check_config(cfg)
     grip = (
         GRIP_OFFSET
-        if grip_distance_m is None
-        else GRIP_OFFSET * (grip_distance_m / float(np.linalg.norm(GRIP_OFFSET)))
+        if cfg.grip_distance_m is None
+        else GRIP_OFFSET * (cfg.grip_distance_m / float(np.linalg.norm(GRIP_OFFSET)))
     )
-    ranges = TumbleRanges(tumble_spin_rev_s, tumble_drag_variation, tumble_com_offset_m)
-    trng = np.random.default_rng([seed, 2])  # the tumble's draws
-    drng = np.random.default_rng([seed, 3])  # the delivery's: bursts, windows
-    com_offset = draw_com_offset(trng, ranges) if tumbling else None
+    transport = TransportConfig(
+        camera_rate_hz=cfg.camera_rate_hz,
+        dropout_rate=cfg.dropout_rate,
+        occlusions_per_min=cfg.occlusions_per_min,
+        position_noise_m=cfg.position_noise_m,
+        orientation_noise_rad=cfg.orientation_noise_rad,
+    )
+    ranges = TumbleRanges(cfg.tumble_spin_rev_s, cfg.tumble_drag_variation, cfg.tumble_com_offset_m)
+    chosen = topics if topics is not None else family_topics(cfg.family)
+    return _Setup(
+        cfg,
+        STYLES[cfg.style],
+        cfg.geometry,
+        grip,
+        bottle or Bottle(),
+        drag_k,
+        ranges,
+        transport,
+        _topic_map(chosen),
+        epoch,
+    )
+
+
+def _check_config(cfg: SimConfig) -> float | tuple[float, float] | None:
+    """Validate the ranges the model's own bounds do not (ConfigError naming the key); return
+    ``drag_k`` normalized."""
+    if cfg.style not in STYLES:
+        raise ConfigError(f"unknown style {cfg.style!r} (choose from {', '.join(STYLES)})")
+    if not 1 <= cfg.demos <= MAX_DEMOS:
+        raise ConfigError(
+            f"--demos / n_demos must lie in [1, {MAX_DEMOS}], got {cfg.demos} (about 10 s of "
+            "recording each)"
+        )
+    for name in ("aborted_fraction", "occluded_fraction", "dropout_rate"):
+        if not 0.0 <= getattr(cfg, name) <= 1.0:
+            raise ConfigError(f"{name} must lie in [0, 1], got {getattr(cfg, name)}")
+    if cfg.aborted_fraction + cfg.occluded_fraction > 1.0:
+        raise ConfigError("aborted_fraction + occluded_fraction must not exceed 1")
+    if not 10.0 <= cfg.camera_rate_hz <= 1000.0:
+        raise ConfigError(f"camera_rate_hz must lie in [10, 1000], got {cfg.camera_rate_hz}")
+    drag_k = _check_options(
+        cfg.drag_k, cfg.net, cfg.stamp_clock, cfg.clock_drift_ppm, cfg.marker_offset_m, cfg.geometry
+    )
+    _check_regime(
+        cfg.grip_distance_m,
+        cfg.drag_k_distribution,
+        cfg.forward_fill_hz,
+        cfg.burst_interval_s,
+        cfg.window_s,
+        cfg.window_lead_s,
+        (cfg.tumble_spin_rev_s, cfg.tumble_drag_variation, cfg.tumble_com_offset_m),
+    )
+    return drag_k
+
+
+def _topic_map(topics: Mapping[str, str] | None) -> dict[str, str]:
+    """Topic per body key: :data:`TOPICS` with ``topics`` over it (ConfigError on an unknown key
+    or two bodies on one topic)."""
     topic_of = dict(TOPICS)
     if topics is not None:
         unknown = set(topics) - set(TOPICS)
@@ -485,133 +537,159 @@ def simulate_session(
         topic_of.update(topics)
         if len(set(topic_of.values())) != len(topic_of):
             raise ConfigError(f"topics must be distinct: {topic_of}")
-    bottle = bottle or Bottle()
-    sty = STYLES[style]
-    rng = np.random.default_rng(seed)
-    xrng = np.random.default_rng([seed, 1])  # session variations: a second, independent stream
-    transport = TransportConfig(
-        camera_rate_hz=camera_rate_hz,
-        dropout_rate=dropout_rate,
-        occlusions_per_min=occlusions_per_min,
-        position_noise_m=position_noise_m,
-        orientation_noise_rad=orientation_noise_rad,
-    )
+    return topic_of
 
-    # which demonstrations are aborted / flight-occluded (exact counts, random positions)
-    n_ab = int(round(aborted_fraction * n_demos))
-    n_oc = min(int(round(occluded_fraction * n_demos)), n_demos - n_ab)
-    order = rng.permutation(n_demos)
-    kinds = np.array(["ok"] * n_demos, dtype=object)
+
+def _demo_kinds(rng: np.random.Generator, cfg: SimConfig) -> list[str]:
+    """Which demonstrations are aborted / flight-occluded (exact counts, random positions)."""
+    n = cfg.demos
+    n_ab = int(round(cfg.aborted_fraction * n))
+    n_oc = min(int(round(cfg.occluded_fraction * n)), n - n_ab)
+    order = rng.permutation(n)
+    kinds = np.array(["ok"] * n, dtype=object)
     kinds[order[:n_ab]] = "aborted"
     kinds[order[n_ab : n_ab + n_oc]] = "flight_occluded"
+    return [str(k) for k in kinds]
 
-    state = _rest_state(rng, sty, geo, grip)
+
+def _simulate_demos(
+    setup: _Setup, streams: _Streams, progress: Callable[[int, int], None] | None
+) -> tuple[ToolPath, list[_Demo]]:
+    """The tool's path through every demonstration, from rest at the datum, and their records."""
+    rng = streams.motion
+    kinds = _demo_kinds(rng, setup.cfg)
+    state = _rest_state(rng, setup.style, setup.geo, setup.grip)
+    epoch = setup.epoch
     path = ToolPath([Quintic(epoch - 1.0, epoch, state, state)])  # at rest when recording starts
     demos: list[_Demo] = []
-    for i in range(n_demos):
-        rest_start = path.end_time
-        path.hold(float(rng.uniform(1.2, 3.0)))
-        start_eff, _ = _effector_pose(path, np.array([path.end_time]), grip)
-        demo = _Demo(i, str(kinds[i]), rest_start, path.end_time, start_eff[0], float(state[3]))
-        tum = None
-        if tumbling:  # the release attitude first: the flight depends on it
-            rel_euler = np.array(
-                [state[3] * rng.uniform(0.2, 0.5), rng.uniform(0.15, 0.5), rng.uniform(-0.1, 0.1)]
-            )
-            r0 = Rotation.from_euler("ZYX", rel_euler) * GRIP_ROTATION
-            tum = draw_tumble(trng, r0, ranges)
-        p_rel, v_rel, flight, catch, k = _sample_throw(
-            rng,
-            sty,
-            geo,
-            start_eff[0],
-            bottle,
-            net_kind=net,
-            xrng=xrng,
-            drag_k=drag_k,
-            k_dist=drag_k_distribution,
-            tumble=tum,
-        )
-        demo.drag_k = k
-        if not tumbling:
-            rel_euler = np.array(
-                [state[3] * rng.uniform(0.2, 0.5), rng.uniform(0.15, 0.5), rng.uniform(-0.1, 0.1)]
-            )
-        plan = plan_swing(rng, state, p_rel, v_rel, rel_euler, backswing_s=sty.backswing_s)
-        _, t_rel, _ = append_swing(path, plan)
-        demo.release_or_swing = t_rel
-        next_state = _rest_state(rng, sty, geo, grip)
-        if demo.kind == "aborted":
-            path.hold(float(rng.uniform(0.3, 0.8)))
-            dist = float(np.linalg.norm(next_state[:3] - path.end_state()[:3]))
-            path.move(walk_duration(rng, dist), next_state)
-        else:
-            flight.t0 = t_rel
-            catch.net_passed_time += t_rel
-            catch.caught_time += t_rel
-            release_effector = (
-                _effector_pose(path, np.array([t_rel]), grip)[0][0],
-                *_effector_velocity(path, t_rel, grip=grip),
-            )
-            if tum is not None:
-                omega = tum.omega
-            else:
-                # bottle spin: the hand's angular velocity plus a tumble about an axis across it
-                r_rel = euler_to_rotation(plan.release[3:]) * GRIP_ROTATION
-                axis_b = np.array([math.cos(a := rng.uniform(0, 2 * math.pi)), math.sin(a), 0.0])
-                spin = r_rel.apply(axis_b)[0] * rng.uniform(4.0, 12.0)
-                omega = release_effector[2] + spin
-            rest_rotation = Rotation.from_euler("z", rng.uniform(-math.pi, math.pi)) * LYING
-            # watch, walk to the bottle (not before it has settled), pick it up, walk back
-            rest_b = catch.rest_position
-            above = np.concatenate(
-                [rest_b + [0.0, 0.0, 0.08], [rng.uniform(-0.3, 0.3), rng.uniform(0.2, 0.5), 0.0]]
-            )
-            dist = float(np.linalg.norm(above[:3] - path.end_state()[:3]))
-            walk = walk_duration(rng, dist)
-            watch = float(rng.uniform(0.2, 0.6))
-            settled = catch.caught_time + catch.settle_time + 0.3
-            watch = max(watch, settled - (path.end_time + walk))
-            path.hold(watch)
-            path.move(walk, above, bob=float(rng.uniform(0.01, 0.025)))
-            path.move(float(rng.uniform(0.3, 0.5)), np.concatenate([rest_b, above[3:]]))
-            path.hold(float(rng.uniform(0.3, 0.6)))
-            grasp_time = path.end_time
-            lifted = np.concatenate([rest_b + [0.0, 0.0, 0.15], above[3:]])
-            path.move(float(rng.uniform(0.35, 0.5)), lifted)
-            demo.throw = _Throw(
-                t_rel,
-                flight,
-                catch,
-                release_effector,
-                omega,
-                rest_rotation,
-                grasp_time,
-                path.end_time,
-                tum,
-            )
-            dist = float(np.linalg.norm(next_state[:3] - lifted[:3]))
-            path.move(walk_duration(rng, dist), next_state, bob=float(rng.uniform(0.01, 0.025)))
-        state = next_state
+    for i, kind in enumerate(kinds):
+        demo, state = _one_demo(setup, streams, path, state, i, kind)
         demos.append(demo)
         if progress is not None:
-            progress(i + 1, n_demos)
-    path.hold(0.6)  # back at the datum, shorter than a dwell: no further demonstration
-    t_end = path.end_time + 0.2
-    path.hold(0.2)
+            progress(i + 1, len(kinds))
+    return path, demos
 
-    # camera frames on the true clock; a drifting camera clock runs rate * (1 + drift) fast
-    true_rate = camera_rate_hz * (1.0 + clock_drift_ppm * 1e-6)
-    frames = frame_times(epoch, t_end, true_rate)
-    cam_stamps = frames if clock_drift_ppm == 0 else epoch + np.arange(len(frames)) / camera_rate_hz
-    offsets = _marker_offsets(xrng, marker_offset_m)
-    if com_offset is not None:  # the tracked pivot = com + R (marker offset + com offset)
-        offsets["object"] = offsets["object"] + com_offset
-    true = _true_poses(path, demos, frames, geo, net, offsets, grip)
-    if window_s is not None:
-        _cut_windows(drng, demos, window_s, window_lead_s, epoch, forward_fill_hz)
-    truth = _truth(seed, style, n_demos, geo, bottle, camera_rate_hz, demos)
-    truth["grip_offset"] = _vec(grip)
+
+def _release_euler(rng: np.random.Generator, state: np.ndarray) -> np.ndarray:
+    """The tool's attitude at release relative to its rest yaw (drawn)."""
+    return np.array(
+        [state[3] * rng.uniform(0.2, 0.5), rng.uniform(0.15, 0.5), rng.uniform(-0.1, 0.1)]
+    )
+
+
+def _one_demo(
+    setup: _Setup,
+    streams: _Streams,
+    path: ToolPath,
+    state: np.ndarray,
+    index: int,
+    kind: str,
+) -> tuple[_Demo, np.ndarray]:
+    """Rest, swing and (unless aborted) throw, watch, pick up and bring back: extends ``path``;
+    returns the demonstration and the rest state it ends in."""
+    rng, cfg, grip = streams.motion, setup.cfg, setup.grip
+    rest_start = path.end_time
+    path.hold(float(rng.uniform(1.2, 3.0)))
+    start_eff, _ = _effector_pose(path, np.array([path.end_time]), grip)
+    demo = _Demo(index, kind, rest_start, path.end_time, start_eff[0], float(state[3]))
+    tum = rel_euler = None
+    if cfg.tumbling:  # the release attitude first: the flight depends on it
+        rel_euler = _release_euler(rng, state)
+        r0 = Rotation.from_euler("ZYX", rel_euler) * GRIP_ROTATION
+        tum = draw_tumble(streams.tumble, r0, setup.ranges)
+    p_rel, v_rel, flight, catch, demo.drag_k = _sample_throw(
+        rng,
+        setup.style,
+        setup.geo,
+        start_eff[0],
+        setup.bottle,
+        net_kind=cfg.net,
+        xrng=streams.variation,
+        drag_k=setup.drag_k,
+        k_dist=cfg.drag_k_distribution,
+        tumble=tum,
+    )
+    if rel_euler is None:
+        rel_euler = _release_euler(rng, state)
+    plan = plan_swing(rng, state, p_rel, v_rel, rel_euler, backswing_s=setup.style.backswing_s)
+    _, t_rel, _ = append_swing(path, plan)
+    demo.release_or_swing = t_rel
+    next_state = _rest_state(rng, setup.style, setup.geo, grip)
+    if demo.kind == "aborted":
+        path.hold(float(rng.uniform(0.3, 0.8)))
+        dist = float(np.linalg.norm(next_state[:3] - path.end_state()[:3]))
+        path.move(walk_duration(rng, dist), next_state)
+    else:
+        flight.t0 = t_rel
+        catch.net_passed_time += t_rel
+        catch.caught_time += t_rel
+        demo.throw, lifted = _pick_up(rng, path, plan.release, flight, catch, tum, grip)
+        dist = float(np.linalg.norm(next_state[:3] - lifted[:3]))
+        path.move(walk_duration(rng, dist), next_state, bob=float(rng.uniform(0.01, 0.025)))
+    return demo, next_state
+
+
+def _pick_up(
+    rng: np.random.Generator,
+    path: ToolPath,
+    release: np.ndarray,
+    flight: Flight,
+    catch: Catch,
+    tum: Tumble | None,
+    grip: np.ndarray,
+) -> tuple[_Throw, np.ndarray]:
+    """After a release at ``flight.t0``: the bottle's spin, then the demonstrator watches, walks
+    to the bottle (not before it has settled), picks it up and lifts it (extends ``path``).
+    Returns the throw's record and the lifted grip state."""
+    t_rel = flight.t0
+    release_effector = (
+        _effector_pose(path, np.array([t_rel]), grip)[0][0],
+        *_effector_velocity(path, t_rel, grip=grip),
+    )
+    if tum is not None:
+        omega = tum.omega
+    else:
+        # bottle spin: the hand's angular velocity plus a tumble about an axis across it
+        r_rel = euler_to_rotation(release[3:]) * GRIP_ROTATION
+        axis_b = np.array([math.cos(a := rng.uniform(0, 2 * math.pi)), math.sin(a), 0.0])
+        spin = r_rel.apply(axis_b)[0] * rng.uniform(4.0, 12.0)
+        omega = release_effector[2] + spin
+    rest_rotation = Rotation.from_euler("z", rng.uniform(-math.pi, math.pi)) * LYING
+    rest_b = catch.rest_position
+    above = np.concatenate(
+        [rest_b + [0.0, 0.0, 0.08], [rng.uniform(-0.3, 0.3), rng.uniform(0.2, 0.5), 0.0]]
+    )
+    dist = float(np.linalg.norm(above[:3] - path.end_state()[:3]))
+    walk = walk_duration(rng, dist)
+    watch = float(rng.uniform(0.2, 0.6))
+    settled = catch.caught_time + catch.settle_time + 0.3
+    path.hold(max(watch, settled - (path.end_time + walk)))
+    path.move(walk, above, bob=float(rng.uniform(0.01, 0.025)))
+    path.move(float(rng.uniform(0.3, 0.5)), np.concatenate([rest_b, above[3:]]))
+    path.hold(float(rng.uniform(0.3, 0.6)))
+    grasp_time = path.end_time
+    lifted = np.concatenate([rest_b + [0.0, 0.0, 0.15], above[3:]])
+    path.move(float(rng.uniform(0.35, 0.5)), lifted)
+    throw = _Throw(
+        t_rel, flight, catch, release_effector, omega, rest_rotation, grasp_time, path.end_time, tum
+    )
+    return throw, lifted
+
+
+def _session_truth(
+    setup: _Setup,
+    demos: list[_Demo],
+    frames: np.ndarray,
+    com_offset: np.ndarray | None,
+    true_rate: float,
+    offsets: Mapping[str, np.ndarray],
+) -> dict[str, Any]:
+    """The truth file's dict in the throw frame (the delivery's keys come later)."""
+    cfg = setup.cfg
+    truth = _truth(
+        cfg.seed, cfg.style, cfg.demos, setup.geo, setup.bottle, cfg.camera_rate_hz, demos
+    )
+    truth["grip_offset"] = _vec(setup.grip)
     truth["tumble"] = (
         None
         if com_offset is None
@@ -619,40 +697,84 @@ def simulate_session(
             "com_offset": _vec(com_offset),
             "com_offset_m": float(np.linalg.norm(com_offset)),
             "long_axis": [0.0, 0.0, 1.0],
-            "spin_rev_s": list(tumble_spin_rev_s),
-            "drag_variation": list(tumble_drag_variation),
+            "spin_rev_s": list(cfg.tumble_spin_rev_s),
+            "drag_variation": list(cfg.tumble_drag_variation),
         }
     )
     truth["start_time"] = float(frames[0])
     truth["duration_s"] = float(frames[-1] - frames[0])
-    truth["topics"] = dict(topic_of)
-    _variation_truth(truth, geo, net, drag_k, stamp_clock, clock_drift_ppm, true_rate, offsets)
-    yaw, m, o = geo.world_transform()
-    if yaw != 0.0 or o.any():
-        true = {key: _to_world(pos, quat, yaw, m, o) for key, (pos, quat) in true.items()}
-        _truth_to_world(truth, yaw, m, o)
+    truth["topics"] = dict(setup.topics)
+    _variation_truth(
+        truth,
+        setup.geo,
+        cfg.net,
+        setup.drag_k,
+        cfg.stamp_clock,
+        cfg.clock_drift_ppm,
+        true_rate,
+        offsets,
+    )
+    return truth
 
-    tracks: dict[str, BodyTrack] = {}
-    rec: dict[str, np.ndarray] = {}
-    index: dict[str, np.ndarray] = {}
-    true_tracks: dict[str, BodyTrack] = {}
+
+#: what one topic publishes: (stamps, positions, orientations)
+_Samples = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+@dataclass
+class _Delivered:
+    """The delivered stream of every topic: samples, record times and frame indices."""
+
+    samples: dict[str, _Samples] = field(default_factory=dict)
+    record: dict[str, np.ndarray] = field(default_factory=dict)
+    index: dict[str, np.ndarray] = field(default_factory=dict)
+    true_tracks: dict[str, BodyTrack] = field(default_factory=dict)
+
+
+def _delivery_grid(
+    setup: _Setup, streams: _Streams, demos: list[_Demo], frames: np.ndarray
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The forward-fill grid (inside the windows, if any) and the burst times, where the
+    config asks for them (None otherwise)."""
+    cfg, epoch, rate = setup.cfg, setup.epoch, setup.cfg.forward_fill_hz
+    if rate is None:
+        return None, None
+    windows = [d.window for d in demos if d.window is not None]
+    if windows:
+        width = float(cfg.window_s or 0)
+        grid = np.concatenate([window_grid(epoch, a, width, rate) for a, _ in windows])
+    else:
+        grid = window_grid(epoch, frames[0], frames[-1] - frames[0], rate)
+    bursts = None
+    if cfg.burst_interval_s is not None:
+        bursts = burst_times(streams.delivery, frames[0], frames[-1] + 0.1, cfg.burst_interval_s)
+    return grid, bursts
+
+
+def _deliver(
+    setup: _Setup,
+    streams: _Streams,
+    demos: list[_Demo],
+    frames: np.ndarray,
+    true: dict[str, tuple[np.ndarray, np.ndarray]],
+    truth: dict[str, Any],
+) -> SimulatedSession:
+    """The mocap transport and the recording regime applied to the true poses: what the
+    recorder gets, as a :class:`SimulatedSession` (``truth`` completed)."""
+    cfg, rng, transport = setup.cfg, streams.motion, setup.transport
     arrival = record_times(rng, frames, transport)
     windows = [d.window for d in demos if d.window is not None]
-    grid = bursts = None
-    if forward_fill_hz is not None:
-        if windows:
-            grid = np.concatenate(
-                [window_grid(epoch, a, float(window_s or 0), forward_fill_hz) for a, _ in windows]
-            )
-        else:
-            grid = window_grid(epoch, frames[0], frames[-1] - frames[0], forward_fill_hz)
-        if burst_interval_s is not None:
-            bursts = burst_times(drng, frames[0], frames[-1] + 0.1, burst_interval_s)
-    samples = {}
+    grid, bursts = _delivery_grid(setup, streams, demos, frames)
+    cam_stamps = (
+        frames
+        if cfg.clock_drift_ppm == 0
+        else setup.epoch + np.arange(len(frames)) / cfg.camera_rate_hz
+    )
+    out = _Delivered()
     for j, (key, (pos, quat)) in enumerate(true.items()):
-        topic = topic_of[key]
+        topic = setup.topics[key]
         quat = continuous_hemisphere(quat)
-        true_tracks[topic] = BodyTrack(topic, frames, pos, quat, topic=topic)
+        out.true_tracks[topic] = BodyTrack(topic, frames, pos, quat, topic=topic)
         lost = lost_frames(rng, frames, transport)
         if key == "object":
             for d in demos:
@@ -661,6 +783,7 @@ def simulate_session(
         npos, nquat = noisy_poses(rng, pos, quat, transport)
         stamps = cam_stamps + rng.normal(0.0, transport.stamp_jitter_s, len(frames))
         keep = np.nonzero(~lost)[0]
+        spacing = j * transport.burst_spacing_s
         if grid is not None:  # forward fill of the (bursty) delivered stream onto the grid
             arr = (
                 arrival[keep]
@@ -670,59 +793,66 @@ def simulate_session(
             src = forward_fill(arr, grid)
             ok = np.nonzero(src >= 0)[0]
             sel = keep[src[ok]]
-            samples[topic] = (grid[ok], npos[sel], nquat[sel])
-            rec[topic] = grid[ok] + j * transport.burst_spacing_s
-            index[topic] = ok
+            out.samples[topic] = (grid[ok], npos[sel], nquat[sel])
+            out.record[topic], out.index[topic] = grid[ok] + spacing, ok
             continue
         if windows:
             keep = keep[window_mask(frames[keep], windows)]
-        samples[topic] = (stamps[keep], npos[keep], nquat[keep])
-        rec[topic] = arrival[keep] + j * transport.burst_spacing_s
-        index[topic] = keep
-    if windows or grid is not None:
-        first = min(float(v[0][0]) for v in samples.values() if len(v[0]))
-        last = max(float(v[0][-1]) for v in samples.values() if len(v[0]))
+        out.samples[topic] = (stamps[keep], npos[keep], nquat[keep])
+        out.record[topic], out.index[topic] = arrival[keep] + spacing, keep
+    _delivery_truth(truth, cfg, out, bursts, bool(windows) or grid is not None)
+    return _session(setup, out, truth, frames, grid, cam_stamps)
+
+
+def _delivery_truth(
+    truth: dict[str, Any],
+    cfg: SimConfig,
+    out: _Delivered,
+    bursts: np.ndarray | None,
+    cut: bool,
+) -> None:
+    """The truth's ``delivery`` keys, and its span from the samples where windows or a grid
+    cut the recording."""
+    if cut:
+        first = min(float(v[0][0]) for v in out.samples.values() if len(v[0]))
+        last = max(float(v[0][-1]) for v in out.samples.values() if len(v[0]))
         truth["start_time"], truth["duration_s"] = first, last - first
     truth["delivery"] = {
-        "forward_fill_hz": forward_fill_hz,
-        "burst_interval_s": None if burst_interval_s is None else list(burst_interval_s),
+        "forward_fill_hz": cfg.forward_fill_hz,
+        "burst_interval_s": None if cfg.burst_interval_s is None else list(cfg.burst_interval_s),
         "bursts_per_s": None if bursts is None else float(len(bursts) / (bursts[-1] - bursts[0])),
-        "window_s": window_s,
-        "window_lead_s": None if window_s is None else list(window_lead_s),
+        "window_s": cfg.window_s,
+        "window_lead_s": None if cfg.window_s is None else list(cfg.window_lead_s),
     }
-    if grid is not None:
-        return SimulatedSession(
-            {
-                t: BodyTrack(t, st, ps, q, topic=t, msgtype=ODOMETRY, format="simulated")
-                for t, (st, ps, q) in samples.items()
-            },
-            rec,
-            truth,
-            grid,
-            index,
-            true_tracks,
-        )
-    if stamp_clock == "arrival":
-        names = list(samples)
+
+
+def _session(
+    setup: _Setup,
+    out: _Delivered,
+    truth: dict[str, Any],
+    frames: np.ndarray,
+    grid: np.ndarray | None,
+    cam_stamps: np.ndarray,
+) -> SimulatedSession:
+    """The published tracks (arrival stamps serialized like a recorder's) as a session."""
+    if grid is None and setup.cfg.stamp_clock == "arrival":
+        names = list(out.samples)
         serial = serialize_arrivals(
-            [rec[t] for t in names], [index[t] for t in names], transport.burst_spacing_s
+            [out.record[t] for t in names],
+            [out.index[t] for t in names],
+            setup.transport.burst_spacing_s,
         )
         for topic, t_arr in zip(names, serial, strict=True):
-            rec[topic] = t_arr
-            samples[topic] = (t_arr.copy(), *samples[topic][1:])
-    for topic, (stamps, npos, nquat) in samples.items():
-        tracks[topic] = BodyTrack(
-            topic,
-            stamps,
-            npos,
-            nquat,
-            topic=topic,
-            msgtype=ODOMETRY,
-            format="simulated",
-        )
-    return SimulatedSession(
-        tracks, rec, truth, frames, index, true_tracks, None if cam_stamps is frames else cam_stamps
-    )
+            out.record[topic] = t_arr
+            out.samples[topic] = (t_arr.copy(), *out.samples[topic][1:])
+    tracks = {
+        t: BodyTrack(t, st, ps, q, topic=t, msgtype=ODOMETRY, format="simulated")
+        for t, (st, ps, q) in out.samples.items()
+    }
+    if grid is not None:
+        return SimulatedSession(tracks, out.record, truth, grid, out.index, out.true_tracks)
+    stamps = None if cam_stamps is frames else cam_stamps
+    return SimulatedSession(tracks, out.record, truth, frames, out.index, out.true_tracks, stamps)
 
 
 def _check_regime(
@@ -1043,86 +1173,3 @@ def _truth_to_world(truth: dict[str, Any], yaw: float, m: np.ndarray, o: np.ndar
     truth["net"]["downhill"] = None if downhill is None else vector(downhill)
     ax, ay = (int(round(x)) for x in m[:2, :2] @ np.array([-1.0, 0.0]))
     truth["throw_axis"] = {(-1, 0): "-x", (1, 0): "+x", (0, 1): "+y", (0, -1): "-y"}[(ax, ay)]
-
-
-def truth_path(out: str | os.PathLike[str]) -> Path:
-    """``<out>.truth.json`` beside the recording (a bag folder's name without trailing slash)."""
-    p = Path(out)
-    return p.with_name(p.name + ".truth.json")
-
-
-def simulate_to_file(
-    out: str | Path,
-    n_demos: int,
-    seed: int,
-    style: str = "compact",
-    fmt: str = "ros1",
-    msgtype: str = "nav_msgs/msg/Odometry",
-    *,
-    y_up: bool = False,
-    **options: Any,
-) -> dict[str, Any]:
-    """Simulate a session and write it as ``fmt`` ("ros1", "ros2", "ros2-mcap", "motive-csv",
-    "c3d") to ``out``, plus ``<out>.truth.json``; return the truth dict.
-
-    Bags get one message of ``msgtype`` (nav_msgs/msg/Odometry as mocap_optitrack,
-    geometry_msgs/msg/PoseStamped, ...) per delivered sample (lost frames are not published) with
-    the transport's record times. A Motive CSV export has every body on the shared frame grid
-    (the camera's clock) with empty cells where tracking was lost; ``y_up=True`` writes it with
-    Motive's default Y-up axes (read it with ``z_up=True``). A C3D file has four markers
-    ``<Body>:m1..m4`` per rigid body, centred on the published pivot, on the same frame grid
-    (hidden where lost). Frame-grid formats ignore ``stamp_clock``. ``options`` go to
-    :func:`simulate_session`.
-    """
-    from mimic.io_utils import atomic_path, json_text
-
-    if fmt not in FORMATS:
-        raise ConfigError(f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
-    if y_up and fmt != "motive-csv":
-        raise ConfigError("y_up applies to the motive-csv format only")
-    out = Path(out)
-    grid = fmt in ("motive-csv", "c3d")
-    if grid and options.get("forward_fill_hz") is not None:
-        raise ConfigError(f"forward_fill_hz applies to bags, not to {fmt} (a camera frame grid)")
-    if grid:
-        options.setdefault("epoch", 0.0)  # Motive's Time column counts from the take's start
-    session = simulate_session(n_demos, seed, style, **options)
-    truth = session.truth
-    if grid:
-        names = {truth["topics"][k]: MOTIVE_NAMES[k] for k in TOPICS}
-        tracks = session.frame_grid_tracks(names)
-        truth["topics"] = {k: MOTIVE_NAMES[k] for k in TOPICS}
-    truth["recording"] = {"path": out.name, "format": fmt}
-    if grid:
-        truth["recording"]["stamps"] = "camera frame grid"
-    else:
-        truth["recording"]["msgtype"] = msgtype
-        ff = truth["delivery"]["forward_fill_hz"]
-        truth["recording"]["stamps"] = (
-            truth["stamp_clock"] if ff is None else f"forward-filled {ff:g} Hz grid"
-        )
-    if fmt == "motive-csv":
-        truth["recording"]["y_up"] = bool(y_up)
-    # the pair: the truth file is written under its temporary name first, then the recording
-    # (atomically), then the truth file is renamed: a full disk in either leaves both as they were
-    with atomic_path(truth_path(out)) as truth_tmp:
-        truth_tmp.write_text(json_text(truth))
-        if fmt == "motive-csv":
-            from mimic.recording.motive_csv import write_motive_csv
-
-            write_motive_csv(out, tracks, frame_rate=truth["camera_rate_hz"], y_up=y_up)
-        elif fmt == "c3d":
-            from mimic.recording.c3d import write_c3d_bodies
-
-            write_c3d_bodies(out, tracks, rate=truth["camera_rate_hz"])
-        else:
-            from mimic.recording.rosbag_write import write_bag
-
-            write_bag(
-                out,
-                list(session.tracks.values()),
-                fmt=fmt,
-                msgtype=msgtype,
-                record_times=session.record_times,
-            )
-    return truth

@@ -1,0 +1,223 @@
+"""Command-line options generated from a pydantic config model, so that a setting is declared
+once: as a field (name, type, default, bounds and a description with its unit).
+
+:func:`model_options` decorates a Typer command whose function takes ``**settings``: each field of
+the model (and of its nested models, e.g. ``[geometry]``) becomes one option, and
+:func:`given_settings` turns the options given on the command line into the
+``(top-level keys, {section: keys})`` that :func:`mimic.config.override` lays over a config file.
+An option left alone sets nothing, so the file's value (or the model's default) stands.
+
+A field says how its option looks through ``json_schema_extra``:
+
+- ``"cli"``: its flags (``"--aborted"`` or ``["--demos", "-n"]``; default ``--field-name``);
+- ``"metavar"``: how a tuple is written (``"LO:HI"``, ``"X,Y,Z"``).
+
+Types: ``bool`` is a flag (``--name``; ``--no-name`` when the default is true), ``int``, ``float``
+and ``str`` are typed options (``ge``/``le`` bounds as a click range), a tuple of numbers (or a
+number-or-tuple union) is one argument of numbers separated by ``,`` or ``:``. Fields of other
+types (tables, lists) are config-file only.
+"""
+
+from __future__ import annotations
+
+import inspect
+import re
+import types
+import typing
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import annotated_types
+import typer
+from pydantic import BaseModel
+from pydantic.fields import FieldInfo
+
+from mimic.errors import ConfigError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: the separator of a sequence of numbers given as one argument (``0.1:0.3``, ``2,1``)
+_NUMBER_SEP = re.compile(r"[,:]")
+
+
+@dataclass(frozen=True)
+class ModelOption:
+    """One generated option: the model key it sets (``section.key`` in a nested model), the
+    Python parameter name Typer passes, its flags, and how its text becomes the key's value."""
+
+    key: str
+    param: str
+    flags: tuple[str, ...]
+    kind: type  # bool, int, float, str: what Typer parses; tuple: numbers parsed here
+    lengths: tuple[int, ...] = ()  # tuple fields: the accepted counts (1 = a single number)
+    metavar: str | None = None
+
+    def value(self, raw: Any) -> Any:
+        """The key's value of the option's raw value (ConfigError on malformed numbers)."""
+        if self.kind is not tuple:
+            return raw
+        parts = [p.strip() for p in _NUMBER_SEP.split(str(raw))]
+        try:
+            numbers = tuple(float(p) for p in parts)
+        except ValueError:
+            numbers = ()
+        if len(numbers) not in self.lengths:
+            form = self.metavar or ",".join(["N"] * max(self.lengths))
+            raise ConfigError(f"{self.flags[0]} takes {form}, got {raw!r}")
+        return numbers[0] if len(numbers) == 1 else numbers
+
+
+def _extra(field: FieldInfo) -> dict[str, Any]:
+    extra = field.json_schema_extra
+    return extra if isinstance(extra, dict) else {}
+
+
+def _bounds(field: FieldInfo) -> dict[str, Any]:
+    """The field's ``ge``/``le`` as click range keywords (``min``, ``max``)."""
+    out: dict[str, Any] = {}
+    for meta in field.metadata:
+        if isinstance(meta, annotated_types.Ge):
+            out["min"] = meta.ge
+        elif isinstance(meta, annotated_types.Le):
+            out["max"] = meta.le
+    return out
+
+
+def _tuple_lengths(annotation: Any) -> tuple[int, ...]:
+    """Counts of numbers a tuple-valued annotation takes (``float | tuple[float, float]``:
+    (1, 2)); empty when it holds no tuple of numbers."""
+    args = typing.get_args(annotation)
+    if typing.get_origin(annotation) is tuple:
+        return (len(args),) if args and all(a in (int, float) for a in args) else ()
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        lengths: list[int] = []
+        for arg in args:
+            if arg in (int, float):
+                lengths.append(1)
+            elif arg is not type(None):
+                lengths += _tuple_lengths(arg)
+        if any(n > 1 for n in lengths):
+            return tuple(sorted(set(lengths)))
+    return ()
+
+
+def _scalar(annotation: Any) -> type | None:
+    """``bool``, ``int``, ``float`` or ``str`` of a field's type (``X | None`` too), else None."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType) and len(args) == 1:
+        annotation = args[0]
+    return annotation if annotation in (bool, int, float, str) else None
+
+
+def _nested(annotation: Any) -> type[BaseModel] | None:
+    if inspect.isclass(annotation) and issubclass(annotation, BaseModel):
+        return annotation
+    return None
+
+
+def model_option_list(model: type[BaseModel], prefix: str = "") -> Iterator[ModelOption]:
+    """The options of every field of ``model`` and of its nested models, in field order."""
+    for name, field in model.model_fields.items():
+        sub = _nested(field.annotation)
+        if sub is not None:
+            yield from model_option_list(sub, f"{prefix}{name}.")
+            continue
+        flags = _extra(field).get("cli", "--" + name.replace("_", "-"))
+        flags = (flags,) if isinstance(flags, str) else tuple(flags)
+        key, param = prefix + name, (prefix + name).replace(".", "__")
+        lengths = _tuple_lengths(field.annotation)
+        kind = tuple if lengths else _scalar(field.annotation)
+        if kind is None:
+            continue  # a table or a list: config-file only
+        metavar = _extra(field).get("metavar")
+        yield ModelOption(key, param, flags, kind, lengths, metavar)
+
+
+def _shown(value: Any) -> str:
+    """A tuple default as it is written on the command line (``-0.06,0.32,0.4``)."""
+    return ",".join(f"{v:g}" for v in value) if isinstance(value, tuple) else str(value)
+
+
+def _parameter(option: ModelOption, field: FieldInfo) -> inspect.Parameter:
+    """The Typer parameter (name, annotation, ``typer.Option``) of one generated option."""
+    default = field.get_default(call_default_factory=True)
+    help_text = field.description or ""
+    settings: dict[str, Any] = {"help": help_text}
+    if option.kind is bool:
+        flags = option.flags if not default else tuple(f"--no-{f[2:]}" for f in option.flags)
+        typer_option = typer.Option(False, *flags, **settings)
+        return inspect.Parameter(
+            option.param, inspect.Parameter.KEYWORD_ONLY, default=typer_option, annotation=bool
+        )
+    if option.kind is tuple:  # one argument of numbers; the default shown as it is written
+        settings["metavar"] = option.metavar
+        annotation: Any = str | None
+        default = None if default is None else _shown(default)
+    else:
+        settings.update(_bounds(field))
+        annotation = option.kind if default is not None else option.kind | None
+    typer_option = typer.Option(default, *option.flags, **settings)
+    return inspect.Parameter(
+        option.param, inspect.Parameter.KEYWORD_ONLY, default=typer_option, annotation=annotation
+    )
+
+
+def _field(model: type[BaseModel], key: str) -> FieldInfo:
+    *sections, leaf = key.split(".")
+    for name in sections:
+        model = typing.cast(type[BaseModel], model.model_fields[name].annotation)
+    return model.model_fields[leaf]
+
+
+def model_options(model: type[BaseModel]) -> Callable[[F], F]:
+    """Decorate a command function taking ``**settings``: Typer sees one option per field of
+    ``model`` in place of ``**settings`` (after the function's own parameters), and the function
+    receives them in ``settings``. Two fields with the same flag are a programming error, raised
+    here (at import)."""
+    options = list(model_option_list(model))
+    seen: dict[str, str] = {}
+    for opt in options:
+        for flag in opt.flags:
+            if flag in seen:
+                raise ValueError(f"{model.__name__}: {opt.key} and {seen[flag]} both use {flag}")
+            seen[flag] = opt.key
+
+    def decorate(func: F) -> F:
+        sig = inspect.signature(func)
+        own = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
+        generated = [_parameter(o, _field(model, o.key)) for o in options]
+        names = {p.name for p in own} | {"return"}
+        hints = {k: v for k, v in typing.get_type_hints(func).items() if k in names}
+        # the generated options after the context and the arguments, before the command's own
+        options_first = [p for p in own if not isinstance(p.default, typer.models.OptionInfo)]
+        rest = [p.replace(kind=p.KEYWORD_ONLY) for p in own if p not in options_first]
+        # what Typer reads: the signature (inspect.signature honours __signature__) and the hints
+        params = options_first + generated + rest
+        func.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+        func.__annotations__ = {**hints, **{p.name: p.annotation for p in generated}}
+        return func
+
+    return decorate
+
+
+def given_settings(
+    ctx: typer.Context, model: type[BaseModel]
+) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """The keys the options given on the command line set: (top-level keys, {section: keys}),
+    for :func:`mimic.config.override`. An option left at its default sets nothing."""
+    top: dict[str, Any] = {}
+    sections: dict[str, dict[str, Any]] = {}
+    for opt in model_option_list(model):
+        source = ctx.get_parameter_source(opt.param)
+        if source is None or getattr(source, "name", "") in ("DEFAULT", "DEFAULT_MAP"):
+            continue
+        raw = ctx.params[opt.param]
+        if raw is None:
+            continue
+        value = opt.value(raw)
+        if opt.kind is bool:  # the flag given: the field's default turned around
+            value = bool(raw) != bool(_field(model, opt.key).get_default())
+        section, _, leaf = opt.key.rpartition(".")
+        (sections.setdefault(section, {}) if section else top)[leaf] = value
+    return top, sections
