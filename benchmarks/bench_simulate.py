@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mimic.mocap_sim import TOPICS, simulate_session, simulate_to_file
+from mimic.mocap_sim import TOPICS, sim_config, simulate_session, simulate_to_file
 
 
 def parabola_misses(session) -> np.ndarray:
@@ -42,7 +42,7 @@ def main() -> None:
     args = ap.parse_args()
     for style in ("compact", "wide"):
         t0, c0 = time.perf_counter(), time.process_time()
-        s = simulate_session(args.demos, seed=0, style=style)
+        s = simulate_session(sim_config(demos=args.demos, seed=0, style=style))
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         n_msgs = sum(len(tr) for tr in s.tracks.values())
         miss = parabola_misses(s)

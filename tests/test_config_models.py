@@ -89,27 +89,42 @@ def test_option_defaults_are_the_models():
             fields = set(models[stage].model_fields)
             unmapped = [o for o in options if o in fields and o not in keys]
             assert not unmapped, f"mimic {name}: options {unmapped} shadow {stage} keys"
-    assert checked >= 30
+    assert checked >= 9
+
+
+def test_simulate_options_are_simconfig_fields():
+    """`mimic simulate`'s options are generated from SimConfig: one per field (nested
+    [geometry] included), each defaulting to the field's default (a tuple as it is written)."""
+    from mimic.cli_options import model_option_list
+    from mimic.mocap_sim.config import SimConfig
+
+    options = {p.name: p for p in _commands()["simulate"].params if p.param_type_name == "option"}
+    generated = list(model_option_list(SimConfig))
+    fields = [k for k, f in SimConfig.model_fields.items() if k != "geometry"]
+    assert {o.key for o in generated} >= set(fields) | {"geometry.throw_axis"}
+    for opt in generated:
+        want = _default(SimConfig, opt.key)
+        got = options[opt.param].default
+        if isinstance(want, tuple):
+            want = ",".join(f"{v:g}" for v in want)
+        assert got is None or got == want, f"--{opt.key}: default {got!r}, model {want!r}"
+        assert list(opt.flags) == list(options[opt.param].opts) + list(
+            options[opt.param].secondary_opts
+        )
 
 
 def test_library_defaults_are_the_models():
-    """The Python API's keyword defaults are the models' too."""
+    """The Python API's keyword defaults are the models' too; simulate_session takes the model
+    itself (no keyword per setting to keep in step)."""
     from mimic.evaluation import evaluate
     from mimic.evaluation.config import EvalConfig
     from mimic.mocap_sim import SimConfig, simulate_session, simulate_to_file
 
     sig = inspect.signature(simulate_session).parameters
+    assert not set(sig) & set(SimConfig.model_fields), "simulate_session repeats SimConfig keys"
     sig_file = inspect.signature(simulate_to_file).parameters
-    compared = 0
-    for key, field in SimConfig.model_fields.items():
-        if key == "geometry":  # None there: SessionGeometry(), the model's default
-            assert sig["geometry"].default is None
-            continue
-        for params in (sig, sig_file):
-            if key in params and params[key].default is not inspect.Parameter.empty:
-                assert params[key].default == field.get_default(), key
-                compared += 1
-    assert compared >= 12
+    for key in ("style", "msgtype"):
+        assert sig_file[key].default == SimConfig.model_fields[key].get_default(), key
     assert sig_file["fmt"].default == "ros1"
     assert inspect.signature(evaluate).parameters["split"].default == EvalConfig().split
 

@@ -13,7 +13,7 @@ from mimic.cli import app
 from mimic.dataset import load_dataset
 from mimic.errors import DatasetError, RecordingError
 from mimic.features import FEATURES
-from mimic.mocap_sim import simulate_session, simulate_to_file
+from mimic.mocap_sim import sim_config, simulate_session, simulate_to_file
 from mimic.preprocess import SessionConfig, preprocess
 from mimic.preprocess.pipeline import analyse_recording
 from mimic.recording.model import BodyTrack
@@ -118,7 +118,7 @@ def test_dataset_on_disk(compact_result):
 
 @pytest.fixture(scope="session")
 def wide_session():
-    return simulate_session(6, seed=5, style="wide")
+    return simulate_session(sim_config(demos=6, seed=5, style="wide"))
 
 
 def _tracks(session):

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 from mimic.cli import app
 from mimic.dataset import load_dataset
 from mimic.errors import ConfigError, MimicError
-from mimic.mocap_sim import simulate_session, simulate_to_file
+from mimic.mocap_sim import sim_config, simulate_session, simulate_to_file
 from mimic.mocap_sim.families import family_options
 from mimic.preprocess import SessionConfig, preprocess
 from mimic.preprocess.config import load_session_config
@@ -97,7 +97,7 @@ def test_short_flights_before_a_backstop(tmp_path):
 
 
 def test_a_flight_the_drag_model_does_not_explain_is_rejected_with_its_reason():
-    sess = simulate_session(3, seed=33, style="compact")
+    sess = simulate_session(sim_config(demos=3, seed=33, style="compact"))
     tracks = {r: sess.tracks[sess.truth["topics"][r]] for r in ("effector", "object", "net")}
     cfg = SessionConfig()
     ok = analyse_recording(tracks, cfg, "s.bag")
@@ -141,7 +141,9 @@ def test_rotated_session_finds_datum_axis_and_roles_without_config(tmp_path):
 @pytest.mark.parametrize("rate, drift", [(60.0, 0.0), (120.0, 0.0), (240.0, 50.0)])
 def test_capture_clock_recovered_from_arrival_stamps(rate, drift):
     sess = simulate_session(
-        3, seed=35, camera_rate_hz=rate, stamp_clock="arrival", clock_drift_ppm=drift
+        sim_config(
+            demos=3, seed=35, camera_rate_hz=rate, stamp_clock="arrival", clock_drift_ppm=drift
+        )
     )
     report, _ = analyse_clock(list(sess.tracks.values()))
     assert report.kind == "arrival"
@@ -154,7 +156,7 @@ def test_capture_clock_recovered_from_arrival_stamps(rate, drift):
 
 
 def test_exposure_stamps_are_classified_and_kept_in_place():
-    sess = simulate_session(3, seed=36)
+    sess = simulate_session(sim_config(demos=3, seed=36))
     report, _ = analyse_clock(list(sess.tracks.values()))
     assert report.kind == "exposure" and report.rate_hz == pytest.approx(120.0, rel=1e-5)
     out, _ = recover_capture_clock(dict(sess.tracks))
@@ -174,7 +176,7 @@ def test_inspect_says_which_clock(tmp_path):
 
 
 def test_roles_inferred_from_the_motion():
-    sess = simulate_session(3, seed=38)
+    sess = simulate_session(sim_config(demos=3, seed=38))
     bodies = {n: sess.tracks[t] for n, t in (("a", sess.truth["topics"]["net"]),
                                              ("b", sess.truth["topics"]["object"]),
                                              ("c", sess.truth["topics"]["effector"]))}  # fmt: skip
@@ -262,7 +264,7 @@ def _tracks(sess):
 def test_a_lone_unset_stamp_or_clock_jump_costs_neither_memory_nor_throws():
     from mimic.recording.model import BodyTrack
 
-    sess = simulate_session(3, seed=42)
+    sess = simulate_session(sim_config(demos=3, seed=42))
     tracks = _tracks(sess)
     e = tracks["effector"]
     t = e.times.copy()
@@ -280,7 +282,7 @@ def test_a_recording_in_millimetres_is_refused_naming_the_units():
     from mimic.errors import RecordingError
     from mimic.recording.model import BodyTrack
 
-    sess = simulate_session(2, seed=43)
+    sess = simulate_session(sim_config(demos=2, seed=43))
     tracks = {
         r: BodyTrack(tr.name, tr.times, tr.positions * 1000.0, tr.orientations)
         for r, tr in _tracks(sess).items()

@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from mimic.errors import ConfigError
 from mimic.mocap_sim import (
     TOPICS,
+    sim_config,
     simulate_flight,
     simulate_session,
     simulate_to_file,
@@ -28,13 +29,15 @@ EFF, OBJ, NET = TOPICS["effector"], TOPICS["object"], TOPICS["net"]
 @pytest.fixture(scope="module")
 def compact():
     return simulate_session(
-        12, seed=7, style="compact", aborted_fraction=1 / 6, occluded_fraction=1 / 6
+        sim_config(
+            demos=12, seed=7, style="compact", aborted_fraction=1 / 6, occluded_fraction=1 / 6
+        )
     )
 
 
 @pytest.fixture(scope="module")
 def wide():
-    return simulate_session(8, seed=3, style="wide", dropout_rate=0.01)
+    return simulate_session(sim_config(demos=8, seed=3, style="wide", dropout_rate=0.01))
 
 
 def _thrown(session):
@@ -239,15 +242,15 @@ def test_transport_rate_noise_and_drops(wide):
 
 
 def test_occlusions_option():
-    s = simulate_session(2, seed=1, dropout_rate=0.0, occlusions_per_min=30.0)
+    s = simulate_session(sim_config(demos=2, seed=1, dropout_rate=0.0, occlusions_per_min=30.0))
     gaps = [np.diff(tr.times).max() for tr in s.tracks.values()]
     assert max(gaps) > 0.05
 
 
 def test_same_seed_same_bits_different_seed_differs():
-    a = simulate_session(2, seed=11, aborted_fraction=0.5)
-    b = simulate_session(2, seed=11, aborted_fraction=0.5)
-    c = simulate_session(2, seed=12, aborted_fraction=0.5)
+    a = simulate_session(sim_config(demos=2, seed=11, aborted_fraction=0.5))
+    b = simulate_session(sim_config(demos=2, seed=11, aborted_fraction=0.5))
+    c = simulate_session(sim_config(demos=2, seed=12, aborted_fraction=0.5))
     assert a.truth == b.truth
     for topic in a.tracks:
         assert np.array_equal(a.tracks[topic].times, b.tracks[topic].times)
@@ -260,9 +263,9 @@ def test_same_seed_same_bits_different_seed_differs():
 
 def test_bad_options_are_config_errors():
     with pytest.raises(ConfigError, match="style"):
-        simulate_session(1, 0, style="sideways")
+        simulate_session(sim_config(demos=1, seed=0, style="sideways"))
     with pytest.raises(ConfigError, match="aborted_fraction"):
-        simulate_session(1, 0, aborted_fraction=1.5)
+        simulate_session(sim_config(demos=1, seed=0, aborted_fraction=1.5))
     with pytest.raises(ConfigError, match="format"):
         simulate_to_file("/tmp/x.bag", 1, 0, fmt="hdf5")
 
@@ -275,7 +278,7 @@ def test_motive_csv_round_trip(tmp_path):
 
     out = tmp_path / "session.csv"
     truth = simulate_to_file(out, 2, seed=5, fmt="motive-csv", dropout_rate=0.01)
-    session = simulate_session(2, seed=5, dropout_rate=0.01, epoch=0.0)
+    session = simulate_session(sim_config(demos=2, seed=5, dropout_rate=0.01), epoch=0.0)
     on_disk = json.loads(truth_path(out).read_text())
     assert on_disk["demos"] == json.loads(json.dumps(truth["demos"]))
     assert on_disk["topics"] == {"effector": "TrashPickup", "object": "Bottle", "net": "CatchNet"}
@@ -297,7 +300,7 @@ def test_bag_round_trip(tmp_path, fmt, name):
 
     out = tmp_path / name
     truth = simulate_to_file(out, 2, seed=9, fmt=fmt, aborted_fraction=0.5)
-    session = simulate_session(2, seed=9, aborted_fraction=0.5)
+    session = simulate_session(sim_config(demos=2, seed=9, aborted_fraction=0.5))
     assert truth_path(out).is_file()
     assert json.loads(truth_path(out).read_text())["demos"] == json.loads(
         json.dumps(truth["demos"])

@@ -18,7 +18,14 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from mimic.errors import ConfigError
-from mimic.mocap_sim import TOPICS, family_options, simulate_session, simulate_to_file, truth_path
+from mimic.mocap_sim import (
+    TOPICS,
+    family_options,
+    sim_config,
+    simulate_session,
+    simulate_to_file,
+    truth_path,
+)
 from mimic.recording import read_recording
 
 pytest.importorskip("mimic.recording.rosbag_write")
@@ -29,10 +36,9 @@ N_PAPER = 52
 
 
 def _session_kwargs(name: str) -> dict:
-    opts = family_options(name)
-    for key in ("fmt", "msgtype"):
-        opts.pop(key)
-    return opts
+    """The config keys of a session of family ``name``: simulate_session resolves its settings
+    (its topics included)."""
+    return {"family": name}
 
 
 def _com_flight(d: dict, plane_z: float = 0.0):
@@ -201,7 +207,10 @@ def test_paper_per_throw_drag_is_one_bottles(paper):
 
 def test_paper_same_seed_same_bits():
     kw = _session_kwargs("paper")
-    a, b = simulate_session(3, seed=3, **kw), simulate_session(3, seed=3, **kw)
+    a, b = (
+        simulate_session(sim_config(demos=3, seed=3, **kw)),
+        simulate_session(sim_config(demos=3, seed=3, **kw)),
+    )
     assert a.truth == b.truth
     for topic in a.tracks:
         assert np.array_equal(a.tracks[topic].positions, b.tracks[topic].positions)
@@ -210,14 +219,14 @@ def test_paper_same_seed_same_bits():
 
 def test_forward_fill_without_bursts_and_windows_on_any_family():
     # without bursts every frame is delivered, so at 120 Hz a 100 Hz grid changes nearly always
-    s = simulate_session(2, seed=1, forward_fill_hz=100.0, window_s=2.0)
+    s = simulate_session(sim_config(demos=2, seed=1, forward_fill_hz=100.0, window_s=2.0))
     tr = s.tracks[EFF]
     wins = _windows(tr.times)
     assert len(wins) == 2 and all(len(w) == 200 for w in wins)
     p = tr.positions[wins[0]]
     assert np.mean(np.any(p[1:] != p[:-1], axis=1)) > 0.95
     # windows alone keep the camera stream (120 Hz) inside the windows
-    s = simulate_session(2, seed=1, window_s=2.0)
+    s = simulate_session(sim_config(demos=2, seed=1, window_s=2.0))
     wins = _windows(s.tracks[EFF].times)
     assert len(wins) == 2 and abs(np.median(np.diff(s.tracks[EFF].times)) - 1 / 120) < 1e-4
 
@@ -236,7 +245,7 @@ def test_forward_fill_without_bursts_and_windows_on_any_family():
 )
 def test_bad_regime_options(kw, match):
     with pytest.raises(ConfigError, match=match):
-        simulate_session(1, 0, **kw)
+        simulate_session(sim_config(demos=1, seed=0, **kw))
 
 
 def test_forward_fill_needs_a_bag(tmp_path):
@@ -317,7 +326,7 @@ def test_tumbling_spin_as_recorded(tumbling):
 
 def test_tumbling_option_on_another_family():
     kw = _session_kwargs("arrival") | {"tumbling": True}
-    s = simulate_session(2, seed=5, **kw)
+    s = simulate_session(sim_config(demos=2, seed=5, **kw))
     assert s.truth["tumble"] is not None
     for d in s.truth["demos"]:
         hit, _, _ = _com_flight(d)

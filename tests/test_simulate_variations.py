@@ -19,6 +19,7 @@ from mimic.mocap_sim import (
     TOPICS,
     SessionGeometry,
     family_options,
+    sim_config,
     simulate_session,
     simulate_to_file,
     truth_path,
@@ -30,11 +31,9 @@ G = 9.81
 
 
 def _session_kwargs(name: str) -> dict:
-    """A family's simulate_session keywords (without the file-format ones)."""
-    opts = family_options(name)
-    for key in ("fmt", "msgtype"):
-        opts.pop(key)
-    return opts
+    """The SimConfig keys of a session of family ``name`` (its settings resolved in
+    simulate_session, the topics included)."""
+    return {"family": name}
 
 
 def _independent_crossing(p0, v0, k, plane_z, tumble=None):
@@ -77,19 +76,19 @@ def _thrown(truth):
 
 @pytest.fixture(scope="module")
 def arrival():
-    return simulate_session(6, seed=21, **_session_kwargs("arrival"))
+    return simulate_session(sim_config(demos=6, seed=21, **_session_kwargs("arrival")))
 
 
 @pytest.fixture(scope="module")
 def rotated():
-    return simulate_session(5, seed=4, **_session_kwargs("rotated"))
+    return simulate_session(sim_config(demos=5, seed=4, **_session_kwargs("rotated")))
 
 
 # --- per-throw drag ---------------------------------------------------------------------------
 
 
 def test_per_throw_drag_targets_are_exact():
-    s = simulate_session(6, seed=2, drag_k=(0.05, 0.30))
+    s = simulate_session(sim_config(demos=6, seed=2, drag_k=(0.05, 0.30)))
     ks = [d["drag_k"] for d in s.truth["demos"]]
     assert all(0.05 <= k <= 0.30 for k in ks) and len(set(ks)) == len(ks)
     assert s.truth["drag_k"] == [0.05, 0.30]
@@ -109,7 +108,7 @@ def test_per_throw_drag_targets_are_exact():
         )
         if abs(d["drag_k"] - 0.168) > 0.05:
             assert np.linalg.norm(other - d["target"]) > 0.02
-    one = simulate_session(2, seed=2, drag_k=0.12)
+    one = simulate_session(sim_config(demos=2, seed=2, drag_k=0.12))
     assert [d["drag_k"] for d in one.truth["demos"]] == [0.12, 0.12]
 
 
@@ -154,7 +153,7 @@ def test_slide_net_catches_before_the_plane_then_slides_at_constant_speed(arriva
 
 
 def test_short_slide_family_has_short_visible_flights():
-    s = simulate_session(5, seed=8, **_session_kwargs("short-slide"))
+    s = simulate_session(sim_config(demos=5, seed=8, **_session_kwargs("short-slide")))
     for d in _thrown(s.truth):
         assert 0.15 <= d["caught_time"] - d["release_time"] <= 0.3
         hit, _, _ = _independent_crossing(
@@ -199,7 +198,7 @@ def test_arrival_stamps_come_in_bursts_on_another_clock(arrival):
     assert np.mean(gaps < 1e-4) > 0.6  # mostly bursts: the bodies of a frame
     # the truth stays on the capture clock: release times fall between stamps, off by ~4 ms
     kw = {**_session_kwargs("arrival"), "stamp_clock": "exposure"}
-    exposure = simulate_session(6, seed=21, **kw)
+    exposure = simulate_session(sim_config(demos=6, seed=21, **kw))
     assert exposure.truth["demos"] == truth["demos"]
     for topic in arrival.tracks:
         assert np.array_equal(exposure.tracks[topic].positions, arrival.tracks[topic].positions)
@@ -208,7 +207,7 @@ def test_arrival_stamps_come_in_bursts_on_another_clock(arrival):
 
 
 def test_clock_drift():
-    s = simulate_session(2, seed=3, camera_rate_hz=360.0, clock_drift_ppm=50.0)
+    s = simulate_session(sim_config(demos=2, seed=3, camera_rate_hz=360.0, clock_drift_ppm=50.0))
     assert s.truth["camera_rate_true_hz"] == pytest.approx(360.0 * (1 + 50e-6))
     # (stamps near the 1.7e9 s epoch: float resolution ~0.2 us)
     assert np.diff(s.frame_times).mean() == pytest.approx(1 / (360.0 * (1 + 50e-6)), rel=1e-7)
@@ -222,7 +221,7 @@ def test_clock_drift():
 
 @pytest.mark.parametrize("rate", [60.0, 360.0])
 def test_camera_rates(rate):
-    s = simulate_session(3, seed=6, camera_rate_hz=rate, drag_k=(0.05, 0.3))
+    s = simulate_session(sim_config(demos=3, seed=6, camera_rate_hz=rate, drag_k=(0.05, 0.3)))
     for tr in s.tracks.values():
         assert np.median(np.diff(tr.times)) == pytest.approx(1 / rate, rel=0.02)
     b = s.tracks[OBJ]
@@ -240,7 +239,7 @@ def test_camera_rates(rate):
 
 
 def test_marker_offsets_move_the_pivots_not_the_truth():
-    s = simulate_session(3, seed=5, marker_offset_m=0.02, drag_k=0.15)
+    s = simulate_session(sim_config(demos=3, seed=5, marker_offset_m=0.02, drag_k=0.15))
     off = {k: np.array(v) for k, v in s.truth["marker_offsets"].items()}
     assert np.linalg.norm(off["effector"]) == pytest.approx(0.02)
     assert np.linalg.norm(off["object"]) == pytest.approx(0.02)
@@ -309,7 +308,7 @@ def test_c3d_round_trip(tmp_path):
     kw = dict(dropout_rate=0.01, marker_offset_m=0.01, net="slide", camera_rate_hz=240.0)
     truth = simulate_to_file(out, 2, seed=13, fmt="c3d", **kw)
     assert truth["recording"]["stamps"] == "camera frame grid"
-    session = simulate_session(2, seed=13, epoch=0.0, **kw)
+    session = simulate_session(sim_config(demos=2, seed=13, **kw), epoch=0.0)
     assert json.loads(truth_path(out).read_text())["recording"]["format"] == "c3d"
     rec = read_recording(out)
     assert sorted(rec.names()) == ["Bottle", "CatchNet", "TrashPickup"]
@@ -335,7 +334,7 @@ def test_y_up_motive_round_trip(tmp_path):
     out = tmp_path / "yup.csv"
     truth = simulate_to_file(out, 2, seed=5, fmt="motive-csv", y_up=True, net="drop")
     assert truth["recording"]["y_up"] is True
-    session = simulate_session(2, seed=5, epoch=0.0, net="drop")
+    session = simulate_session(sim_config(demos=2, seed=5, net="drop"), epoch=0.0)
     z_up = read_recording(out, z_up=True)
     raw = read_recording(out)
     for tr in session.frame_grid_tracks():
@@ -363,7 +362,7 @@ def test_pose_stamped_family_bag(tmp_path, name):
     assert truth["recording"]["stamps"] == "arrival"
     rec = read_recording(out)
     assert sorted(rec.names()) == sorted(truth["topics"].values())
-    session = simulate_session(2, seed=1, **_session_kwargs(name))
+    session = simulate_session(sim_config(demos=2, seed=1, **_session_kwargs(name)))
     for topic, tr in session.tracks.items():
         got = rec[topic]
         assert np.abs(got.times - tr.times).max() < 1e-6
@@ -375,7 +374,7 @@ def test_pose_stamped_family_bag(tmp_path, name):
 
 @pytest.mark.parametrize("name", sorted(FAMILIES))
 def test_families_are_physically_valid(name):
-    s = simulate_session(3, seed=17, **_session_kwargs(name))
+    s = simulate_session(sim_config(demos=3, seed=17, **_session_kwargs(name)))
     for d in _thrown(s.truth):
         k = d["drag_k"]
         hit, tc, _ = _independent_crossing(
@@ -397,7 +396,10 @@ def test_variations_same_seed_same_bits():
         marker_offset_m=0.01,
         geometry=SessionGeometry(throw_axis="-y", world_datum_xy=(3.0, -1.0)),
     )
-    a, b = simulate_session(2, seed=9, **kw), simulate_session(2, seed=9, **kw)
+    a, b = (
+        simulate_session(sim_config(demos=2, seed=9, **kw)),
+        simulate_session(sim_config(demos=2, seed=9, **kw)),
+    )
     assert a.truth == b.truth
     for topic in a.tracks:
         assert np.array_equal(a.tracks[topic].times, b.tracks[topic].times)
@@ -420,7 +422,7 @@ def test_variations_same_seed_same_bits():
 )
 def test_bad_variation_options(kw, match):
     with pytest.raises(ConfigError, match=match):
-        simulate_session(1, 0, **kw)
+        simulate_session(sim_config(demos=1, seed=0, **kw))
     with pytest.raises(ConfigError, match="family"):
         family_options("nope")
 

@@ -310,40 +310,54 @@ def _demo_progress(total: int, last: str) -> Iterator[Callable[[int, int], None]
         yield advance
 
 
-@app.command("simulate", short_help="Simulate a throwing session (recording + truth file).")
-@friendly_errors
-@model_options(SimConfig)
-def simulate_cmd(
-    ctx: typer.Context,
-    out: Path = typer.Argument(
-        ...,
-        help="Recording to write: .bag (ROS 1), a folder or .db3 (ROS 2), .mcap, .csv (Motive), "
-        ".c3d (markers).",
-    ),
-    force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
-    config: Path | None = typer.Option(
-        None,
-        "--config",
-        "-c",
-        help="Simulation TOML (the keys of mimic.mocap_sim.config.SimConfig, [geometry]); the "
-        "options given here override it.",
-    ),
-    **settings: Any,
-) -> None:
-    """Simulate a throwing session as a mocap driver records it, plus OUT.truth.json (truth).
+def simulate_command(model: type[SimConfig] = SimConfig) -> Callable[..., None]:
+    """The ``mimic simulate`` command of ``model`` (SimConfig, or a subclass with more settings):
+    its options are the model's fields (:mod:`mimic.cli_options`), so a setting is one field."""
 
-    Settings: the defaults, then --family's, then the --config file's keys, then the options
-    given here (every option is a key of the --config file: docs/config.md)."""
-    from mimic.config import override
-    from mimic.mocap_sim.config import load_sim_config
-    from mimic.mocap_sim.files import check_output, describe_truth, session_format, write_session
+    @friendly_errors
+    @model_options(model)
+    def simulate_cmd(
+        ctx: typer.Context,
+        out: Path = typer.Argument(
+            ...,
+            help="Recording to write: .bag (ROS 1), a folder or .db3 (ROS 2), .mcap, .csv "
+            "(Motive), .c3d (markers).",
+        ),
+        force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
+        config: Path | None = typer.Option(
+            None,
+            "--config",
+            "-c",
+            help="Simulation TOML (the keys of mimic.mocap_sim.config.SimConfig, [geometry]); "
+            "the options given here override it.",
+        ),
+        **settings: Any,
+    ) -> None:
+        """Simulate a throwing session as a mocap driver records it, plus OUT.truth.json (truth).
 
-    top, sections = given_settings(ctx, SimConfig)
-    cfg = override(load_sim_config(config), top, sections)
-    check_output(out, force)
-    with _demo_progress(cfg.demos, f"writing {session_format(out, cfg)}") as advance:
-        truth = write_session(cfg, out, progress=advance)
-    console.print(describe_truth(truth, out, cfg), highlight=False, soft_wrap=True)
+        Settings: the defaults, then --family's, then the --config file's keys, then the options
+        given here (every option is a key of the --config file: docs/config.md)."""
+        from mimic.config import load_toml_model, override
+        from mimic.mocap_sim.files import (
+            check_output,
+            describe_truth,
+            session_format,
+            write_session,
+        )
+
+        top, sections = given_settings(ctx, model)
+        cfg = override(load_toml_model(config, model), top, sections)
+        check_output(out, force)
+        with _demo_progress(cfg.demos, f"writing {session_format(out, cfg)}") as advance:
+            truth = write_session(cfg, out, progress=advance)
+        console.print(describe_truth(truth, out, cfg), highlight=False, soft_wrap=True)
+
+    return simulate_cmd
+
+
+app.command("simulate", short_help="Simulate a throwing session (recording + truth file).")(
+    simulate_command()
+)
 
 
 # --- Pre-processing (mimic.preprocess) ------------------------------------------------------------
