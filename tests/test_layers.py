@@ -1,0 +1,159 @@
+"""The import graph of the package, read from the source with ast (imports inside functions and
+under ``if TYPE_CHECKING:`` count, as they hide circles just as well): no module may sit in an
+import circle, and the layers of docs/architecture.md point one way."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+#: layers of docs/architecture.md, lowest first: a module imports its own layer or lower ones
+LAYERS: dict[str, int] = {
+    "mimic.mocap_sim": 2,
+    "mimic.cli_options": 5,
+}
+#: the modules the simulator may import, beyond its own package (docs/architecture.md, layers 0-1)
+SIM_BELOW = (
+    "mimic.config",
+    "mimic.errors",
+    "mimic.flight",
+    "mimic.io_utils",
+    "mimic.physics",
+    "mimic.quaternions",
+    "mimic.recording",
+)
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(SRC).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in sorted(SRC.joinpath("mimic").rglob("*.py"))}
+
+
+def _resolve(node: ast.ImportFrom, here: str, is_package: bool) -> str:
+    """The absolute module an ImportFrom names (relative imports resolved)."""
+    if not node.level:
+        return node.module or ""
+    base = here.split(".") if is_package else here.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join([*base, node.module] if node.module else base)
+
+
+def _imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """The package modules ``name`` imports anywhere in its source: a name imported from a
+    package that is itself a module (``from mimic.mocap_sim import files``) counts as that
+    module."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        targets: list[str] = []
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve(node, name, path.name == "__init__.py")
+            targets = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in modules]
+            if len(targets) < len(node.names):
+                targets.append(base)
+        for target in targets:
+            while target and target not in modules:  # `import a.b.c`: the deepest module
+                target = target.rpartition(".")[0]
+            if target.startswith("mimic") and target != name:
+                out.add(target)
+    return out
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports."""
+    modules = _modules()
+    return {name: _imports(name, path, modules) for name, path in modules.items()}
+
+
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                circles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(circles)
+
+
+def _in(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def test_the_graph_sees_imports_inside_functions(tmp_path):
+    graph = import_graph()
+    assert "mimic.mocap_sim.config" in graph["mimic.mocap_sim.session"]
+    assert "mimic.mocap_sim.files" in graph["mimic.cli"]  # imported inside simulate_command
+    assert import_circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_simulator_and_option_builder_are_in_no_circle():
+    """Apart from the stage-config registry (``mimic.config.config_models()`` imports every
+    stage's config, moving to config_reference.py under issue 24): mimic.config is the base."""
+    graph = import_graph()
+    graph["mimic.config"] = {t for t in graph["mimic.config"] if t == "mimic.errors"}
+    circles = import_circles(graph)
+    ours = [c for c in circles if any(_in(m, p) for m in c for p in LAYERS)]
+    assert not ours, ours
+
+
+def test_simulator_imports_only_lower_layers():
+    graph = import_graph()
+    for module, targets in graph.items():
+        if not _in(module, "mimic.mocap_sim"):
+            continue
+        above = [
+            t
+            for t in targets
+            if not _in(t, "mimic.mocap_sim") and not any(_in(t, p) for p in SIM_BELOW)
+        ]
+        assert not above, f"{module} imports {above}"
+
+
+_CIRCLES = import_circles(import_graph())
+
+
+@pytest.mark.xfail(
+    bool(_CIRCLES),
+    reason=f"{len(_CIRCLES)} import circle(s) left outside mimic.mocap_sim (issue 24: config "
+    "registry, policies, robot); make this strict once they are gone",
+    strict=False,
+)
+def test_no_import_circle():
+    assert not _CIRCLES, "\n".join(" -> ".join(c) for c in _CIRCLES)
