@@ -277,33 +277,55 @@ def _sample_throw(
             model = replace(bottle, drag_k_per_m=k)
         # the reference session keeps its 200 tries; with a k range, a far target and a high k may
         # be out of reach of a human throw: redraw both sooner
-        for _ in range(200 if attempt == 0 and not isinstance(drag_k, tuple) else 40):
-            p_rel = np.array(
-                [
-                    start[0] - rng.uniform(0.05, style.release_ahead),
-                    start[1] + lateral * rng.uniform(0.0, 0.15) + rng.uniform(-0.05, 0.05),
-                    rng.uniform(1.05, 1.5),
-                ]
-            )
-            elevation = float(rng.uniform(*style.elevation))
-            v = solve_release_velocity(p_rel, target, elevation, model, geo.plane_z)
-            speed = float(np.linalg.norm(v))
-            if not 2.5 <= speed <= 6.5:
-                continue
-            flight = simulate_flight(p_rel, v, model, geo.plane_z)
-            catch = accept(flight)
-            if catch is not None and tumble is not None:
-                v = solve_tumbling_release(
-                    p_rel, target, elevation, model.drag_k, tumble, geo.plane_z, speed
-                )
-                if not 2.5 <= float(np.linalg.norm(v)) <= 6.5:
-                    continue
-                flight = simulate_tumbling_flight(p_rel, v, model.drag_k, tumble, geo.plane_z)
-                catch = accept(flight)
-            if catch is None:
-                continue
-            return p_rel, v, flight, catch, model.drag_k
+        tries = 200 if attempt == 0 and not isinstance(drag_k, tuple) else 40
+        found = _release_to(rng, style, geo, start, target, lateral, model, tries, accept, tumble)
+        if found is not None:
+            return (*found, model.drag_k)
     raise MimicError(f"no human-like throw reaches target {target.round(3).tolist()}")
+
+
+def _release_to(
+    rng: np.random.Generator,
+    style: ThrowStyle,
+    geo: SessionGeometry,
+    start: np.ndarray,
+    target: np.ndarray,
+    lateral: float,
+    model: Bottle,
+    tries: int,
+    accept: Callable[[Flight], Catch | None],
+    tumble: Tumble | None,
+) -> tuple[np.ndarray, np.ndarray, Flight, Catch] | None:
+    """Up to ``tries`` human release points and elevations for ``target``: the first whose
+    solved release is human-like (2.5-6.5 m/s) and whose flight ``accept`` takes (point,
+    velocity, flight, catch), or None."""
+    for _ in range(tries):
+        p_rel = np.array(
+            [
+                start[0] - rng.uniform(0.05, style.release_ahead),
+                start[1] + lateral * rng.uniform(0.0, 0.15) + rng.uniform(-0.05, 0.05),
+                rng.uniform(1.05, 1.5),
+            ]
+        )
+        elevation = float(rng.uniform(*style.elevation))
+        v = solve_release_velocity(p_rel, target, elevation, model, geo.plane_z)
+        speed = float(np.linalg.norm(v))
+        if not 2.5 <= speed <= 6.5:
+            continue
+        flight = simulate_flight(p_rel, v, model, geo.plane_z)
+        catch = accept(flight)
+        if catch is not None and tumble is not None:
+            v = solve_tumbling_release(
+                p_rel, target, elevation, model.drag_k, tumble, geo.plane_z, speed
+            )
+            if not 2.5 <= float(np.linalg.norm(v)) <= 6.5:
+                continue
+            flight = simulate_tumbling_flight(p_rel, v, model.drag_k, tumble, geo.plane_z)
+            catch = accept(flight)
+        if catch is None:
+            continue
+        return p_rel, v, flight, catch
+    return None
 
 
 def _draw_k(rng: np.random.Generator, drag_k: float | tuple[float, float], dist: str) -> float:
@@ -1012,6 +1034,53 @@ def _vec(a: np.ndarray | None) -> list[float] | None:
     return None if a is None else [float(x) for x in np.asarray(a).reshape(-1)]
 
 
+def _demo_truth(d: _Demo) -> dict[str, Any]:
+    """One demonstration's row of the truth file (None where an aborted one has nothing)."""
+    th = d.throw
+    row: dict[str, Any] = {
+        "index": d.index,
+        "rest_start": d.rest_start,
+        "motion_start": d.motion_start,
+        "release_time": d.release_time,
+        "release_position": _vec(th.flight.p0) if th is not None else None,
+        "release_velocity": _vec(th.flight.v0) if th is not None else None,
+        "target": _vec(th.flight.crossing) if th is not None else None,
+        "start_position": _vec(d.start_position),
+        "start_yaw": d.start_yaw,
+        "net_passed_time": th.catch.net_passed_time if th is not None else None,
+        "aborted": d.kind == "aborted",
+        "flight_occluded": d.kind == "flight_occluded",
+        "kind": d.kind,
+        # extras: the tracked tool body at release, the catch, the pick-up
+        "effector_release_position": _vec(th.release_effector[0]) if th is not None else None,
+        "effector_release_velocity": _vec(th.release_effector[1]) if th is not None else None,
+        "caught_time": th.catch.caught_time if th is not None else None,
+        "caught_position": _vec(th.catch.caught_position) if th is not None else None,
+        "flight_time_to_target": th.flight.crossing_time if th is not None else None,
+        "grasp_time": d.grasp_time,
+        "drag_k": d.drag_k,
+        "settled_time": th.catch.caught_time + th.catch.settle_time if th is not None else None,
+        "rest_position": _vec(th.catch.rest_position) if th is not None else None,
+        "window_start": None if d.window is None else d.window[0],
+        "window_end": None if d.window is None else d.window[1],
+        "valid": d.kind == "ok"
+        and th is not None
+        and (
+            d.window is None or d.window[0] <= th.release_time < th.catch.caught_time < d.window[1]
+        ),
+        "tumble": None
+        if th is None or th.tumble is None or d.drag_k is None
+        else _tumble_truth(th, d.drag_k),
+    }
+    # the keys shared/tools/compare_truth.py reads (as independent_session.py writes them)
+    row["start_time"] = d.motion_start
+    row["status"] = "valid" if row["valid"] else ("cut" if d.kind == "ok" else d.kind)
+    if th is not None and isinstance(th.catch, SlideCatch):
+        row["slide_speed"] = th.catch.speed
+        row["slide_time"] = th.catch.slide_time
+    return row
+
+
 def _truth(
     seed: int,
     style: str,
@@ -1023,52 +1092,7 @@ def _truth(
 ) -> dict[str, Any]:
     """The truth-file dict written beside the recording (``<recording>.truth.json``): the
     ground truth of every demonstration and the settings of the session."""
-    rows = []
-    for d in demos:
-        th = d.throw
-        row: dict[str, Any] = {
-            "index": d.index,
-            "rest_start": d.rest_start,
-            "motion_start": d.motion_start,
-            "release_time": d.release_time,
-            "release_position": _vec(th.flight.p0) if th is not None else None,
-            "release_velocity": _vec(th.flight.v0) if th is not None else None,
-            "target": _vec(th.flight.crossing) if th is not None else None,
-            "start_position": _vec(d.start_position),
-            "start_yaw": d.start_yaw,
-            "net_passed_time": th.catch.net_passed_time if th is not None else None,
-            "aborted": d.kind == "aborted",
-            "flight_occluded": d.kind == "flight_occluded",
-            "kind": d.kind,
-            # extras: the tracked tool body at release, the catch, the pick-up
-            "effector_release_position": _vec(th.release_effector[0]) if th is not None else None,
-            "effector_release_velocity": _vec(th.release_effector[1]) if th is not None else None,
-            "caught_time": th.catch.caught_time if th is not None else None,
-            "caught_position": _vec(th.catch.caught_position) if th is not None else None,
-            "flight_time_to_target": th.flight.crossing_time if th is not None else None,
-            "grasp_time": d.grasp_time,
-            "drag_k": d.drag_k,
-            "settled_time": th.catch.caught_time + th.catch.settle_time if th is not None else None,
-            "rest_position": _vec(th.catch.rest_position) if th is not None else None,
-            "window_start": None if d.window is None else d.window[0],
-            "window_end": None if d.window is None else d.window[1],
-            "valid": d.kind == "ok"
-            and th is not None
-            and (
-                d.window is None
-                or d.window[0] <= th.release_time < th.catch.caught_time < d.window[1]
-            ),
-            "tumble": None
-            if th is None or th.tumble is None or d.drag_k is None
-            else _tumble_truth(th, d.drag_k),
-        }
-        # the keys shared/tools/compare_truth.py reads (as independent_session.py writes them)
-        row["start_time"] = d.motion_start
-        row["status"] = "valid" if row["valid"] else ("cut" if d.kind == "ok" else d.kind)
-        if th is not None and isinstance(th.catch, SlideCatch):
-            row["slide_speed"] = th.catch.speed
-            row["slide_time"] = th.catch.slide_time
-        rows.append(row)
+    rows = [_demo_truth(d) for d in demos]
     return {
         "format": "mimic-truth",
         "version": 1,
