@@ -172,9 +172,11 @@ def _field(model: type[BaseModel], key: str) -> FieldInfo:
 
 def model_options(model: type[BaseModel]) -> Callable[[F], F]:
     """Decorate a command function taking ``**settings``: Typer sees one option per field of
-    ``model`` in place of ``**settings`` (after the function's own parameters), and the function
-    receives them in ``settings``. Two fields with the same flag are a programming error, raised
-    here (at import)."""
+    ``model`` in place of ``**settings`` (after the context and the arguments, before the
+    command's own options, e.g. ``--config``), and the function receives them in ``settings``.
+    The function's signature and annotations are set in place (what Typer reads). Nested
+    models are one level deep (``[geometry]``), as :func:`mimic.config.override` takes them.
+    Two fields with the same flag are a programming error, raised here (at import)."""
     options = list(model_option_list(model))
     seen: dict[str, str] = {}
     for opt in options:
