@@ -1121,6 +1121,41 @@ def sim_throw(
         raise MimicError(f"{traj}: " + " and ".join(failed) + kept)
 
 
+# --- Exports to other tools (mimic.export) ------------------------------------------------------
+
+
+@app.command("export", short_help="Write a dataset in another tool's format (LeRobot).")
+@friendly_errors
+def export_cmd(
+    dataset: Path = typer.Argument(..., help="Dataset folder (from `mimic preprocess`)."),
+    fmt: str = typer.Option(
+        "lerobot",
+        "--format",
+        help="lerobot: a LeRobot dataset (v2.1: parquet episodes + meta/info.json, episodes, "
+        "stats), one episode per kept demonstration.",
+    ),
+    out: Path = typer.Option(..., "--out", help="Folder to write (a new one, or --overwrite)."),
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="Replace an existing export at --out (mimic's own only)."
+    ),
+) -> None:
+    """Write the kept demonstrations of a dataset as a LeRobot dataset: observation.state (x, y,
+    z, quaternion, release), action (the next step's), observation.target, fps = the dataset's
+    rate, train and val as episode ranges."""
+    from mimic.errors import InputError
+    from mimic.export import export_lerobot
+
+    if fmt != "lerobot":
+        raise InputError(f"--format {fmt!r}: the formats are: lerobot")
+    done = export_lerobot(dataset, out, overwrite=overwrite)
+    console.print(
+        f"wrote {done.path}: {done.n_episodes} episodes, {done.n_frames} frames at {done.fps} fps "
+        f"(splits {', '.join(f'{k} {v}' for k, v in done.splits.items())})",
+        soft_wrap=True,
+        highlight=False,
+    )
+
+
 # --- Whole pipeline (mimic.end_to_end) ----------------------------------------------------------
 
 
