@@ -1156,6 +1156,28 @@ def export_cmd(
     )
 
 
+@app.command("view", short_help="Write a recording, dataset or TRAJ.json as a rerun .rrd file.")
+@friendly_errors
+def view_cmd(
+    source: Path = typer.Argument(
+        ..., help="A recording file, a dataset folder or a TRAJ.json (told apart by content)."
+    ),
+    out: Path = typer.Option(..., "--out", help="The rerun file to write (FILE.rrd)."),
+) -> None:
+    """Log bodies and their trails, demonstrations with their events and targets, or the planned
+    arm (FK), its release and the bottle's flight, on one timeline, to a rerun file (open it with
+    `rerun FILE.rrd`; needs the extra: .venv/bin/python -m pip install -e '.[rerun]')."""
+    from mimic.export.rrd import write_rrd
+
+    done = write_rrd(source, out)
+    console.print(
+        f"wrote {done.path}: {done.kind}, {len(done.entities)} entities over "
+        f"{done.duration_s:.2f} s (open it with: rerun {done.path})",
+        soft_wrap=True,
+        highlight=False,
+    )
+
+
 # --- Whole pipeline (mimic.end_to_end) ----------------------------------------------------------
 
 
