@@ -528,6 +528,13 @@ def preprocess_cmd(
     no_figures: bool = typer.Option(
         False, "--no-figures", help="Skip the per-demonstration figures (faster)."
     ),
+    bodies: list[str] | None = typer.Option(
+        None,
+        "--bodies",
+        metavar="NAME=MARKER,MARKER,...",
+        help="A rigid body fitted to named markers (C3D, Qualisys 3D TSV), for files whose "
+        "markers have no 'Subject:' prefix; repeat for several bodies (sets [bodies] markers).",
+    ),
 ) -> None:
     """Turn recordings into a dataset of demonstrations (events, targets, features)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -537,6 +544,9 @@ def preprocess_cmd(
     from mimic.preprocess.summary import summary_lines, summary_rows, summary_warnings
 
     cfg = load_session_config(config)
+    sets = _marker_sets(bodies)
+    if sets is not None:  # the option overrides the config's [bodies] markers
+        cfg = cfg.model_copy(update={"bodies": cfg.bodies.model_copy(update={"markers": sets})})
     with Progress(
         TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=err_console
     ) as bar:

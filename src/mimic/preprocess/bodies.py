@@ -28,41 +28,76 @@ def read_bodies(
     The configured names are tried first; if one is missing, the file's bodies are matched by the
     names' path segments (a bag topic config then also reads the session's Motive CSV export);
     failing that, the roles are inferred from the motion (:func:`infer_roles`) and what was
-    chosen is appended to ``notes``.
+    chosen is appended to ``notes``. With ``[bodies] markers`` the bodies are those marker sets
+    (C3D and Qualisys 3D recordings only).
     """
     from mimic.recording import read_recording
 
     names = {role: getattr(config.bodies, role) for role in ROLES}
-    try:
-        rec = read_recording(path, bodies=list(names.values()), z_up=config.bodies.z_up)
-        return {role: rec.bodies[n] for role, n in names.items()}
-    except RecordingError as first:
+    if config.bodies.markers:
+        rec = read_recording(path, bodies=_marker_sets(path, config))
+        first = RecordingError(
+            path, f"the marker sets {sorted(rec.bodies)} are not named {sorted(names.values())}"
+        )
+    else:
         try:
-            rec = read_recording(path, z_up=config.bodies.z_up)
-        except RecordingError:
-            raise first from None
-        out = {}
-        for role, n in names.items():
-            hit = next((c for c in _name_candidates(n) if c in rec.bodies), None)
-            if hit is None:
-                break
-            out[role] = rec.bodies[hit]
-        else:
-            return out
-        roles = infer_roles(rec.bodies, config.events.gravity)
-        if roles is None:
-            raise RecordingError(
-                path,
-                f"{first.args[-1] if first.args else first}; the roles could not be inferred "
-                "from the motion either: set [bodies] effector, object and net",
-            ) from None
-        if notes is not None:
-            chosen = ", ".join(f"{role} = {roles[role]!r}" for role in ROLES)
-            notes.append(
-                f"{path}: configured bodies not found; inferred from the motion: {chosen} "
-                "(set [bodies] to choose)"
-            )
-        return {role: rec.bodies[roles[role]] for role in ROLES}
+            rec = read_recording(path, bodies=list(names.values()), z_up=config.bodies.z_up)
+            return {role: rec.bodies[n] for role, n in names.items()}
+        except RecordingError as exc:
+            first = exc
+            try:
+                rec = read_recording(path, z_up=config.bodies.z_up)
+            except RecordingError:
+                raise first from None
+    return _match_roles(path, rec.bodies, names, first, config, notes)
+
+
+def _marker_sets(path: str | os.PathLike[str], config: SessionConfig) -> dict[str, list[str]]:
+    """``[bodies] markers``, for a recording whose markers they can name (else RecordingError)."""
+    from mimic.recording.reader import detect_format
+
+    kind = detect_format(path)
+    if kind not in ("c3d", "qualisys-tsv"):
+        raise RecordingError(
+            path,
+            f"[bodies] markers (--bodies) name the markers of C3D and Qualisys 3D recordings; "
+            f"this {kind} recording names its bodies already",
+        )
+    return {name: [m.strip() for m in labels] for name, labels in config.bodies.markers.items()}
+
+
+def _match_roles(
+    path: str | os.PathLike[str],
+    bodies: dict[str, BodyTrack],
+    names: dict[str, str],
+    first: RecordingError,
+    config: SessionConfig,
+    notes: list[str] | None,
+) -> dict[str, BodyTrack]:
+    """Roles by the names' path segments, else inferred from the motion (``first``: why the
+    configured names did not do)."""
+    out = {}
+    for role, n in names.items():
+        hit = next((c for c in _name_candidates(n) if c in bodies), None)
+        if hit is None:
+            break
+        out[role] = bodies[hit]
+    else:
+        return out
+    roles = infer_roles(bodies, config.events.gravity)
+    if roles is None:
+        raise RecordingError(
+            path,
+            f"{first.args[-1] if first.args else first}; the roles could not be inferred "
+            "from the motion either: set [bodies] effector, object and net",
+        ) from None
+    if notes is not None:
+        chosen = ", ".join(f"{role} = {roles[role]!r}" for role in ROLES)
+        notes.append(
+            f"{path}: configured bodies not found; inferred from the motion: {chosen} "
+            "(set [bodies] to choose)"
+        )
+    return {role: bodies[roles[role]] for role in ROLES}
 
 
 def infer_roles(bodies: dict[str, BodyTrack], gravity: float = GRAVITY) -> dict[str, str] | None:

@@ -37,6 +37,24 @@ class BodiesConfig(StrictModel):
         False,
         description="Convert a Y-up Motive export (Motive's default axes) to z up; bags are z up.",
     )
+    markers: dict[str, list[str]] = Field(
+        default_factory=dict,
+        description="Rigid bodies fitted to named markers, for C3D and Qualisys 3D recordings "
+        "whose markers have no 'Subject:' prefix: body name -> its marker labels (three or "
+        'more), e.g. Tool = ["T1", "T2", "T3"]; `mimic preprocess --bodies '
+        "NAME=MARKER,MARKER,...` sets it. These bodies then take the roles above (by name, path "
+        "segment, else from the motion).",
+    )
+
+    @field_validator("markers")
+    @classmethod
+    def _three_markers(cls, value: dict[str, list[str]]) -> dict[str, list[str]]:
+        for name, labels in value.items():
+            if not name.strip():
+                raise ValueError("a marker set needs a body name")
+            if len({m.strip() for m in labels if m.strip()}) < 3:
+                raise ValueError(f"body {name!r}: a rigid body needs three or more markers")
+        return value
 
 
 class ResampleConfig(StrictModel):
