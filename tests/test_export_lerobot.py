@@ -171,3 +171,13 @@ def test_refusals_are_one_line(exported, tmp_path):
     assert not (tmp_path / "y").exists()
     res = runner.invoke(app, ["export", str(ds.path), "--out", str(out), "--overwrite"])
     assert res.exit_code == 0, res.output
+
+
+def test_the_export_given_back_to_mimic_is_named(exported):
+    _, out = exported
+    res = CliRunner().invoke(app, ["train", str(out), "--out", str(out.parent / "run")])
+    assert res.exit_code == 1
+    assert (
+        "this is a LeRobot dataset folder, written by `mimic export --format lerobot`"
+        in " ".join(res.output.split())
+    )

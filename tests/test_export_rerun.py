@@ -146,3 +146,10 @@ def test_view_refusals(traj, tmp_path):
     )
     assert res.exit_code == 1 and "no such" in res.output
     assert not list(tmp_path.iterdir())
+
+
+def test_an_rrd_given_to_mimic_is_named(traj, tmp_path):
+    path, _ = traj
+    rrd = path.parent / "traj.rrd"
+    res = CliRunner().invoke(app, ["view", str(rrd), "--out", str(tmp_path / "again.rrd")])
+    assert res.exit_code == 1 and "this is a rerun recording (.rrd)" in res.output

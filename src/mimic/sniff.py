@@ -1,7 +1,8 @@
 """What a file or folder given to a command is, when it is not what the command takes.
 
 ``what_is(path)`` recognises mimic's own file types (plan CSV, TRAJ.json, a throw's result.json,
-metrics.json, the truth file, dataset, run, sweep and demo folders) and recordings by their
+metrics.json, the truth file, dataset, run, sweep and demo folders, the exports: a LeRobot
+dataset folder, a rerun .rrd file) and recordings by their
 extension, and names the command that writes each and the one that takes it. A command that
 refuses an input appends this ("... is a plan CSV (written by `mimic rollout`): `mimic plan`
 takes it"), so that swapped inputs are recognised instead of being reported as bad JSON.
@@ -39,6 +40,12 @@ KINDS: dict[str, tuple[str, str, str]] = {
         "`mimic inspect`, `mimic preprocess`",
     ),
     "config": ("a TOML config", "you", "`--config` of the command it is for"),
+    "lerobot": (
+        "a LeRobot dataset folder",
+        "`mimic export --format lerobot`",
+        "lerobot's LeRobotDataset (mimic takes the dataset folder it came from)",
+    ),
+    "rrd": ("a rerun recording (.rrd)", "`mimic view`", "the rerun viewer (`rerun FILE.rrd`)"),
 }
 
 _RECORDING_SUFFIXES = {".bag", ".mcap", ".db3", ".c3d", ".tsv"}
@@ -70,6 +77,8 @@ def kind_of(path: str | os.PathLike[str]) -> str | None:
                 return "demo"
             if (p / "metadata.yaml").is_file():
                 return "recording"
+            if (p / "meta" / "info.json").is_file():
+                return "lerobot"
             return None
         if not p.is_file():
             return None
@@ -78,6 +87,8 @@ def kind_of(path: str | os.PathLike[str]) -> str | None:
             return "recording"
         if suffix == ".toml":
             return "config"
+        if suffix == ".rrd":
+            return "rrd"
         head = _head(p)
         if suffix == ".csv" or head.startswith("time,"):
             first = head.splitlines()[0] if head else ""
