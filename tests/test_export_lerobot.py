@@ -181,3 +181,19 @@ def test_the_export_given_back_to_mimic_is_named(exported):
         "this is a LeRobot dataset folder, written by `mimic export --format lerobot`"
         in " ".join(res.output.split())
     )
+
+
+def test_docs_example_prints_what_it_shows(throw_session, tmp_path, monkeypatch):
+    """docs/export.md's example output is what the export of the 12-demo session prints."""
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "export.md").read_text()
+    block = re.search(r"## LeRobot out.*?```bash\n(.*?)```", page, re.S)
+    assert block is not None
+    command, shown = block.group(1).splitlines()[:2]
+    assert command.startswith("mimic export dataset/ --format lerobot --out lerobot/")
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["export", str(throw_session), "--out", "lerobot"])
+    assert res.exit_code == 0, res.output
+    assert res.output.strip() == shown.removeprefix("# ").strip()
