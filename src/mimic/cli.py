@@ -385,6 +385,13 @@ def preprocess_cmd(
     no_figures: bool = typer.Option(
         False, "--no-figures", help="Skip the per-demonstration figures (faster)."
     ),
+    bodies: list[str] | None = typer.Option(
+        None,
+        "--bodies",
+        metavar="NAME=MARKER,MARKER,...",
+        help="A rigid body fitted to named markers (C3D, Qualisys 3D TSV), for files whose "
+        "markers have no 'Subject:' prefix; repeat for several bodies (sets [bodies] markers).",
+    ),
 ) -> None:
     """Turn recordings into a dataset of demonstrations (events, targets, features)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -394,6 +401,9 @@ def preprocess_cmd(
     from mimic.preprocess.summary import summary_lines, summary_rows, summary_warnings
 
     cfg = load_session_config(config)
+    sets = _marker_sets(bodies)
+    if sets is not None:  # the option overrides the config's [bodies] markers
+        cfg = cfg.model_copy(update={"bodies": cfg.bodies.model_copy(update={"markers": sets})})
     with Progress(
         TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=err_console
     ) as bar:
@@ -976,6 +986,63 @@ def sim_throw(
     if failed:  # the result is still written: it is what happened, but not a valid throw
         kept = f"; result written to {out} for inspection" if out is not None else ""
         raise MimicError(f"{traj}: " + " and ".join(failed) + kept)
+
+
+# --- Exports to other tools (mimic.export) ------------------------------------------------------
+
+
+@app.command("export", short_help="Write a dataset in another tool's format (LeRobot).")
+@friendly_errors
+def export_cmd(
+    dataset: Path = typer.Argument(..., help="Dataset folder (from `mimic preprocess`)."),
+    fmt: str = typer.Option(
+        "lerobot",
+        "--format",
+        help="lerobot: a LeRobot dataset (v2.1: parquet episodes + meta/info.json, episodes, "
+        "stats), one episode per kept demonstration.",
+    ),
+    out: Path = typer.Option(..., "--out", help="Folder to write (a new one, or --overwrite)."),
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="Replace an existing export at --out (mimic's own only)."
+    ),
+) -> None:
+    """Write the kept demonstrations of a dataset as a LeRobot dataset: observation.state (x, y,
+    z, quaternion, release), action (the next step's), observation.target, fps = the dataset's
+    rate, train and val as episode ranges."""
+    from mimic.errors import InputError
+    from mimic.export import export_lerobot
+
+    if fmt != "lerobot":
+        raise InputError(f"--format {fmt!r}: the formats are: lerobot")
+    done = export_lerobot(dataset, out, overwrite=overwrite)
+    console.print(
+        f"wrote {done.path}: {done.n_episodes} episodes, {done.n_frames} frames at {done.fps} fps "
+        f"(splits {', '.join(f'{k} {v}' for k, v in done.splits.items())})",
+        soft_wrap=True,
+        highlight=False,
+    )
+
+
+@app.command("view", short_help="Write a recording, dataset or TRAJ.json as a rerun .rrd file.")
+@friendly_errors
+def view_cmd(
+    source: Path = typer.Argument(
+        ..., help="A recording file, a dataset folder or a TRAJ.json (told apart by content)."
+    ),
+    out: Path = typer.Option(..., "--out", help="The rerun file to write (FILE.rrd)."),
+) -> None:
+    """Log bodies and their trails, demonstrations with their events and targets, or the planned
+    arm (FK), its release and the bottle's flight, on one timeline, to a rerun file (open it with
+    `rerun FILE.rrd`; needs the extra: .venv/bin/python -m pip install -e '.[rerun]')."""
+    from mimic.export.rrd import write_rrd
+
+    done = write_rrd(source, out)
+    console.print(
+        f"wrote {done.path}: {done.kind}, {len(done.entities)} entities over "
+        f"{done.duration_s:.2f} s (open it with: rerun {done.path})",
+        soft_wrap=True,
+        highlight=False,
+    )
 
 
 # --- Whole pipeline (mimic.end_to_end) ----------------------------------------------------------
