@@ -40,7 +40,7 @@ def place_held_frames(frames: np.ndarray, on_time: np.ndarray, positions: np.nda
             continue
         holes = int(out[i0] - out[i0 - 1] - 1)
         if 1 <= holes <= MAX_HOLES:
-            out[i0 : i_end + 1] -= _best_shifts(out, positions, i0, i_end + 1, holes)
+            out[i0 : i_end + 1] -= _best_shifts(out, positions, int(i0), int(i_end) + 1, holes)
     return out
 
 
