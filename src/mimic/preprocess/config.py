@@ -238,6 +238,14 @@ class EventsConfig(StrictModel):
         description="flight: half-width of the quadratic fit around the velocity match (s; at "
         "least 4 samples).",
     )
+    release_velocity_scale_mps: float = Field(
+        0.05,
+        gt=0,
+        description="flight: a velocity mismatch of this size (m/s) weighs as much as a position "
+        "gap between the held object and the flight as large as the flight's own residual on the "
+        "object's samples just after the release (so position counts where the flight is seen "
+        "precisely there, and the velocity match where it is not).",
+    )
     occluded_min_s: float = Field(
         0.1,
         gt=0,

@@ -217,13 +217,17 @@ def refine_release_flight(
     cfg: EventsConfig,
     flight_position: np.ndarray | None = None,
     latest: float = np.inf,
+    observed: np.ndarray | None = None,
 ) -> float | None:
     """Release time where the held object's velocity meets its free-flight velocity
-    (:func:`_velocity_match`); where no velocity match is found (too few or too noisy velocity
-    samples: a forward-filled grid's staircase), where the held object comes closest to the
-    flight traced back in position (given ``flight_position``; the caller flags a closest
-    approach that is not a meeting). None when neither is found."""
-    t = _velocity_match(times, attached, flight_velocity, dt, cfg, flight_position, latest)
+    (:func:`_velocity_match`; ``observed``, the object's own samples on the same grid, says
+    how far the position gap can be trusted); where no velocity match is found (too few or
+    too noisy velocity samples: a forward-filled grid's staircase), where the held object
+    comes closest to the flight traced back in position (given ``flight_position``; the caller
+    flags a closest approach that is not a meeting). None when neither is found."""
+    t = _velocity_match(
+        times, attached, flight_velocity, dt, cfg, flight_position, latest, observed
+    )
     if t is not None or flight_position is None:
         return t
     gap = np.linalg.norm(attached - flight_position, axis=1)
@@ -249,6 +253,7 @@ def _velocity_match(
     cfg: EventsConfig,
     flight_position: np.ndarray | None = None,
     latest: float = np.inf,
+    observed: np.ndarray | None = None,
 ) -> float | None:
     """The velocity match of :func:`refine_release_flight`.
 
@@ -266,6 +271,14 @@ def _velocity_match(
     position and velocity agree. ``latest``: the release cannot come after this time (the
     distance growth that Eq. 13 saw): matches after it are not candidates. None when too few
     samples are tracked.
+
+    Velocity alone can mislead: where the hand's turn stops as it lets go (or the tracked point
+    is off the grip), the held point's velocity jumps at release and ``|dv|`` has no zero, only
+    a flat trough tens of ms wide. The position gap has no such jump (the object does not
+    teleport), but it carries any error of the held offset. With ``observed`` (the object's
+    samples), the flight's residual on them just after the candidate, ``beta``, says how far
+    the gap can be trusted: candidates and the final time minimise ``|dv|^2 + w |gap|^2`` with
+    ``w = (release_velocity_scale_mps / beta)^2`` (``beta`` at least 1 mm).
     """
     # no smoothing here: the hand's speed peaks near release, and a wide window would shave the
     # peak (a bias of ~0.1 m/s); the line fit below averages the noise instead
@@ -279,6 +292,7 @@ def _velocity_match(
     if not np.isfinite(mag).any():
         return None
     i0 = int(np.argmin(mag))
+    w = 0.0  # weight of the squared position gap against the squared velocity mismatch
     if flight_position is not None:
         gap = np.linalg.norm(attached - flight_position, axis=1)
         inner = mag[1:-1]
@@ -286,6 +300,10 @@ def _velocity_match(
         minima = minima[np.isfinite(gap[minima])]
         if len(minima):
             i0 = int(minima[np.argmin(gap[minima])])
+            if observed is not None:
+                beta = _trace_back_residual(times, observed, flight_position, i0, dt)
+                w = (cfg.release_velocity_scale_mps / beta) ** 2
+                i0 = int(minima[np.argmin(mag[minima] ** 2 + w * gap[minima] ** 2)])
     half = max(
         4, samples(cfg.flight_refine_half_s, dt)
     )  # >= 4 samples a side: low rates (50-60 Hz) need them
@@ -298,7 +316,13 @@ def _velocity_match(
     coef = np.polyfit(tau, dv[sel], 2 if len(sel) >= 6 else 1)
     fine = np.linspace(tau[0], tau[-1], 1 + int(round((tau[-1] - tau[0]) / 1e-4)))
     model = np.stack([np.polyval(coef[:, j], fine) for j in range(3)], axis=1)
-    t_star = float(fine[int(np.argmin(np.einsum("ij,ij->i", model, model)))])
+    cost = np.einsum("ij,ij->i", model, model)
+    if w > 0 and flight_position is not None:
+        g = attached - flight_position
+        gf = np.stack([np.interp(fine + times[i0], times, g[:, j]) for j in range(3)], axis=1)
+        with_gap = cost + w * np.einsum("ij,ij->i", gf, gf)
+        cost = with_gap if np.isfinite(with_gap).all() else cost  # an untracked gap: velocity
+    t_star = float(fine[int(np.argmin(cost))])
     if t_star in (fine[0], fine[-1]):
         # no minimum of the local model inside its window (a mistimed sample bends it): the
         # sample nearest the match, refined by a parabola through it and its neighbours
@@ -309,6 +333,18 @@ def _velocity_match(
         shift = 0.5 * (m0 - m2) / curv if curv > 0 else 0.0
         return float(times[i0] + np.clip(shift, -0.5, 0.5) * dt)
     return float(times[i0] + t_star)
+
+
+def _trace_back_residual(
+    times: np.ndarray, observed: np.ndarray, flight_position: np.ndarray, i0: int, dt: float
+) -> float:
+    """RMS distance (m, at least 1 mm) between the object's samples and the flight in the
+    ten samples after a candidate release ``i0`` (1 m where none is tracked): how precisely the
+    flight traced back to the release is known in position."""
+    after = (times > times[i0] + 1.5 * dt) & (times < times[i0] + 10.5 * dt)
+    r = np.linalg.norm(observed[after] - flight_position[after], axis=1)
+    r = r[np.isfinite(r)]
+    return max(float(np.sqrt(np.mean(r**2))), 1e-3) if len(r) else 1.0
 
 
 def local_quadratic_derivatives(

@@ -212,7 +212,7 @@ def refine_release(
     flight = np.vstack([back, fwd])
     latest = float(d.info.extra.get("release_eq13_time", np.inf))
     t_r = refine_release_flight(
-        times[win], att, flight[:, 3:], dt, config.events, flight[:, :3], latest=latest
+        times[win], att, flight[:, 3:], dt, config.events, flight[:, :3], latest, po[win]
     )
     ev = config.events
     flags = d.info.extra.setdefault("flags", [])
