@@ -195,6 +195,20 @@ def _time_jump(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
+def _plan_argv(w: World, d: Path, robot_toml: str) -> list[str]:
+    """``mimic plan`` of the world's plan with a robot.toml, writing TRAJ.json and URScript."""
+    return [
+        "plan",
+        str(w.plan),
+        "--out",
+        str(d / "t.json"),
+        "--urscript",
+        str(d / "t.script"),
+        "--config",
+        _toml(d, robot_toml),
+    ]
+
+
 def _traj_with(w: World, d: Path, change: Callable[[dict], None]) -> str:
     return str(_json_edit(w.traj, d / "traj.json", change))
 
@@ -237,8 +251,10 @@ def _traj_no_release(data: dict) -> None:
 
 
 def _traj_saturating(data: dict) -> None:
-    """A 0.1 s jerk of shoulder and elbow within the speed limits (and with the stored
-    acceleration limits raised to allow it): the joint torques cannot give it."""
+    """A 0.1 s jerk of shoulder and elbow within the speed limits, with the stored acceleration
+    limits raised to allow it: the joint torques could not give it (it saturated them in the
+    simulation), and no arm may be asked for it: 92 rad/s^2 is past the 40 rad/s^2 ceiling, so
+    the stored limits are refused before anything is simulated."""
     t_end, dq = 0.1, np.array([0.0, 0.16, -0.16, 0.0, 0.0, 0.0])
     t = np.linspace(0.0, t_end, 21)
     s = t / t_end
@@ -766,6 +782,37 @@ CASES: list[Case] = [
       lambda w, d: ["plan", str(w.plan), "--out", str(d / "t.json"), "--urscript",
                     _user_folder(d)],
       says=("mine", "folder")),
+    # the arm's own limits bound every exported program (issue 21, item 3): nothing written
+    C("plan-limits-raised-past-the-arm", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\nvelocity_deg_s = [291, 291, 291, 291, 291, 291]\n"),
+      says=("cfg.toml", "limits.velocity_deg_s[0]", "291 deg/s", "UR5e's datasheet 180 deg/s")),
+    C("plan-joint-range-raised-for-a-1116-deg-base-move", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\nposition_lower_deg = [-1200, -360, -180, -360, "
+                              "-360, -360]\nposition_upper_deg = [1200, 360, 180, 360, 360, 360]\n"
+                              "[placement]\nstart_joints_deg = [1116, -60, 108, 120, 90, 0]\n"),
+      says=("cfg.toml", "limits.position_upper_deg[0]", "1200 deg", "datasheet 360 deg")),
+    C("plan-start-1116-deg-outside-the-range", "plan",
+      lambda w, d: _plan_argv(w, d, "[placement]\nstart_joints_deg = [1116, -60, 108, 120, 90, 0]"
+                              "\n"),
+      says=("cfg.toml", "placement.start_joints_deg[0]", "1116 deg", "[-360, 360]")),
+    C("plan-movej-a1000-v1000", "plan",
+      lambda w, d: _plan_argv(w, d, "[controller]\napproach_speed_rad_s = 1000\n"
+                              "approach_acceleration_rad_s2 = 1000\n"),
+      says=("cfg.toml", "approach_speed_rad_s = 1000", "approach_acceleration_rad_s2 = 1000")),
+    C("plan-acceleration-raised-past-the-ceiling", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\nacceleration_deg_s2 = [1e5, 300, 300, 300, 300, 300]"
+                              "\n"),
+      says=("cfg.toml", "limits.acceleration_deg_s2[0]", "100000 deg/s^2", "ceiling 2291.83")),
+    C("plan-tool-speed-raised", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\ntool_speed = 9\n"),
+      says=("cfg.toml", "limits.tool_speed = 9 m/s", "5 m/s")),
+    C("plan-ur10e-at-ur5e-speeds", "plan",
+      lambda w, d: _plan_argv(w, d, '[robot]\narm = "ur10e"\n[limits]\n'
+                              "velocity_deg_s = [180, 180, 180, 180, 180, 180]\n"),
+      says=("cfg.toml", "velocity_deg_s[0]", "UR10e's datasheet 120 deg/s")),
+    C("plan-servoj-period-below-a-control-cycle", "plan",
+      lambda w, d: _plan_argv(w, d, "[controller]\nrate_hz = 2000\n"),
+      says=("cfg.toml", "controller.rate_hz = 2000", "500 Hz")),
     C("plan-missing-file", "plan",
       lambda w, d: ["plan", str(d / "none.csv"), "--out", str(d / "t.json")],
       says=("none.csv",)),
@@ -780,13 +827,17 @@ CASES: list[Case] = [
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_fast_with_limits), "--out",
                     str(d / "r.json")],
       says=("traj.json", "UR5e")),
+    C("sim-throw-stored-limits-raised", "sim-throw",
+      lambda w, d: ["sim-throw", _traj_with(w, d, _traj_limits(velocity_deg_s=[291.0] * 6)),
+                    "--out", str(d / "r.json")],
+      says=("traj.json", "robot_config.limits.velocity_deg_s[0]", "291 deg/s", "datasheet 180")),
     C("sim-throw-nan-limit", "sim-throw",
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_limits(
           velocity_deg_s=[float("nan")] * 6)), "--out", str(d / "r.json")],
       says=("traj.json", "limits")),
-    C("sim-throw-torque-saturation", "sim-throw",
+    C("sim-throw-torque-saturating-jerk", "sim-throw",
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_saturating), "--out", str(d / "r.json")],
-      says=("torque", "r.json"), new=("r.json",)),
+      says=("traj.json", "robot_config.limits.acceleration_deg_s2[0]", "ceiling 2291.83")),
     C("sim-throw-trigger-never-fires", "sim-throw",
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_release_far), "--out",
                     str(d / "r.json")],

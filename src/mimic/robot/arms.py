@@ -46,6 +46,14 @@ class Arm:
     joint_names: tuple[str, ...] = ur5e.JOINT_NAMES
     position_lower_deg: tuple[float, ...] = (-360.0, -360.0, -180.0, -360.0, -360.0, -360.0)
     position_upper_deg: tuple[float, ...] = (360.0, 360.0, 180.0, 360.0, 360.0, 360.0)
+    #: Joint acceleration ceiling (deg/s^2). UR publishes no joint acceleration limit; 40 rad/s^2
+    #: (2292 deg/s^2) is the most UR's RTDE client library lets a movej / speedj ask for, so no
+    #: robot.toml may go past it (mimic's planning default is 300 deg/s^2, far below).
+    acceleration_limit_deg_s2: tuple[float, ...] = (float(np.rad2deg(40.0)),) * 6
+    #: TCP speed ceiling (m/s): the most UR's safety system lets the tool speed limit be set to.
+    tool_speed_limit: float = 5.0
+    #: Control rate of the e-Series controller (Hz): servoj's ``t`` is at least one period.
+    control_rate_hz: float = 500.0
 
     @cached_property
     def dh(self) -> ur5e.DH:

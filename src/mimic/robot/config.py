@@ -21,6 +21,7 @@ from mimic.config import StrictModel, load_toml_model
 from mimic.features import RELEASE_THRESHOLD
 from mimic.physics import GRAVITY
 from mimic.robot.arms import ARMS, Arm
+from mimic.robot.limits import check_config_within_arm
 
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
@@ -524,6 +525,12 @@ class RobotConfig(StrictModel):
             upd["max_xyz"] = (1.1 * k, 1.1 * k, 1.3 * k)
         if upd:
             object.__setattr__(self, "workspace", self.workspace.model_copy(update=upd))
+        return self
+
+    @model_validator(mode="after")
+    def _within_arm(self) -> RobotConfig:
+        """A config may lower the arm's limits, never raise them (:mod:`mimic.robot.limits`)."""
+        check_config_within_arm(self)
         return self
 
     def arm(self) -> Arm:

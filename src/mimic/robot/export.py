@@ -11,6 +11,7 @@ import numpy as np
 from mimic.errors import PlanningError
 from mimic.io_utils import write_text_atomic
 from mimic.robot.ik_path import check_joint_limits
+from mimic.robot.limits import check_config_within_arm
 from mimic.robot.planner import JointTrajectory
 from mimic.robot.timing import check_trajectory
 from mimic.robot.traj_json import write_traj_json
@@ -18,8 +19,11 @@ from mimic.robot.trigger import first_sample_within
 
 
 def verify(traj: JointTrajectory) -> None:
-    """Dense limit check of the continuous trajectory and of the exported points."""
+    """The config within the arm's own limits (:mod:`mimic.robot.limits`: also a config changed
+    in code after validation), then the dense limit check of the continuous trajectory and of the
+    exported points."""
     cfg = traj.config
+    check_config_within_arm(cfg)
     if traj.evaluate is not None:
         check_trajectory(traj.evaluate, traj.duration, cfg, traj.times)
     check_joint_limits(traj.positions, cfg, lambda i: f"point {i}")
@@ -75,6 +79,9 @@ def urscript(traj: JointTrajectory, name: str = "mimic_throw") -> str:
         k = int(np.flatnonzero((speed > cfg.limits.velocity * (1 + 1e-6)).any(axis=1))[0])
         raise PlanningError(f"servo sample {k + 1}: joint step beyond the speed limit")
     k_rel = release_sample(traj, q)
+    # the approach within the configured (possibly lowered) limits, which are within the arm's
+    approach_v = min(ctl.approach_speed_rad_s, float(cfg.limits.velocity.min()))
+    approach_a = min(ctl.approach_acceleration_rad_s2, float(cfg.limits.acceleration.min()))
     out_n, open_level = ctl.gripper_output, ctl.gripper_open_level
     closed = "False" if open_level else "True"
     opened = "True" if open_level else "False"
@@ -85,8 +92,7 @@ def urscript(traj: JointTrajectory, name: str = "mimic_throw") -> str:
         f"def {name}():",
         f"  set_tool_digital_out({out_n}, {closed})  # gripper closed: holding the bottle",
         f'  textmsg("{name}: moving to the start")',
-        f"  movej({_fmt(q[0])}, a={ctl.approach_acceleration_rad_s2:g}, "
-        f"v={ctl.approach_speed_rad_s:g})",
+        f"  movej({_fmt(q[0])}, a={approach_a:g}, v={approach_v:g})",
         f'  textmsg("{name}: throwing")',
     ]
     servo = f"{dt:g}, {ctl.servoj_lookahead_s:g}, {ctl.servoj_gain:g}"
@@ -119,7 +125,7 @@ def urscript(traj: JointTrajectory, name: str = "mimic_throw") -> str:
     if r is not None and k_rel is not None:
         lines.append("  kill release_watch")
     lines += [
-        f"  stopj({ctl.stop_acceleration_rad_s2:g})",
+        f"  stopj({ctl.stop_acceleration_rad_s2:g})",  # within the arm's: verify()
         f'  textmsg("{name}: done")',
         "end",
         "",

@@ -144,11 +144,12 @@ def check_limits(
     arm: str = "ur5e",
 ) -> None:
     """ValueError when the trajectory breaks the limits stored in its TRAJ.json
-    (``robot_config.limits``, as ``mimic plan`` wrote them) or the UR5e's own (joint ranges,
-    180 deg/s): a re-timed or hand-edited file is refused instead of being "tracked" by a
-    simulated arm that no real one could follow. Velocities are checked at the points and
-    densely on the interpolant, accelerations at the points and between them (the velocity
-    change per interval)."""
+    (``robot_config.limits``, as ``mimic plan`` wrote them) or the arm's own (joint ranges,
+    speeds); stored limits above the arm's are refused first (:mod:`mimic.robot.limits`, the
+    check ``mimic plan`` runs on a robot.toml): a re-timed or hand-edited file is refused
+    instead of being "tracked" by a simulated arm that no real one could follow. Velocities are
+    checked at the points and densely on the interpolant, accelerations at the points and
+    between them (the velocity change per interval)."""
     from pydantic import ValidationError
 
     from mimic.robot.config import LimitsConfig
@@ -162,8 +163,13 @@ def check_limits(
             where = ".".join(str(p) for p in first["loc"])
             raise ValueError(f"robot_config.limits are invalid ({where}: {first['msg']})") from None
     from mimic.robot.arms import get_arm
+    from mimic.robot.limits import arm_limit_problems
 
     model = get_arm(arm)
+    if stored is not None:  # the same check as a robot.toml's (mimic plan)
+        raised = arm_limit_problems(stored, model, prefix="robot_config.limits")
+        if raised:
+            raise ValueError("; ".join(raised) + ": no real arm follows them (re-plan it)")
     names = model.joint_names
     lower = np.radians(model.position_lower_deg)
     upper = np.radians(model.position_upper_deg)
