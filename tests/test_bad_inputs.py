@@ -195,6 +195,24 @@ def _time_jump(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
+def _traj_points(w: World, d: Path, n: int) -> str:
+    """The world's TRAJ.json with ``n`` points at rest at 1 kHz (written as text, so a 3e6-point
+    file, 156 MB, costs no memory here)."""
+    data = json.loads(w.traj.read_text())
+    data["points"] = ["@POINTS@"]
+    head, tail = json.dumps(data).split('"@POINTS@"')
+    out = d / "traj.json"
+    with out.open("w") as f:
+        f.write(head)
+        f.write(
+            ",".join(
+                f'{{"positions":[0,0,0,0,0,0],"time_from_start":{i / 1000:.3f}}}' for i in range(n)
+            )
+        )
+        f.write(tail)
+    return str(out)
+
+
 def _plan_argv(w: World, d: Path, robot_toml: str) -> list[str]:
     """``mimic plan`` of the world's plan with a robot.toml, writing TRAJ.json and URScript."""
     return [
@@ -831,6 +849,12 @@ CASES: list[Case] = [
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_limits(velocity_deg_s=[291.0] * 6)),
                     "--out", str(d / "r.json")],
       says=("traj.json", "robot_config.limits.velocity_deg_s[0]", "291 deg/s", "datasheet 180")),
+    C("sim-throw-3e6-points", "sim-throw",
+      lambda w, d: ["sim-throw", _traj_points(w, d, 3_000_000), "--out", str(d / "r.json")],
+      says=("traj.json", "MiB", "64 MiB", "50000 points"), mem=True),
+    C("sim-throw-60000-points", "sim-throw",
+      lambda w, d: ["sim-throw", _traj_points(w, d, 60_000), "--out", str(d / "r.json")],
+      says=("traj.json", "60000 points", "bound of 50000 points"), mem=True),
     C("sim-throw-nan-limit", "sim-throw",
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_limits(
           velocity_deg_s=[float("nan")] * 6)), "--out", str(d / "r.json")],

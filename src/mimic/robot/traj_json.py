@@ -9,9 +9,10 @@ Contract (format ``mimic-joint-trajectory``, version 1). One JSON object:
   ``positions`` [6] rad, ``velocities`` [6] rad/s, ``accelerations`` [6] rad/s^2 (optional) and
   ``time_from_start`` ``{"sec": int, "nanosec": int}`` with ``0 <= nanosec < 1e9``, from 0 and
   strictly increasing, at most :data:`MAX_DURATION_S` long with points at most
-  :data:`MAX_POINT_GAP_S` apart. Times are stamped by :func:`to_stamp` (seconds rounded to the
-  nearest nanosecond, once) and read back by :func:`from_stamp`; a plain number of seconds is
-  accepted on reading.
+  :data:`MAX_POINT_GAP_S` apart; at most :data:`MAX_POINTS` points in a file of at most
+  :data:`MAX_FILE_BYTES` (both checked before any array is built). Times are stamped by
+  :func:`to_stamp` (seconds rounded to the nearest nanosecond, once) and read back by
+  :func:`from_stamp`; a plain number of seconds is accepted on reading.
 - ``release``: the gripper trigger (:class:`mimic.robot.trigger.ReleaseTrigger`), or null when the
   gripper never opens: ``positions`` [6] the trigger joint state, ``tolerance`` rad (the gripper
   opens when every joint is within it of ``positions``), ``time`` s when the planned trajectory
@@ -49,6 +50,11 @@ TRAJ_VERSION = 1
 #: anything sizes arrays by the duration (a 1e6 s jump would be 10^9 simulation steps).
 MAX_DURATION_S = 120.0
 MAX_POINT_GAP_S = 5.0
+#: Size bounds checked before parsing: a throw of :data:`MAX_DURATION_S` sampled at 400 Hz has
+#: 48 000 points (mimic writes ~100 Hz, ~720 bytes a point); a 3e6-point file asked for more
+#: than 3 GB of memory in ``json.loads`` and the arrays after it.
+MAX_POINTS = 50_000
+MAX_FILE_BYTES = 64 * 2**20
 NANOSECONDS = 1_000_000_000
 
 
@@ -172,6 +178,12 @@ def read_traj_json(
         source = source or str(path)
         if not path.is_file():
             raise TrajFileError(f"{path}: {_not_traj(path, 'no such trajectory file')}")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise TrajFileError(
+                f"{path}: {size / 2**20:.1f} MiB is more than a joint trajectory's bound of "
+                f"{MAX_FILE_BYTES / 2**20:g} MiB ({MAX_POINTS} points); not read"
+            )
         try:
             data = json.loads(path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -213,8 +225,10 @@ def _parse(data: Any, source: str) -> TrajFile:
     if names != list(ur5e.JOINT_NAMES):
         raise ValueError(f"joint_names {names} are not the UR5e's {list(ur5e.JOINT_NAMES)}")
     points = data["points"]
-    if len(points) < 2:
+    if not isinstance(points, list) or len(points) < 2:
         raise ValueError("needs at least two points")
+    if len(points) > MAX_POINTS:
+        raise ValueError(f"{len(points)} points is more than the bound of {MAX_POINTS} points")
     for i, p in enumerate(points):
         if len(p["positions"]) != 6 or len(p.get("velocities") or [0.0] * 6) != 6:
             raise ValueError(f"point {i}: needs 6 positions and 6 velocities")
