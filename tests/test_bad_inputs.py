@@ -168,6 +168,29 @@ def _ds_with(w: World, d: Path, meta=None, steps=None) -> str:
     return str(ds)
 
 
+def _all_val(new_id: str | None = None) -> Callable[[dict], None]:
+    """dataset.json re-split: every kept demo in ``val`` (the id kept, or ``new_id``)."""
+
+    def change(meta: dict) -> None:
+        for demo in meta["demos"]:
+            if demo.get("split") is not None:
+                demo["split"] = "val"
+        if new_id is not None:
+            meta["dataset_id"] = new_id
+
+    return change
+
+
+def _other_session_ds(d: Path) -> str:
+    """The dataset of another simulated session (other recording, other seed)."""
+    from mimic.mocap_sim import simulate_to_file
+    from mimic.preprocess import preprocess
+
+    simulate_to_file(d / "other.bag", 4, seed=7, fmt="ros1")
+    preprocess([d / "other.bag"], out=d / "other", figures=False)
+    return str(d / "other")
+
+
 def _run_with(w: World, d: Path, info=None, weights: bytes | None = None) -> str:
     run = _copy(w.run, d / "run")
     if info is not None:
@@ -662,6 +685,23 @@ CASES: list[Case] = [
     C("evaluate-bad-split", "evaluate",
       lambda w, d: ["evaluate", str(w.run), "--dataset", str(w.ds), "--split", "test"],
       says=("test",)),
+    # the dataset and split are checked against run.json (issue 21, item 9)
+    C("evaluate-val-resplit-same-id", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset", _ds_with(w, d, meta=_all_val())],
+      says=("ds", "'val' demonstrations", "training demonstrations", "train_demos", "--split all")),
+    C("evaluate-val-resplit-new-id", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset",
+                    _ds_with(w, d, meta=_all_val(new_id="0123456789abcdef"))],
+      says=("ds", "training demonstrations", "train_demos")),
+    C("evaluate-resplit-split-all", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset",
+                    _ds_with(w, d, meta=_all_val(new_id="0123456789abcdef")), "--split", "all"],
+      code=0, says=("ds", "0123456789abcdef", "not the one", "run", "another dataset's 'all'"),
+      new=("ds",)),
+    C("evaluate-another-sessions-dataset", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset", _other_session_ds(d)],
+      code=0, says=("other", "is not the one", "run", "not the run's val metrics"),
+      new=("other", "other.bag", "other.bag.truth.json")),
     C("evaluate-out-is-a-folder", "evaluate",
       lambda w, d: ["evaluate", str(w.run), "--dataset", str(w.ds), "--out", _user_folder(d)],
       says=("mine", "folder")),

@@ -811,7 +811,9 @@ def evaluate_cmd(
         bar = rich_progress(err_console, opts.max_throws)
     with bar as advance:
         res = evaluate(run, dataset, cfg.split, robot=opts, progress=advance)
-    console.print(f"{run} on {dataset}", highlight=False, soft_wrap=True)
+    for w in res.warnings:  # another dataset than the run's (mimic.evaluation.dataset_check)
+        err_console.print(f"[yellow]warning:[/] {rich_escape(w)}", highlight=False, soft_wrap=True)
+    console.print(rich_escape(res.info["dataset_check"]), highlight=False, soft_wrap=True)
     physics = res.describe_physics()
     if physics is not None:
         console.print(physics, highlight=False, soft_wrap=True)

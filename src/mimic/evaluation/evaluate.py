@@ -26,6 +26,7 @@ from mimic.evaluation.ballistics import (
     robust_landing,
     trajectory_landing,
 )
+from mimic.evaluation.dataset_check import check_run_dataset
 from mimic.evaluation.metrics import global_metrics, stepwise_metrics
 from mimic.features import FEATURES, RELEASE_THRESHOLD, TARGET
 from mimic.io_utils import atomic_path, write_json_atomic
@@ -88,8 +89,9 @@ class EvalResult:
 
     ``metrics`` has exactly METRIC_KEYS (the INFINITE_WHEN_UNRELEASED ones are ``inf`` when some
     rollout never releases; written as null in JSON); ``per_demo`` has one row per demonstration;
-    ``info`` names the dataset and the physics of the robust throw metrics; ``robot`` is the
-    whole chain's ``RobotChainResult`` (``mimic evaluate --robot``), else None.
+    ``info`` names the dataset, what was checked of it against the run (``dataset_check``,
+    :mod:`mimic.evaluation.dataset_check`) and the physics of the robust throw metrics;
+    ``robot`` is the whole chain's ``RobotChainResult`` (``mimic evaluate --robot``), else None.
     """
 
     metrics: dict[str, float]
@@ -100,6 +102,8 @@ class EvalResult:
     info: dict[str, Any] = field(default_factory=dict)
     #: ``mimic evaluate --robot``: the whole chain (``mimic.evaluation.robot_chain``), else None.
     robot: Any = None
+    #: What the caller should warn about: a dataset other than the run's (``dataset_check``).
+    warnings: list[str] = field(default_factory=list)
 
     def describe_physics(self) -> str | None:
         """The line on the physics the robust throw metrics fly the rollouts with (None: none
@@ -299,9 +303,11 @@ def evaluate(
     ``progress(done, total, demo_id)`` is called after each throw.
     """
     started = time.perf_counter()
+    run = "the run"
     if isinstance(policy, (str, os.PathLike)):
         from mimic.policies import load
 
+        run = str(policy)
         policy = load(policy)
     if not isinstance(dataset, Dataset):
         dataset = load_dataset(dataset)
@@ -310,6 +316,7 @@ def evaluate(
     demos = dataset.kept(split)
     if not demos:
         raise DatasetError(f"{dataset.path}: no kept demonstrations in split {split!r}")
+    used = check_run_dataset(getattr(policy, "info", None), dataset, split, run)
     seqs = [dataset.sequence(d.id) for d in demos]
     planes = [plane_height(dataset, d) for d in demos]
     physics = throw_physics(dataset)
@@ -390,9 +397,11 @@ def evaluate(
         info={
             "dataset": str(dataset.path),
             "dataset_id": dataset.dataset_id,
+            "dataset_check": used.note,
             "throw_physics": physics.to_dict(),
         },
         robot=chain,
+        warnings=used.warnings,
     )
 
 
