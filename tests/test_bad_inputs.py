@@ -191,6 +191,22 @@ def _other_session_ds(d: Path) -> str:
     return str(d / "other")
 
 
+def _demo_folder(d: Path, seed: int | None, quick: bool = True) -> str:
+    """A demo folder as an earlier ``mimic demo`` left it: a session (a stand-in file) and its
+    settings (``seed`` None: none recorded, as before they were)."""
+    from dataclasses import asdict
+
+    from mimic.end_to_end.demo import SETTINGS_FILE, DemoSettings
+
+    out = d / "demo"
+    (out / "sessions").mkdir(parents=True)
+    (out / "sessions" / "compact.bag").write_bytes(b"an earlier demo's session")
+    if seed is not None:
+        settings = DemoSettings.quick(seed) if quick else DemoSettings(seed=seed)
+        (out / SETTINGS_FILE).write_text(json.dumps(asdict(settings)))
+    return str(out)
+
+
 def _run_with(w: World, d: Path, info=None, weights: bytes | None = None) -> str:
     run = _copy(w.run, d / "run")
     if info is not None:
@@ -932,6 +948,15 @@ CASES: list[Case] = [
     C("demo-out-under-a-file", "demo",
       lambda w, d: ["demo", "--quick", "--out", str(_write(d / "f", "x") / "sub")],
       says=("f",)),
+    C("demo-out-another-seeds-demo", "demo",
+      lambda w, d: ["demo", "--quick", "--seed", "3", "--out", _demo_folder(d, seed=0)],
+      says=("demo", "other settings", "seed 0 (asked 3)", "another --out")),
+    C("demo-out-quick-over-a-full-demo", "demo",
+      lambda w, d: ["demo", "--quick", "--out", _demo_folder(d, seed=0, quick=False)],
+      says=("demo", "other settings", "compact_demos 50 (asked 24)")),
+    C("demo-out-older-demo-without-settings", "demo",
+      lambda w, d: ["demo", "--quick", "--out", _demo_folder(d, seed=None)],
+      says=("demo", "settings unknown", "another --out")),
     C("demo-out-user-folder", "demo",
       lambda w, d: ["demo", "--quick", "--out", _user_folder(d)],
       says=("mine", "not a mimic demo")),

@@ -13,9 +13,10 @@ Steps (each prints what it wrote where; a failure names the step and the reason)
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -127,19 +128,58 @@ def check_demo_folder(out: str | Path) -> None:
 
     check_output_dir(
         Path(out),
-        own=lambda p: any((p / name).exists() for name in ("sessions", "datasets", "runs")),
+        own=lambda p: any(
+            (p / name).exists() for name in ("sessions", "datasets", "runs", SETTINGS_FILE)
+        ),
         kind="a mimic demo folder",
     )
+
+
+#: The settings a demo folder was made with (its sessions, datasets and runs are reused only
+#: by a demo with the same ones).
+SETTINGS_FILE = "demo-settings.json"
+
+
+def check_demo_settings(out: Path, settings: DemoSettings) -> None:
+    """OutputError when ``out`` holds a demo made with other settings (another ``--seed``, or
+    ``--quick`` against the full sizes) or by a mimic that did not record them: its sessions,
+    datasets and runs would be reused as if they were this demo's."""
+    from mimic.errors import OutputError
+
+    made = out / SETTINGS_FILE
+    want = asdict(settings)
+    has_demo = any((out / name).exists() for name in ("sessions", "datasets", "runs"))
+    if not made.exists():
+        if has_demo:
+            raise OutputError(
+                f"{out}: holds a demo without {SETTINGS_FILE} (made by an older mimic, settings "
+                "unknown): its data would be reused for this one; use another --out or remove it"
+            )
+        return
+    try:
+        have = json.loads(made.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise OutputError(f"{made}: unreadable ({exc}); use another --out") from None
+    diff = [f"{k} {have.get(k)!r} (asked {v!r})" for k, v in want.items() if have.get(k) != v]
+    if diff:
+        raise OutputError(
+            f"{out}: holds a demo made with other settings: {', '.join(diff)}; its sessions, "
+            "datasets and runs would be reused for this one; use another --out or remove it"
+        )
 
 
 def run_demo(
     out: str | Path, settings: DemoSettings | None = None, console: Console | None = None
 ) -> DemoResult:
-    """Run the whole pipeline into ``out`` and return what it made."""
+    """Run the whole pipeline into ``out`` and return what it made. A folder made by an earlier
+    demo is resumed (its sessions, datasets and runs reused) only when its settings
+    (``demo-settings.json``) are these (:func:`check_demo_settings`)."""
     settings = settings or DemoSettings()
     console = console or Console()
     out = Path(out)
+    check_demo_settings(out, settings)
     out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / SETTINGS_FILE, asdict(settings))
     res = DemoResult(out=out)
     _step(console, res, "1 simulate sessions", lambda: _simulate(out, settings, console))
     _step(console, res, "2 pre-process", lambda: _preprocess(out, settings, res, console))
