@@ -261,6 +261,72 @@ def test_a_folder_is_replaced_in_one_step(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b", "out"]
 
 
+def test_a_killed_preprocess_leaves_its_figures_folder_to_the_next_run(tmp_path: Path) -> None:
+    """SIGKILL while the figures are drawn leaves the hidden figures folder beside the dataset;
+    the next preprocess of that dataset removes it, and writes the dataset."""
+    import time
+
+    from mimic.mocap_sim import simulate_to_file
+
+    src = tmp_path / "s.bag"
+    simulate_to_file(src, 12, seed=0)
+    argv = [sys.executable, "-m", "mimic.cli", "preprocess", str(src), "--out", "ds"]
+    env = {**os.environ, "PYTHONPATH": str(REPO / "src"), "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(argv, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 120
+    figures: list[Path] = []
+    while not figures and proc.poll() is None and time.monotonic() < deadline:
+        figures = [p for p in tmp_path.glob(".ds.*figures*") if any(p.glob("*.png"))]
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    assert figures, "the preprocess ended before it drew a figure"
+    assert figures[0].is_dir() and not (tmp_path / "ds").exists()
+    done = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "ds" / "dataset.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds", "s.bag", "s.bag.truth.json"]
+
+
+def test_force_and_overwrite_replace_a_damaged_output_of_their_own(tmp_path: Path) -> None:
+    """A cut C3D (with its truth file) that `inspect` cannot read, a dataset whose dataset.json
+    was cut short, a run whose run.json was: `--force` / `--overwrite` replace each, and the
+    result reads; a user's folder with a foreign dataset.json is still refused."""
+    from mimic.mocap_sim import simulate_to_file
+
+    rec = tmp_path / "t.c3d"
+    simulate_to_file(rec, 2, seed=0, fmt="c3d")
+    rec.write_bytes(rec.read_bytes()[: rec.stat().st_size // 5])
+    assert _cli("inspect", str(rec)).exit_code == 1
+    res = _cli("simulate", str(rec), "--format", "c3d", "--demos", "2", "--force")
+    assert res.exit_code == 0, res.output
+    assert _cli("inspect", str(rec)).exit_code == 0
+    bag = tmp_path / "s.bag"
+    simulate_to_file(bag, 6, seed=0)
+    ds = tmp_path / "ds"
+    assert _cli("preprocess", str(bag), "--out", str(ds), "--no-figures").exit_code == 0
+    meta = (ds / "dataset.json").read_bytes()
+    (ds / "dataset.json").write_bytes(meta[:300])
+    (ds / "steps.parquet").unlink()
+    res = _cli("preprocess", str(bag), "--out", str(ds), "--no-figures", "--overwrite")
+    assert res.exit_code == 0, res.output
+    assert json.loads((ds / "dataset.json").read_text())["format"] == "mimic-dataset"
+    run = tmp_path / "run"
+    train = ["train", str(ds), "--model", "gru", "--hidden", "8", "--epochs", "1"]
+    assert _cli(*train, "--out", str(run)).exit_code == 0
+    (run / "run.json").write_text((run / "run.json").read_text()[:200])
+    res = _cli(*train, "--out", str(run), "--overwrite")
+    assert res.exit_code == 0, res.output
+    assert json.loads((run / "run.json").read_text())["format"] == "mimic-policy"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "dataset.json").write_text('{"format": "my-own", "years": 3}')
+    res = _cli("preprocess", str(bag), "--out", str(mine), "--overwrite")
+    assert res.exit_code == 1 and "is not a mimic dataset" in res.stderr
+    assert (mine / "dataset.json").read_text() == '{"format": "my-own", "years": 3}'
+
+
 # --- a full disk ----------------------------------------------------------------------------
 
 
@@ -296,7 +362,7 @@ def _fill(disk: Path, leave: int) -> None:
 def _one_error_line(res, names: str) -> None:
     assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     assert res.exit_code == 1, res.output
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip() and "━" not in ln]  # no bars
     assert len(lines) == 1 and lines[0].startswith("error:"), res.stderr
     assert names in lines[0] and "cannot write" in lines[0], lines[0]
 
@@ -318,8 +384,9 @@ def test_a_full_disk_is_one_error_line_and_no_partial_file(
                       ("s2", "ros2")]:  # fmt: skip
         res = _cli("simulate", str(small_disk / name), "--format", fmt, "--demos", "8", "--force")
         _one_error_line(res, name)
-    res = _cli("preprocess", str(src), "--out", str(small_disk / "ds"), "--no-figures")
-    assert res.exit_code == 1 and "Traceback" not in res.output, res.output
+    for figures in (["--no-figures"], []):  # a figure on a full disk names the dataset too
+        res = _cli("preprocess", str(src), "--out", str(small_disk / "ds"), *figures)
+        _one_error_line(res, str(small_disk / "ds"))
     from test_evaluation_common import tiny_dataset
 
     tiny_dataset(tmp_path / "ds")

@@ -14,6 +14,7 @@ import ctypes
 import errno
 import json
 import os
+import re
 import shutil
 import socket
 import tempfile
@@ -75,6 +76,19 @@ def clean_stale_temps(target: str | os.PathLike[str]) -> list[Path]:
                 os.replace(old, target)
         removed.append(old)
     return removed
+
+
+def temp_dir_beside(target: str | os.PathLike[str], tag: str = "") -> Path:
+    """A new temporary folder beside ``target`` for parts of it made before it is written
+    (a dataset's figures), named as :func:`temp_prefix` names them (``.NAME.~HOST~PID~TAG``), so
+    a run killed meanwhile leaves one that the next write of ``target`` removes; the stale ones
+    of dead processes go first. Permissions follow the umask."""
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    clean_stale_temps(target)
+    path = Path(tempfile.mkdtemp(prefix=temp_prefix(target) + tag, dir=target.parent))
+    apply_umask(path, 0o777)
+    return path
 
 
 #: A full disk, a quota, a file-size limit, a read-only or failing file system.
@@ -243,6 +257,21 @@ def _check_parent(path: Path, error: type[MimicError] = OutputError) -> None:
         raise error(f"{path}: cannot be written ({parent} is a file, not a folder)")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise error(f"{path}: cannot be written ({parent} is not writable)")
+
+
+def starts_as_mimic_json(path: str | os.PathLike[str], fmt: str) -> bool:
+    """True when ``path`` begins as mimic's JSON writer begins a file of format ``fmt``
+    (``{"format": "mimic-dataset", ...``), even when the rest is missing or damaged: an output
+    of mimic's own cut short (by an older version on a full disk, or by hand) is still its own,
+    so ``--overwrite`` may replace it."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return (
+        re.match(rb'\s*\{\s*"format"\s*:\s*"' + re.escape(fmt.encode()) + rb'"', head) is not None
+    )
 
 
 def check_output_file(path: str | os.PathLike[str]) -> Path:

@@ -22,9 +22,17 @@ from typing import Any
 
 import numpy as np
 
-from mimic.dataset import DemoInfo, is_dataset_dir, write_dataset
+from mimic.dataset import FORMAT, DemoInfo, is_dataset_dir, write_dataset
 from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
-from mimic.io_utils import apply_umask, check_output_dir
+from mimic.io_utils import (
+    DiskFullError,
+    apply_umask,
+    check_output_dir,
+    disk_error,
+    starts_as_mimic_json,
+    temp_dir_beside,
+    temp_prefix,
+)
 from mimic.preprocess.analysis import DemoAnalysis, PreprocessResult, RecordingAnalysis
 from mimic.preprocess.assemble import assemble_features, split_train_val
 from mimic.preprocess.bodies import ROLES, infer_roles, read_bodies
@@ -590,7 +598,7 @@ def preprocess(
     if out_path is not None:  # never replace what is not a dataset, nor an input; check first
         check_output_dir(
             out_path,
-            own=is_dataset_dir,
+            own=lambda p: is_dataset_dir(p) or starts_as_mimic_json(p / "dataset.json", FORMAT),
             kind="a mimic dataset",
             overwrite=overwrite,
             inputs=paths,
@@ -607,10 +615,8 @@ def preprocess(
     analyses: list[RecordingAnalysis] = []
     warnings: list[str] = []
     fig_dir: Path | None = None
-    if out_path is not None and figures:
-        out_path.parent.mkdir(parents=True, exist_ok=True)
-        fig_dir = Path(tempfile.mkdtemp(prefix=f".{out_path.name}.figures.", dir=out_path.parent))
-        apply_umask(fig_dir, 0o777)
+    if out_path is not None and figures:  # named so that the next run cleans a killed one's
+        fig_dir = temp_dir_beside(out_path, "figures~")
     n = len(paths)
     try:
         for i, path in enumerate(paths):
@@ -701,7 +707,7 @@ def preprocess(
             clock = time.perf_counter()
             out_path.parent.mkdir(parents=True, exist_ok=True)
             with tempfile.NamedTemporaryFile(
-                "w", suffix=".json", dir=out_path.parent, delete=False, prefix=f".{out_path.name}."
+                "w", suffix=".json", dir=out_path.parent, delete=False, prefix=temp_prefix(out_path)
             ) as fh:
                 json.dump(jsonable(summary), fh, indent=2)
                 summary_file = Path(fh.name)
@@ -723,6 +729,11 @@ def preprocess(
                 summary_file.unlink(missing_ok=True)
             timings["write"] += time.perf_counter() - clock
         return PreprocessResult(dataset, infos, summary, analyses)
+    except OSError as exc:  # a full disk in a figure or the summary: one line naming the dataset
+        reason = disk_error(exc)
+        if out_path is None or reason is None:
+            raise
+        raise DiskFullError(out_path, reason) from None
     finally:
         if fig_dir is not None and fig_dir.exists():
             shutil.rmtree(fig_dir, ignore_errors=True)
