@@ -195,6 +195,58 @@ def test_sweep_workers_die_with_their_sweep(tmp_path: Path, sig: signal.Signals)
                 os.kill(w, signal.SIGKILL)
 
 
+TERM_SPEC = """
+name = "term"
+
+[datasets.tiny]
+path = "ds"
+
+[[groups]]
+name = "slow"
+settings = { model = "mlp", epochs = 20000, val_every = 1000 }
+
+[[groups]]
+name = "fast"
+settings = { model = "mlp", epochs = 1 }
+grid = { seed = [0, 1] }
+"""
+
+
+def test_sigterm_of_a_sweep_still_writes_the_results_of_its_finished_runs(tmp_path: Path) -> None:
+    """`kill` of `mimic sweep` (SIGTERM) ends it as Ctrl-C does: the runs that finished are in
+    results.csv, the message says how many are complete, the exit is 1, no traceback."""
+    import time
+
+    import pandas as pd
+    from test_evaluation_common import tiny_dataset
+
+    tiny_dataset(tmp_path / "ds")
+    spec = tmp_path / "spec.toml"
+    spec.write_text(TERM_SPEC)
+    env = {**os.environ, "PYTHONPATH": str(REPO / "src")}
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mimic.cli", "sweep", str(spec), "--out", str(out),
+         "--workers", "2"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:  # the slow run takes one worker, the two fast ones finish on the other
+        deadline = time.monotonic() + 180
+        while len(list(out.glob("runs/*/result.json"))) < 2 and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err and "sweep interrupted with 2 of 3 runs complete" in err, err
+    table = pd.read_csv(out / "results.csv")
+    assert sorted(table["group"]) == ["fast", "fast"], table
+
+
 def _cmdline(pid: int) -> str:
     try:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()

@@ -109,8 +109,22 @@ def run_local(
                 except Exception as exc:  # a worker died (e.g. out of memory)
                     done(task_failure(futures[fut], exc))
         except KeyboardInterrupt:  # drop the queued tasks instead of waiting for all of them
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop_workers(pool)  # and the running ones (a SIGTERM reached only this process)
+            pool.shutdown(wait=False, cancel_futures=True)  # (forgets the workers: after)
             raise
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes (their running tasks are lost, as on Ctrl-C),
+    so that leaving the pool does not wait for them: ``terminate_workers`` where Python has it
+    (3.14), else each worker process of the pool (``_processes``, the executor's own table)."""
+    stop = getattr(pool, "terminate_workers", None)
+    if stop is not None:
+        stop()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
 
 
 #: What to set when a Ray cluster refuses this client's authentication (docs/sweeps.md).

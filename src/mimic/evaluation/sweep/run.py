@@ -3,9 +3,12 @@ write the results table, and say what happened (``SweepSummary``)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -85,8 +88,9 @@ def run_sweep(
                     advance(res)
 
             try:
-                runner(todo, workers, threads, address, done)
-            except KeyboardInterrupt:  # Ctrl-C: queued runs dropped, finished ones tabled
+                with _sigterm_as_interrupt():
+                    runner(todo, workers, threads, address, done)
+            except KeyboardInterrupt:  # Ctrl-C, SIGTERM: queued runs dropped, finished tabled
                 interrupted = True
     failures = [r for r in results if r.get("status") != "ok"]
     table = results_table(plan)
@@ -110,6 +114,24 @@ def run_sweep(
         csv=csv,
         seconds=time.perf_counter() - started,
     )
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``kill``, a batch system's time limit) ends the sweep as Ctrl-C does: the
+    queued runs are dropped and the results table of the finished ones is still written."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers can only be set from the main thread
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 class _Progress:
