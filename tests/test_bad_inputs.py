@@ -168,6 +168,45 @@ def _ds_with(w: World, d: Path, meta=None, steps=None) -> str:
     return str(ds)
 
 
+def _all_val(new_id: str | None = None) -> Callable[[dict], None]:
+    """dataset.json re-split: every kept demo in ``val`` (the id kept, or ``new_id``)."""
+
+    def change(meta: dict) -> None:
+        for demo in meta["demos"]:
+            if demo.get("split") is not None:
+                demo["split"] = "val"
+        if new_id is not None:
+            meta["dataset_id"] = new_id
+
+    return change
+
+
+def _other_session_ds(d: Path) -> str:
+    """The dataset of another simulated session (other recording, other seed)."""
+    from mimic.mocap_sim import simulate_to_file
+    from mimic.preprocess import preprocess
+
+    simulate_to_file(d / "other.bag", 4, seed=7, fmt="ros1")
+    preprocess([d / "other.bag"], out=d / "other", figures=False)
+    return str(d / "other")
+
+
+def _demo_folder(d: Path, seed: int | None, quick: bool = True) -> str:
+    """A demo folder as an earlier ``mimic demo`` left it: a session (a stand-in file) and its
+    settings (``seed`` None: none recorded, as before they were)."""
+    from dataclasses import asdict
+
+    from mimic.end_to_end.demo import SETTINGS_FILE, DemoSettings
+
+    out = d / "demo"
+    (out / "sessions").mkdir(parents=True)
+    (out / "sessions" / "compact.bag").write_bytes(b"an earlier demo's session")
+    if seed is not None:
+        settings = DemoSettings.quick(seed) if quick else DemoSettings(seed=seed)
+        (out / SETTINGS_FILE).write_text(json.dumps(asdict(settings)))
+    return str(out)
+
+
 def _run_with(w: World, d: Path, info=None, weights: bytes | None = None) -> str:
     run = _copy(w.run, d / "run")
     if info is not None:
@@ -193,6 +232,38 @@ def _set(df: pd.DataFrame, row: int, col: str, value) -> pd.DataFrame:
 def _time_jump(df: pd.DataFrame) -> pd.DataFrame:
     df.loc[len(df) - 1, "time"] = 1e6
     return df
+
+
+def _traj_points(w: World, d: Path, n: int) -> str:
+    """The world's TRAJ.json with ``n`` points at rest at 1 kHz (written as text, so a 3e6-point
+    file, 156 MB, costs no memory here)."""
+    data = json.loads(w.traj.read_text())
+    data["points"] = ["@POINTS@"]
+    head, tail = json.dumps(data).split('"@POINTS@"')
+    out = d / "traj.json"
+    with out.open("w") as f:
+        f.write(head)
+        f.write(
+            ",".join(
+                f'{{"positions":[0,0,0,0,0,0],"time_from_start":{i / 1000:.3f}}}' for i in range(n)
+            )
+        )
+        f.write(tail)
+    return str(out)
+
+
+def _plan_argv(w: World, d: Path, robot_toml: str) -> list[str]:
+    """``mimic plan`` of the world's plan with a robot.toml, writing TRAJ.json and URScript."""
+    return [
+        "plan",
+        str(w.plan),
+        "--out",
+        str(d / "t.json"),
+        "--urscript",
+        str(d / "t.script"),
+        "--config",
+        _toml(d, robot_toml),
+    ]
 
 
 def _traj_with(w: World, d: Path, change: Callable[[dict], None]) -> str:
@@ -237,8 +308,10 @@ def _traj_no_release(data: dict) -> None:
 
 
 def _traj_saturating(data: dict) -> None:
-    """A 0.1 s jerk of shoulder and elbow within the speed limits (and with the stored
-    acceleration limits raised to allow it): the joint torques cannot give it."""
+    """A 0.1 s jerk of shoulder and elbow within the speed limits, with the stored acceleration
+    limits raised to allow it: the joint torques could not give it (it saturated them in the
+    simulation), and no arm may be asked for it: 92 rad/s^2 is past the 40 rad/s^2 ceiling, so
+    the stored limits are refused before anything is simulated."""
     t_end, dq = 0.1, np.array([0.0, 0.16, -0.16, 0.0, 0.0, 0.0])
     t = np.linspace(0.0, t_end, 21)
     s = t / t_end
@@ -628,6 +701,23 @@ CASES: list[Case] = [
     C("evaluate-bad-split", "evaluate",
       lambda w, d: ["evaluate", str(w.run), "--dataset", str(w.ds), "--split", "test"],
       says=("test",)),
+    # the dataset and split are checked against run.json (issue 21, item 9)
+    C("evaluate-val-resplit-same-id", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset", _ds_with(w, d, meta=_all_val())],
+      says=("ds", "'val' demonstrations", "training demonstrations", "train_demos", "--split all")),
+    C("evaluate-val-resplit-new-id", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset",
+                    _ds_with(w, d, meta=_all_val(new_id="0123456789abcdef"))],
+      says=("ds", "training demonstrations", "train_demos")),
+    C("evaluate-resplit-split-all", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset",
+                    _ds_with(w, d, meta=_all_val(new_id="0123456789abcdef")), "--split", "all"],
+      code=0, says=("ds", "0123456789abcdef", "not the one", "run", "another dataset's 'all'"),
+      new=("ds",)),
+    C("evaluate-another-sessions-dataset", "evaluate",
+      lambda w, d: ["evaluate", str(w.run), "--dataset", _other_session_ds(d)],
+      code=0, says=("other", "is not the one", "run", "not the run's val metrics"),
+      new=("other", "other.bag", "other.bag.truth.json")),
     C("evaluate-out-is-a-folder", "evaluate",
       lambda w, d: ["evaluate", str(w.run), "--dataset", str(w.ds), "--out", _user_folder(d)],
       says=("mine", "folder")),
@@ -766,6 +856,37 @@ CASES: list[Case] = [
       lambda w, d: ["plan", str(w.plan), "--out", str(d / "t.json"), "--urscript",
                     _user_folder(d)],
       says=("mine", "folder")),
+    # the arm's own limits bound every exported program (issue 21, item 3): nothing written
+    C("plan-limits-raised-past-the-arm", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\nvelocity_deg_s = [291, 291, 291, 291, 291, 291]\n"),
+      says=("cfg.toml", "limits.velocity_deg_s[0]", "291 deg/s", "UR5e's datasheet 180 deg/s")),
+    C("plan-joint-range-raised-for-a-1116-deg-base-move", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\nposition_lower_deg = [-1200, -360, -180, -360, "
+                              "-360, -360]\nposition_upper_deg = [1200, 360, 180, 360, 360, 360]\n"
+                              "[placement]\nstart_joints_deg = [1116, -60, 108, 120, 90, 0]\n"),
+      says=("cfg.toml", "limits.position_upper_deg[0]", "1200 deg", "datasheet 360 deg")),
+    C("plan-start-1116-deg-outside-the-range", "plan",
+      lambda w, d: _plan_argv(w, d, "[placement]\nstart_joints_deg = [1116, -60, 108, 120, 90, 0]"
+                              "\n"),
+      says=("cfg.toml", "placement.start_joints_deg[0]", "1116 deg", "[-360, 360]")),
+    C("plan-movej-a1000-v1000", "plan",
+      lambda w, d: _plan_argv(w, d, "[controller]\napproach_speed_rad_s = 1000\n"
+                              "approach_acceleration_rad_s2 = 1000\n"),
+      says=("cfg.toml", "approach_speed_rad_s = 1000", "approach_acceleration_rad_s2 = 1000")),
+    C("plan-acceleration-raised-past-the-ceiling", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\nacceleration_deg_s2 = [1e5, 300, 300, 300, 300, 300]"
+                              "\n"),
+      says=("cfg.toml", "limits.acceleration_deg_s2[0]", "100000 deg/s^2", "ceiling 2291.83")),
+    C("plan-tool-speed-raised", "plan",
+      lambda w, d: _plan_argv(w, d, "[limits]\ntool_speed = 9\n"),
+      says=("cfg.toml", "limits.tool_speed = 9 m/s", "5 m/s")),
+    C("plan-ur10e-at-ur5e-speeds", "plan",
+      lambda w, d: _plan_argv(w, d, '[robot]\narm = "ur10e"\n[limits]\n'
+                              "velocity_deg_s = [180, 180, 180, 180, 180, 180]\n"),
+      says=("cfg.toml", "velocity_deg_s[0]", "UR10e's datasheet 120 deg/s")),
+    C("plan-servoj-period-below-a-control-cycle", "plan",
+      lambda w, d: _plan_argv(w, d, "[controller]\nrate_hz = 2000\n"),
+      says=("cfg.toml", "controller.rate_hz = 2000", "500 Hz")),
     C("plan-missing-file", "plan",
       lambda w, d: ["plan", str(d / "none.csv"), "--out", str(d / "t.json")],
       says=("none.csv",)),
@@ -780,13 +901,23 @@ CASES: list[Case] = [
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_fast_with_limits), "--out",
                     str(d / "r.json")],
       says=("traj.json", "UR5e")),
+    C("sim-throw-stored-limits-raised", "sim-throw",
+      lambda w, d: ["sim-throw", _traj_with(w, d, _traj_limits(velocity_deg_s=[291.0] * 6)),
+                    "--out", str(d / "r.json")],
+      says=("traj.json", "robot_config.limits.velocity_deg_s[0]", "291 deg/s", "datasheet 180")),
+    C("sim-throw-3e6-points", "sim-throw",
+      lambda w, d: ["sim-throw", _traj_points(w, d, 3_000_000), "--out", str(d / "r.json")],
+      says=("traj.json", "MiB", "64 MiB", "50000 points"), mem=True),
+    C("sim-throw-60000-points", "sim-throw",
+      lambda w, d: ["sim-throw", _traj_points(w, d, 60_000), "--out", str(d / "r.json")],
+      says=("traj.json", "60000 points", "bound of 50000 points"), mem=True),
     C("sim-throw-nan-limit", "sim-throw",
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_limits(
           velocity_deg_s=[float("nan")] * 6)), "--out", str(d / "r.json")],
       says=("traj.json", "limits")),
-    C("sim-throw-torque-saturation", "sim-throw",
+    C("sim-throw-torque-saturating-jerk", "sim-throw",
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_saturating), "--out", str(d / "r.json")],
-      says=("torque", "r.json"), new=("r.json",)),
+      says=("traj.json", "robot_config.limits.acceleration_deg_s2[0]", "ceiling 2291.83")),
     C("sim-throw-trigger-never-fires", "sim-throw",
       lambda w, d: ["sim-throw", _traj_with(w, d, _traj_release_far), "--out",
                     str(d / "r.json")],
@@ -843,6 +974,15 @@ CASES: list[Case] = [
     C("demo-out-under-a-file", "demo",
       lambda w, d: ["demo", "--quick", "--out", str(_write(d / "f", "x") / "sub")],
       says=("f",)),
+    C("demo-out-another-seeds-demo", "demo",
+      lambda w, d: ["demo", "--quick", "--seed", "3", "--out", _demo_folder(d, seed=0)],
+      says=("demo", "other settings", "seed 0 (asked 3)", "another --out")),
+    C("demo-out-quick-over-a-full-demo", "demo",
+      lambda w, d: ["demo", "--quick", "--out", _demo_folder(d, seed=0, quick=False)],
+      says=("demo", "other settings", "compact_demos 50 (asked 24)")),
+    C("demo-out-older-demo-without-settings", "demo",
+      lambda w, d: ["demo", "--quick", "--out", _demo_folder(d, seed=None)],
+      says=("demo", "settings unknown", "another --out")),
     C("demo-out-user-folder", "demo",
       lambda w, d: ["demo", "--quick", "--out", _user_folder(d)],
       says=("mine", "not a mimic demo")),
