@@ -239,12 +239,13 @@ class EventsConfig(StrictModel):
         "least 4 samples).",
     )
     release_velocity_scale_mps: float = Field(
-        0.05,
+        0.07,
         gt=0,
         description="flight: a velocity mismatch of this size (m/s) weighs as much as a position "
-        "gap between the held object and the flight as large as the flight's own residual on the "
-        "object's samples just after the release (so position counts where the flight is seen "
-        "precisely there, and the velocity match where it is not).",
+        "gap between the held object and the flight as large as the gap's own uncertainty (the "
+        "object's residuals against the held model just before the release and against the "
+        "flight just after it): position counts where both models fit the object closely, the "
+        "velocity match where they do not.",
     )
     occluded_min_s: float = Field(
         0.1,

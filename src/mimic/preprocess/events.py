@@ -276,9 +276,10 @@ def _velocity_match(
     is off the grip), the held point's velocity jumps at release and ``|dv|`` has no zero, only
     a flat trough tens of ms wide. The position gap has no such jump (the object does not
     teleport), but it carries any error of the held offset. With ``observed`` (the object's
-    samples), the flight's residual on them just after the candidate, ``beta``, says how far
-    the gap can be trusted: candidates and the final time minimise ``|dv|^2 + w |gap|^2`` with
-    ``w = (release_velocity_scale_mps / beta)^2`` (``beta`` at least 1 mm).
+    samples), their residuals against the held model just before the candidate and against
+    the flight just after it, ``beta``, say how far the gap can be trusted: candidates and the
+    final time minimise ``|dv|^2 + w |gap|^2`` with ``w = (release_velocity_scale_mps /
+    beta)^2`` (``beta`` at least 1 mm).
     """
     # no smoothing here: the hand's speed peaks near release, and a wide window would shave the
     # peak (a bias of ~0.1 m/s); the line fit below averages the noise instead
@@ -301,7 +302,7 @@ def _velocity_match(
         if len(minima):
             i0 = int(minima[np.argmin(gap[minima])])
             if observed is not None:
-                beta = _trace_back_residual(times, observed, flight_position, i0, dt)
+                beta = _gap_uncertainty(times, observed, attached, flight_position, i0, dt)
                 w = (cfg.release_velocity_scale_mps / beta) ** 2
                 i0 = int(minima[np.argmin(mag[minima] ** 2 + w * gap[minima] ** 2)])
     half = max(
@@ -335,16 +336,27 @@ def _velocity_match(
     return float(times[i0] + t_star)
 
 
-def _trace_back_residual(
-    times: np.ndarray, observed: np.ndarray, flight_position: np.ndarray, i0: int, dt: float
+def _gap_uncertainty(
+    times: np.ndarray,
+    observed: np.ndarray,
+    attached: np.ndarray,
+    flight_position: np.ndarray,
+    i0: int,
+    dt: float,
 ) -> float:
-    """RMS distance (m, at least 1 mm) between the object's samples and the flight in the
-    ten samples after a candidate release ``i0`` (1 m where none is tracked): how precisely the
-    flight traced back to the release is known in position."""
+    """How precisely the gap between the held object and the flight traced back is known near a
+    candidate release ``i0`` (m, at least 1 mm; 1 m where nothing is tracked): the gap is the
+    held model's error plus the flight's, so the RMS of the object's samples against the held
+    model in the ten samples before ``i0`` and against the flight in the ten after, combined."""
+
+    def rms(mask: np.ndarray, model: np.ndarray) -> float:
+        r = np.linalg.norm(observed[mask] - model[mask], axis=1)
+        r = r[np.isfinite(r)]
+        return float(np.mean(r**2)) if len(r) else 1.0
+
     after = (times > times[i0] + 1.5 * dt) & (times < times[i0] + 10.5 * dt)
-    r = np.linalg.norm(observed[after] - flight_position[after], axis=1)
-    r = r[np.isfinite(r)]
-    return max(float(np.sqrt(np.mean(r**2))), 1e-3) if len(r) else 1.0
+    before = (times < times[i0] - 1.5 * dt) & (times > times[i0] - 10.5 * dt)
+    return max(float(np.sqrt(rms(after, flight_position) + rms(before, attached))), 1e-3)
 
 
 def local_quadratic_derivatives(
