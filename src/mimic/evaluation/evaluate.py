@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 
-from mimic.dataset import Dataset, DemoInfo, load_dataset
+from mimic.dataset import Dataset, load_dataset
 from mimic.errors import DatasetError, MimicError
 from mimic.evaluation.ballistics import (
     RELEASE_FIT_DEGREE,
@@ -30,6 +30,7 @@ from mimic.evaluation.metrics import global_metrics, stepwise_metrics
 from mimic.features import FEATURES, RELEASE_THRESHOLD, TARGET
 from mimic.io_utils import atomic_path, write_json_atomic
 from mimic.physics import GRAVITY
+from mimic.throw_physics import plane_height, throw_physics
 
 #: The keys of metrics.json, in this order (the order of its columns and report tables).
 METRIC_KEYS: tuple[str, ...] = (
@@ -160,20 +161,6 @@ class EvalResult:
         return lines
 
 
-def plane_height(dataset: Dataset, demo: DemoInfo) -> float:
-    """Target plane height in the demo's relative frame: ``config.target.plane_z − origin_z``."""
-    try:
-        plane_z = float(dataset.meta["config"]["target"]["plane_z"])
-    except (KeyError, TypeError, ValueError):
-        raise DatasetError(
-            f"{dataset.path}: dataset.json config has no target.plane_z "
-            "(needed for the throw error)"
-        ) from None
-    if demo.origin is None or len(demo.origin) != 3:
-        raise DatasetError(f"{dataset.path}: demo {demo.id} has no origin (motion start position)")
-    return plane_z - float(demo.origin[2])
-
-
 def batched_rollout(policy: RolloutPolicy, sequences: Sequence[np.ndarray]) -> list[np.ndarray]:
     """Roll out from each sequence's initial state in one batch, padded to the longest sequence;
     return one trajectory per sequence cut to that sequence's length."""
@@ -189,79 +176,6 @@ def batched_rollout(policy: RolloutPolicy, sequences: Sequence[np.ndarray]) -> l
     if out.shape != expected:
         raise MimicError(f"policy rollout returned shape {out.shape}, expected {expected}")
     return [out[i, :n] for i, n in enumerate(lengths)]
-
-
-@dataclass(frozen=True)
-class ThrowPhysics:
-    """What the robust throw metrics fly (``mimic.evaluation.ballistics.robust_landing``).
-
-    Each demonstration flies with its own drag coefficient and object offset (``dataset.json``:
-    ``drag_k``, 1/m; ``object_offset``, m in the effector frame), falling back to the
-    session's; rollouts fly with the session's: the median over the training demos (all kept demos
-    when no training demo has one; k = 0 and the effector's point when none has). ``gravity`` is
-    pre-processing's (``config.events.gravity``), so k means what it meant when it was fitted.
-    """
-
-    gravity: float
-    drag_k: float
-    object_offset: np.ndarray | None
-    demo_k: dict[str, float]
-    demo_offset: dict[str, np.ndarray | None]
-    source: str
-
-    def to_dict(self) -> dict[str, Any]:
-        """The session-level values, for reports and ``EvalResult.info``."""
-        off = None if self.object_offset is None else [float(v) for v in self.object_offset]
-        return {
-            "gravity": self.gravity,
-            "drag_k_rollout": self.drag_k,
-            "object_offset_rollout": off,
-            "source": self.source,
-            "release_window": list(RELEASE_WINDOW),
-            "release_fit_degree": RELEASE_FIT_DEGREE,
-        }
-
-
-def throw_physics(dataset: Dataset, gravity: float | None = None) -> ThrowPhysics:
-    """The drag coefficients, object offsets and gravity of the robust throw metrics (see
-    ``ThrowPhysics``); ``gravity`` overrides the dataset's."""
-    kept = dataset.kept("all")
-    train = dataset.kept("train")
-
-    def k_of(d: DemoInfo) -> float | None:
-        v = d.extra.get("drag_k")
-        return None if v is None or not np.isfinite(float(v)) else float(v)
-
-    def off_of(d: DemoInfo) -> np.ndarray | None:
-        v = d.extra.get("object_offset")
-        if v is None:
-            return None
-        a = np.asarray(v, dtype=np.float64)
-        return a if a.shape == (3,) and np.isfinite(a).all() else None
-
-    def session(values: list[Any]) -> Any:
-        return None if not values else np.median(np.asarray(values, dtype=np.float64), axis=0)
-
-    ks = [k for d in train if (k := k_of(d)) is not None]
-    offs = [o for d in train if (o := off_of(d)) is not None]
-    source = "training demos"
-    if not ks and not offs:
-        ks = [k for d in kept if (k := k_of(d)) is not None]
-        offs = [o for d in kept if (o := off_of(d)) is not None]
-        source = "all kept demos"
-    k_s = session(ks)
-    off_s = session(offs)
-    if k_s is None and off_s is None:
-        source = "none in dataset.json: drag-free, effector point"
-    k_s = 0.0 if k_s is None else float(k_s)
-    if gravity is None:
-        try:
-            gravity = float(dataset.meta["config"]["events"]["gravity"])
-        except (KeyError, TypeError, ValueError):
-            gravity = GRAVITY
-    demo_k = {d.id: (k if (k := k_of(d)) is not None else k_s) for d in kept}
-    demo_off = {d.id: (o if (o := off_of(d)) is not None else off_s) for d in kept}
-    return ThrowPhysics(float(gravity), k_s, off_s, demo_k, demo_off, source)
 
 
 def evaluate(
@@ -390,7 +304,11 @@ def evaluate(
         info={
             "dataset": str(dataset.path),
             "dataset_id": dataset.dataset_id,
-            "throw_physics": physics.to_dict(),
+            "throw_physics": {
+                **physics.to_dict(),
+                "release_window": list(RELEASE_WINDOW),
+                "release_fit_degree": RELEASE_FIT_DEGREE,
+            },
         },
         robot=chain,
     )

@@ -12,6 +12,7 @@ Targets are the standardized pose values of ``normalization`` and the next relea
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -19,13 +20,17 @@ import torch
 from mimic.features import G
 from mimic.policies.normalization import Normalization
 
+if TYPE_CHECKING:
+    from mimic.policies.physics_loss import ThrowTargets
+
 
 @dataclass
 class Batchable:
     """Inputs, pose targets, release targets and mask; first axis indexes samples.
 
     For transitions the shapes are ``[N, F]``, ``[N, 7]``, ``[N]``, ``[N]``; for sequences
-    ``[B, T, F]``, ``[B, T, 7]``, ``[B, T]``, ``[B, T]`` with ``lengths`` ``[B]``.
+    ``[B, T, F]``, ``[B, T, 7]``, ``[B, T]``, ``[B, T]`` with ``lengths`` ``[B]``. ``throw``: the
+    release data of the physics loss (one row per sample), None when the term is off.
     """
 
     inputs: torch.Tensor
@@ -33,24 +38,30 @@ class Batchable:
     release: torch.Tensor
     mask: torch.Tensor
     lengths: torch.Tensor | None = None
+    throw: ThrowTargets | None = None
 
     def __len__(self) -> int:
         return int(self.inputs.shape[0])
 
     def to(self, device: torch.device | str) -> Batchable:
         lengths = None if self.lengths is None else self.lengths.to(device)
+        throw = None if self.throw is None else self.throw.to(device)
         return Batchable(
             self.inputs.to(device),
             self.pose.to(device),
             self.release.to(device),
             self.mask.to(device),
             lengths,
+            throw,
         )
 
     def take(self, idx: torch.Tensor) -> Batchable:
         """Samples ``idx``; sequences are trimmed to the longest one taken (less padding)."""
+        throw = None if self.throw is None else self.throw.take(idx)
         if self.lengths is None:
-            return Batchable(self.inputs[idx], self.pose[idx], self.release[idx], self.mask[idx])
+            return Batchable(
+                self.inputs[idx], self.pose[idx], self.release[idx], self.mask[idx], None, throw
+            )
         lengths = self.lengths[idx]
         t = int(lengths.max())
         return Batchable(
@@ -59,6 +70,7 @@ class Batchable:
             self.release[idx, :t],
             self.mask[idx, :t],
             lengths,
+            throw,
         )
 
 
@@ -103,6 +115,8 @@ def perturb_pose(
     The current pose inputs are displaced by Gaussian noise of ``sigma`` input standard
     deviations; with residual targets the target change is corrected by the same displacement, so
     the network learns to steer back onto the demonstration instead of only continuing it.
+    With the physics loss on (``batch.throw``), the inputs its release steps are predicted from
+    stay clean (the same random numbers are drawn; see ``physics_loss``).
     """
     dev = batch.inputs.device
     off = 1 if norm.time_signal else 0
@@ -110,6 +124,8 @@ def perturb_pose(
         (*batch.inputs.shape[:-1], 7), generator=generator, device=dev, dtype=batch.inputs.dtype
     )
     eps *= sigma
+    if batch.throw is not None:
+        eps *= (1.0 - batch.throw.input_mask(eps.shape[:-1]))[..., None]
     inputs = batch.inputs.clone()
     inputs[..., off : off + 7] += eps
     pose = batch.pose
@@ -117,4 +133,4 @@ def perturb_pose(
         in_std = torch.as_tensor(norm.in_std[off : off + 7], dtype=eps.dtype, device=dev)
         out_std = torch.as_tensor(norm.out_std, dtype=eps.dtype, device=dev)
         pose = pose - eps * (in_std / out_std)
-    return Batchable(inputs, pose, batch.release, batch.mask, batch.lengths)
+    return Batchable(inputs, pose, batch.release, batch.mask, batch.lengths, batch.throw)

@@ -4,8 +4,8 @@
 landing point on the first descending crossing of ``z = plane_z`` by linear interpolation within
 the crossing step (error ~ |a| h^2 / 8: about 5 um at h = 2 ms). Gradients flow to the release
 position, velocity and drag (the crossing step itself is picked without gradient). It is the
-building block of a loss that makes a policy's release state imply its target (issue 22,
-point 5; the loss term itself is not built yet).
+building block of the loss that makes a policy's release state imply its target
+(``mimic.policies.physics_loss``).
 """
 
 from __future__ import annotations
@@ -48,7 +48,10 @@ def land_on_plane(
         z0, z1 = p[:, 2] - plane, p1[:, 2] - plane
         hit = (z0 >= 0) & (z1 < 0) & ~done
         if bool(hit.any()):
-            frac = (z0 / (z0 - z1)).clamp(0.0, 1.0)[:, None]
+            # the fall of the step, 1 where it does not cross (no 0/0 whose NaN gradient would
+            # reach every row through torch.where)
+            fall = torch.where(hit, z0 - z1, torch.ones_like(z0))
+            frac = (z0 / fall).clamp(0.0, 1.0)[:, None]
             landed = torch.where(hit[:, None], p + frac * (p1 - p), landed)
             done = done | hit
             if bool(done.all()):

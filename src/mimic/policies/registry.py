@@ -197,6 +197,7 @@ _INFRASTRUCTURE = frozenset(
         "rollout",
         "fastpath",
         "flight_torch",
+        "physics_loss",
     }
 )
 

@@ -60,8 +60,10 @@ from mimic.io_utils import atomic_dir, check_output_dir
 from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
 from mimic.policies.data import Batchable, padded_sequences, perturb_pose, transitions
 from mimic.policies.normalization import Normalization
+from mimic.policies.physics_loss import release_miss, throw_targets
 from mimic.policies.registry import PolicyNet, StepContext, get_architecture
 from mimic.policies.rollout import BF16_MIN_BATCH, bf16_matmul_available
+from mimic.throw_physics import plane_height, throw_physics
 
 #: Bounds checked before anything is allocated: a GRU of hidden width 8192 already has 400 M
 #: weights (the paper's widths are 128-1024); 200000 would need hundreds of GB.
@@ -99,6 +101,12 @@ class TrainConfig(StrictModel):
         True, description="Predict the pose change (true) or the next pose itself (false)."
     )
     release_weight: float = Field(1.0, description="Weight of the release BCE term in the loss.")
+    physics_weight: float = Field(
+        0.0,
+        description="Weight of the physics term (1/m: the loss gains physics_weight x the mean "
+        "horizontal distance, m, from where each demo's predicted release state lands, flown "
+        "with the dataset's drag, to its target; 0 = off). See docs/training.md.",
+    )
     huber_delta: float = Field(
         1.0, description="Huber loss delta of the pose terms (standardized units)."
     )
@@ -187,6 +195,7 @@ def resolve_config(config: TrainConfig) -> TrainConfig:
         "batch_size": 1 <= cfg.batch_size <= MAX_BATCH,
         "val_every": cfg.val_every >= 1,
         "release_weight": cfg.release_weight >= 0,
+        "physics_weight": cfg.physics_weight >= 0 and math.isfinite(cfg.physics_weight),
         "huber_delta": cfg.huber_delta > 0,
         "input_noise": cfg.input_noise >= 0,
         "device": cfg.device in ("auto", "cpu", "cuda"),
@@ -293,13 +302,19 @@ def batch_loss(
     cfg: TrainConfig,
     bf16: bool = False,
     ctx: StepContext | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Masked mean loss of one batch: (total, pose part, release part), the network's own
-    ``PolicyNet.loss`` (see the module doc for the default). ``bf16``: the network's forward
-    pass in bfloat16 (``forward``), the loss in fp32. ``ctx``: normalization and step, for a
-    loss that needs them (velocity actions)."""
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Masked mean loss of one batch: (total, pose part, release part, physics part), the
+    network's own ``PolicyNet.loss`` (see the module doc for the default) plus, with
+    ``cfg.physics_weight`` > 0 and release data in ``batch.throw``, ``physics_weight`` x the
+    mean landing miss (m) of its release steps (``physics_loss.release_miss``; else 0).
+    ``bf16``: the network's forward pass in bfloat16 (``forward``), the loss in fp32. ``ctx``:
+    normalization and step, for a loss that needs them (velocity actions, the physics term)."""
     y = forward(net, batch.inputs, bf16)
-    return net.loss(y, batch, cfg.huber_delta, cfg.release_weight, ctx)
+    total, pose_l, rel_l = net.loss(y, batch, cfg.huber_delta, cfg.release_weight, ctx)
+    if cfg.physics_weight > 0 and batch.throw is not None and ctx is not None:
+        phys, _ = release_miss(net, y, batch.throw, ctx)
+        return total + cfg.physics_weight * phys, pose_l, rel_l, phys
+    return total, pose_l, rel_l, torch.zeros((), device=total.device)
 
 
 def train(
@@ -348,8 +363,13 @@ def train(
     precision = training_precision(cfg.precision, device, cfg.batch_size)
 
     build = padded_sequences if arch.recurrent else transitions
-    train_data = build(train_seqs, norm).to(device)
-    val_data = build(val_seqs, norm).to(device) if val_seqs else None
+    train_data = build(train_seqs, norm)
+    val_data = build(val_seqs, norm) if val_seqs else None
+    physics_info = _attach_physics(ds, cfg, arch.recurrent, (train_demos, train_data))
+    if val_data is not None:
+        _attach_physics(ds, cfg, arch.recurrent, (val_demos, val_data))
+    train_data = train_data.to(device)
+    val_data = val_data.to(device) if val_data is not None else None
 
     prev_threads = torch.get_num_threads()
     if cfg.threads:
@@ -401,6 +421,7 @@ def train(
                 "device": str(device),
                 "precision": precision,
                 "threads": cfg.threads or prev_threads,
+                "physics": _physics_record(physics_info, history),
                 "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             }
             with _weights_of(net, state):
@@ -605,22 +626,25 @@ def _fit(
         for epoch in range(1, cfg.epochs + 1):
             net.train()
             perm = torch.randperm(n, generator=gen).to(device)
-            sums = torch.zeros(3, device=device)
-            weight = 0.0
+            sums = torch.zeros(4, device=device)
+            weight = weight_phys = 0.0
             for i in range(0, n, cfg.batch_size):
                 batch = train_data.take(perm[i : i + cfg.batch_size])
                 if cfg.input_noise > 0:
                     batch = perturb_pose(batch, norm, cfg.input_noise, noise_gen)
-                total, pose_l, rel_l = batch_loss(net, batch, cfg, bf16, ctx)
+                total, pose_l, rel_l, phys_l = batch_loss(net, batch, cfg, bf16, ctx)
                 opt.zero_grad(set_to_none=True)
                 total.backward()
                 if cfg.grad_clip:
                     torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
                 opt.step()
                 w = float(batch.mask.sum())
-                sums += torch.stack([total, pose_l, rel_l]).detach() * w
+                w_phys = _release_rows(batch)
+                sums += torch.stack([total * w, pose_l * w, rel_l * w, phys_l * w_phys]).detach()
                 weight += w
-            train_l, train_pose, train_rel = (sums / weight).tolist()
+                weight_phys += w_phys
+            train_l, train_pose, train_rel = (sums[:3] / weight).tolist()
+            train_phys = float(sums[3]) / max(weight_phys, 1.0)
             if not math.isfinite(train_l):
                 raise ConfigError(
                     f"training diverged: loss {train_l} at epoch {epoch} "
@@ -635,6 +659,9 @@ def _fit(
                 "val_pose_loss": float("nan"),
                 "val_release_loss": float("nan"),
             }
+            if cfg.physics_weight > 0:  # m: the mean landing miss of the release steps
+                row["train_physics_loss"] = train_phys
+                row["val_physics_loss"] = float("nan")
             if score_fn is not None:
                 row["val_target_miss"] = float("nan")
             last = epoch == cfg.epochs or epoch in snapshot_epochs
@@ -642,7 +669,9 @@ def _fit(
             stop = False
             if val_data is not None and (regular or last):
                 v = evaluate_loss(net, val_data, cfg, ctx=ctx)
-                row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v
+                row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v[:3]
+                if cfg.physics_weight > 0:
+                    row["val_physics_loss"] = v[3]
                 val_loss = v[0]
                 if score_fn is not None:
                     t_score = time.perf_counter()
@@ -675,19 +704,26 @@ def evaluate_loss(
     cfg: TrainConfig,
     chunk: int = 4096,
     ctx: StepContext | None = None,
-) -> tuple[float, float, float]:
-    """Teacher-forced loss (total, pose, release) over all of ``data``, in chunks."""
+) -> tuple[float, float, float, float]:
+    """Teacher-forced loss (total, pose, release, physics) over all of ``data``, in chunks."""
     net.eval()
-    sums = np.zeros(3)
-    weight = 0.0
+    sums = np.zeros(4)
+    weight = weight_phys = 0.0
     for i in range(0, len(data), chunk):
         batch = data.take(torch.arange(i, min(i + chunk, len(data)), device=data.inputs.device))
         parts = batch_loss(net, batch, cfg, ctx=ctx)
-        w = float(batch.mask.sum())
-        sums += np.array([float(p) for p in parts]) * w
+        w, w_phys = float(batch.mask.sum()), _release_rows(batch)
+        sums += np.array([float(p) for p in parts]) * np.array([w, w, w, w_phys])
         weight += w
+        weight_phys += w_phys
     net.train()
-    return tuple((sums / max(weight, 1.0)).tolist())
+    total, pose, rel = (sums[:3] / max(weight, 1.0)).tolist()
+    return total, pose, rel, float(sums[3]) / max(weight_phys, 1.0)
+
+
+def _release_rows(batch: Batchable) -> float:
+    """How many release steps the batch's physics term averages over (0 without the term)."""
+    return 0.0 if batch.throw is None else float(batch.throw.valid.sum())
 
 
 def _run_info(
@@ -725,6 +761,46 @@ def _run_info(
             "target_max": targets.max(axis=0).tolist(),
         },
         "device": str(device),
+    }
+
+
+def _attach_physics(
+    ds: Dataset, cfg: TrainConfig, recurrent: bool, demos_data: tuple[list[Any], Batchable]
+) -> dict[str, Any] | None:
+    """With ``cfg.physics_weight`` > 0, give ``data`` the release data of the physics loss
+    (``physics_loss.throw_targets``; the session's drag, object offset and gravity of
+    ``mimic.throw_physics``) and return what run.json records of it; else None."""
+    if cfg.physics_weight <= 0:
+        return None
+    demos, data = demos_data
+    phys = throw_physics(ds)
+    seqs = [ds.sequence(d.id) for d in demos]
+    planes = [plane_height(ds, d) for d in demos]
+    data.throw = throw_targets(seqs, planes, phys, per_transition=not recurrent)
+    off = None if phys.object_offset is None else [float(v) for v in phys.object_offset]
+    return {
+        "weight": cfg.physics_weight,
+        "drag_k": phys.drag_k,
+        "object_offset": off,
+        "gravity": phys.gravity,
+        "source": phys.source,
+        "release_demos": int(data.throw.valid.sum()),
+        "demos": len(demos),
+    }
+
+
+def _physics_record(
+    info: dict[str, Any] | None, history: list[dict[str, float]]
+) -> dict[str, Any] | None:
+    """run.json ``training.physics``: the physics term's settings and its last losses (m)."""
+    if info is None:
+        return None
+    last = history[-1]
+    val = last.get("val_physics_loss", math.nan)
+    return {
+        **info,
+        "final_train_miss_m": last.get("train_physics_loss"),
+        "final_val_miss_m": None if math.isnan(val) else val,
     }
 
 
