@@ -111,6 +111,7 @@ OPTION_KEYS: dict[str, tuple[str, dict[str, str]]] = {
             "no_time_signal": "!time_signal",
             "absolute": "!residual",
             "input_noise": "input_noise",
+            "physics_weight": "physics_weight",
             "val_every": "val_every",
             "select": "select",
             "patience": "patience",
@@ -629,6 +630,12 @@ def train_cmd(
         "--input-noise",
         help="Gaussian noise on the pose inputs during training, in input standard deviations "
         "(targets corrected, so the policy learns to steer back). 0 = off, as in the paper.",
+    ),
+    physics_weight: float = typer.Option(
+        0.0,
+        "--physics-weight",
+        help="Weight (1/m) of the physics term: how far each demo's predicted release state "
+        "lands from its target (m), flown with the dataset's drag. 0 = off.",
     ),
     val_every: int = typer.Option(5, "--val-every", help="Epochs between validation losses."),
     select: str = typer.Option(
