@@ -588,8 +588,14 @@ def test_patience_stops_training(rising_dataset, tmp_path) -> None:
 
 
 def test_select_target_miss_scores_rollouts(rising_dataset, tmp_path) -> None:
+    from mimic.evaluation.scoring import scorer_for
+
     cfg = TrainConfig(**{**RISING, "epochs": 6, "val_every": 2}, select="target_miss")
-    res = train(rising_dataset, cfg, tmp_path / "t", progress=False)
+    with pytest.raises(ConfigError, match="scorer"):  # training cannot score rollouts itself
+        train(rising_dataset, cfg, tmp_path / "t", progress=False)
+    res = train(
+        rising_dataset, cfg, tmp_path / "t", progress=False, scorer=scorer_for("target_miss")
+    )
     miss = [r["val_target_miss"] for r in res.history]
     assert np.isnan(miss[0]) and not np.isnan(miss[1])  # scored at the validation epochs
     scored = {i + 1: m for i, m in enumerate(miss) if np.isfinite(m)}
@@ -599,3 +605,23 @@ def test_select_target_miss_scores_rollouts(rising_dataset, tmp_path) -> None:
         assert res.best_score == pytest.approx(scored[res.best_epoch])
     info = json.loads((res.run_dir / "run.json").read_text())["training"]
     assert info["selected_by"] == "target_miss"
+
+
+def test_policies_import_nothing_from_evaluation() -> None:
+    """mimic.policies sits below mimic.evaluation: none of its modules imports evaluation, not
+    even inside a function (a validation scorer is passed to ``train`` instead)."""
+    import ast
+    import pathlib
+
+    import mimic.policies
+
+    root = pathlib.Path(mimic.policies.__file__).parent
+    for path in sorted(root.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            assert not any(n.startswith("mimic.evaluation") for n in names), (path, names)

@@ -668,10 +668,11 @@ def train_cmd(
 
     Writes RUN/weights.safetensors, RUN/run.json, RUN/loss.csv and RUN/loss.png.
     """
+    from mimic.evaluation.scoring import scorer_for
     from mimic.policies import TrainConfig, train
 
     cfg = TrainConfig(**_options(ctx, "train", every=True)[0], arch=_arch_settings(arch_options))
-    res = train(dataset, cfg, out, overwrite=overwrite)
+    res = train(dataset, cfg, out, overwrite=overwrite, scorer=scorer_for(cfg.select))
     console.print(res.describe(cfg.model))
 
 

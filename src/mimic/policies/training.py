@@ -62,7 +62,7 @@ from mimic.policies.data import Batchable, padded_sequences, perturb_pose, trans
 from mimic.policies.normalization import Normalization
 from mimic.policies.physics_loss import release_miss, throw_targets
 from mimic.policies.registry import PolicyNet, StepContext, get_architecture
-from mimic.policies.rollout import BF16_MIN_BATCH, bf16_matmul_available
+from mimic.policies.rollout import BF16_MIN_BATCH, Policy, bf16_matmul_available
 from mimic.throw_physics import plane_height, throw_physics
 
 #: Bounds checked before anything is allocated: a GRU of hidden width 8192 already has 400 M
@@ -72,6 +72,9 @@ MAX_EPOCHS = 1_000_000
 MAX_BATCH = 1_000_000
 #: ``TrainConfig.select``: which epoch a run ships.
 SELECTS = ("val_loss", "target_miss", "last")
+#: A validation score of a policy on a dataset (lower is better), e.g. its val target_miss:
+#: given to ``train`` by the layer above (``mimic.evaluation.scoring``).
+PolicyScorer = Callable[[Policy, Dataset], float]
 
 
 class TrainConfig(StrictModel):
@@ -325,8 +328,14 @@ def train(
     snapshots: Mapping[int, str | os.PathLike[str]] | None = None,
     on_snapshot: Callable[[TrainResult], None] | None = None,
     overwrite: bool | None = None,
+    scorer: PolicyScorer | None = None,
 ) -> TrainResult:
     """Train ``config.model`` on the dataset's train split and write the run folder ``out``.
+
+    ``scorer(policy, dataset)`` scores the net as it is on the val split, lower is better; it is
+    what ``select="target_miss"`` selects by and it is required then (it comes from above this
+    package: ``mimic.evaluation.scoring.scorer_for(select)``; ``mimic train`` and ``mimic sweep``
+    pass it).
 
     ``out`` receives ``weights.safetensors``, ``run.json``, ``loss.csv`` and ``loss.png``. It is
     built under a temporary name and renamed into place when training finished, so an interrupted
@@ -387,8 +396,13 @@ def train(
         sel = _Selection(cfg.select if val_data is not None else "last")
         score_fn = None
         if sel.select == "target_miss":
+            if scorer is None:
+                raise ConfigError(
+                    "select = target_miss needs a validation scorer: pass "
+                    "train(..., scorer=mimic.evaluation.scoring.scorer_for('target_miss'))"
+                )
             info0 = _run_info(ds, cfg, arch.name, norm, train_demos, val_demos, train_seqs, device)
-            score_fn = _target_miss_scorer(ds, info0, norm, device)
+            score_fn = _net_scorer(ds, info0, norm, device, scorer)
 
         def finish(
             run_out: Path, history: list[dict[str, float]], seconds: float, epochs: int
@@ -547,18 +561,19 @@ def _weights_of(net: PolicyNet, state: dict[str, torch.Tensor] | None) -> Iterat
         net.load_state_dict(current)
 
 
-def _target_miss_scorer(
-    ds: Dataset, info: dict[str, Any], norm: Normalization, device: torch.device
+def _net_scorer(
+    ds: Dataset,
+    info: dict[str, Any],
+    norm: Normalization,
+    device: torch.device,
+    scorer: PolicyScorer,
 ) -> Callable[[PolicyNet], float]:
-    """Validation ``target_miss`` (m) of the net as it is: a rollout of every val demo scored by
-    ``mimic.evaluation`` (imported here, at the call: evaluation sits above policies)."""
-    from mimic.evaluation.evaluate import evaluate
-    from mimic.policies.rollout import Policy
+    """``scorer`` of the net as it is, as a loaded policy (a copy: scoring cannot change the
+    weights, and it runs on a forked RNG, so it cannot change the training either)."""
 
     def score(net: PolicyNet) -> float:
         with torch.random.fork_rng(devices=[]):
-            policy = Policy(copy.deepcopy(net), info, norm, device)
-            return float(evaluate(policy, ds, split="val").metrics["target_miss"])
+            return float(scorer(Policy(copy.deepcopy(net), info, norm, device), ds))
 
     return score
 

@@ -90,6 +90,7 @@ def execute_task(task: dict[str, Any]) -> list[dict[str, Any]]:
     try:
         set_threads(int(task.get("threads", 1)))
         from mimic.dataset import load_dataset
+        from mimic.evaluation.scoring import scorer_for
         from mimic.policies import TrainConfig, TrainResult, train
         from mimic.policies.training import fold_arch
 
@@ -108,13 +109,15 @@ def execute_task(task: dict[str, Any]) -> list[dict[str, Any]]:
                 run, trained, dataset, clock, main["run_id"], where
             )
 
+        cfg = TrainConfig(**fold_arch(main["settings"]))
         trained = train(
             dataset,
-            TrainConfig(**fold_arch(main["settings"])),
+            cfg,
             Path(main["run_dir"]) / "policy",
             progress=False,
             snapshots={e: Path(r["run_dir"]) / "policy" for e, r in shorter.items()},
             on_snapshot=evaluate_snapshot,
+            scorer=scorer_for(cfg.select),
         )
         results[main["run_id"]] = _evaluate_run(main, trained, dataset, clock, None, where)
     except Exception as exc:  # the sweep goes on past a bad run and reports it
