@@ -3,8 +3,10 @@
 1. Rollout of 150 steps for GRU-256 and MLP-256 at batch 1 and 1000: carried state (the default
    engine, and the PyTorch step engine) against the authors' full-history re-run (the network
    re-run over the whole history at every step, quadratic in the length).
-3. fp32 against bf16 products (``--precision bf16``): rollout time, the position drift over
-   150 steps and how far the paper's landing point moves.
+3. fp32 against bf16 products (``--precision bf16``) and ``auto``, the default of ``load``
+   (``mimic rollout``, ``evaluate``, the sweep): rollout time at batch 1 and 1000 with the
+   ratios fp32 / bf16 and fp32 / auto, the position drift over 150 steps and how far the
+   paper's landing point moves.
 2. Training seconds per epoch of both models on a 45-demonstration dataset (~100-150 steps each,
    a simulated 50-demo compact session, 45 train / 5 val), for 1 and 2 torch threads and a few
    batch sizes, with the share of the time spent in forward, backward and the optimizer.
@@ -75,7 +77,7 @@ def bench_rollout(runs: dict[str, Path], quick: bool) -> None:
     head = f"{'model':<8}{'batch':>6}{'carried':>10}{'torch step':>12}{'full hist':>11}{'ratio':>8}"
     print(head)
     for name, run in runs.items():
-        policy = load(run)
+        policy = load(run, precision="fp32")
         for batch in (1, 1000):
             x0 = initial(policy, batch)
             reps = 5 if batch == 1 else 2
@@ -106,11 +108,16 @@ def bench_precision(runs: dict[str, Path], ds_path: Path) -> None:
         f"{bf16_matmul_available(torch.device('cpu'))}"
     )
     print(
+        "fp32 = the faster fp32 engine; auto = load()'s default (what mimic rollout, evaluate and"
+        " the sweep use)"
+    )
+    print(
         f"{'model':<8}{'batch':>6}{'fp32 numpy':>12}{'fp32 torch':>12}{'bf16 torch':>12}"
-        f"{'best/bf16':>10}"
+        f"{'auto':>10}{'fp32/bf16':>10}{'fp32/auto':>10}"
     )
     for name, run in runs.items():
-        policy = load(run)
+        policy = load(run, precision="fp32")
+        default = load(run)
         for batch in (1, 1000):
             x0 = initial(policy, batch)
             reps = 5 if batch == 1 else 2
@@ -119,9 +126,11 @@ def bench_precision(runs: dict[str, Path], ds_path: Path) -> None:
             step = best_of(policy.rollout, reps, x0, 150, engine="torch")
             policy.set_precision("bf16")
             low = best_of(policy.rollout, reps, x0, 150)
+            auto = best_of(default.rollout, reps, x0, 150)  # its warm-up runs the drift check
+            best = min(fast, step)
             print(
                 f"{name:<8}{batch:>6}{fast * 1e3:>12.1f}{step * 1e3:>12.1f}{low * 1e3:>12.1f}"
-                f"{min(fast, step) / low:>10.2f}"
+                f"{auto * 1e3:>10.1f}{best / low:>10.2f}{best / auto:>10.2f}"
             )
         policy.set_precision("fp32")
         drift = bf16_drift(policy, steps=150)

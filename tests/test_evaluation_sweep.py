@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import os
 import subprocess
 import sys
@@ -373,3 +374,18 @@ def test_seeds_run_each_setting_several_times_and_give_mean_and_sd(sweep_folder)
     html = make_report(sweep_folder / "out").read_text()
     assert "Mean ± sd over seeds per setting" in html and " ± " in html
     assert (sweep_folder / "out" / "report" / "seeds.csv").is_file()
+    # the terminal: mimic report prints the same mean ± sd per setting, within 80 columns
+    res = CliRunner().invoke(
+        app,
+        ["report", str(sweep_folder / "out"), "--out", str(sweep_folder / "rep")],
+        env={"COLUMNS": "80"},
+    )
+    assert res.exit_code == 0, res.output
+    assert "Mean ± sd over seeds per setting" in res.output
+    assert max(len(line) for line in res.output.splitlines()) <= 80
+    row = by[by["hidden"] == 16].iloc[0]
+    want = f"{row['release_rate_mean']:.4g}"
+    if np.isfinite(row["release_rate_sd"]):
+        want += f" ± {row['release_rate_sd']:.2g}"
+    assert want in res.output, res.output
+    assert re.search(r"\b[0-3]/3\b", res.output)  # seeds releasing on every rollout

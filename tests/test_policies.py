@@ -514,7 +514,7 @@ def test_bf16_products_stay_close_to_fp32_and_keep_fp32_state(which, request) ->
     assert policy.precision == "bf16"
     init = initial_features(policy, np.array([[-1.2, 0.1, -0.8], [-1.5, -0.2, -0.9]]))
     low = policy.rollout(init, 60)  # auto engine: torch, the NumPy kernel has no bf16
-    ref = load(run).rollout(init, 60)
+    ref = load(run, precision="fp32").rollout(init, 60)
     assert low.dtype == np.float64
     np.testing.assert_array_equal(low[:, :, 0], ref[:, :, 0])  # carried columns exact
     np.testing.assert_array_equal(low[:, :, 9:], ref[:, :, 9:])
@@ -526,12 +526,14 @@ def test_bf16_products_stay_close_to_fp32_and_keep_fp32_state(which, request) ->
         assert state.dtype == torch.float32  # the carried state is fp32 between steps
     with pytest.raises(ValueError, match="no bf16"):
         policy.rollout(init, 5, engine="numpy")
-    auto = load(run, precision="auto")
+    auto = load(run)  # auto is the default
+    fp32 = load(run, precision="fp32")
     assert auto.precision == ("auto" if bf16_matmul_available(policy.device) else "fp32")
-    np.testing.assert_array_equal(auto.rollout(init, 20), load(run).rollout(init, 20))  # batch 2
-    if auto.precision == "auto":  # a large batch takes bf16
+    np.testing.assert_array_equal(auto.rollout(init, 20), fp32.rollout(init, 20))  # batch 2
+    if auto.precision == "auto":  # a large batch takes bf16 (after its drift check passed)
         big = np.repeat(init, 150, axis=0)
-        assert not np.array_equal(auto.rollout(big, 20), load(run).rollout(big, 20))
+        assert not np.array_equal(auto.rollout(big, 20), fp32.rollout(big, 20))
+        assert auto.precision == "auto" and auto._drift_checked
     with pytest.raises(ValueError, match="precision"):
         policy.set_precision("fp8")
 

@@ -701,11 +701,11 @@ def rollout_cmd(
     ),
     out: Path = typer.Option(..., "--out", help="Plan CSV to write (time, pose, release, target)."),
     precision: str = typer.Option(
-        "fp32",
+        "auto",
         "--precision",
-        help="fp32, bf16 (the network's products in bfloat16; pose and state fp32) or auto "
-        "(bf16 for batches of 256 or more where the CPU has bf16 matrix units and the drift "
-        "check holds; a single plan is fastest in fp32).",
+        help="auto (bf16 for batches of 256 or more where the CPU has bf16 matrix units and "
+        "the drift check holds, else fp32: a single plan runs fp32), fp32 or bf16 (the "
+        "network's products in bfloat16; pose and state fp32).",
     ),
     force: bool = typer.Option(
         False,
@@ -911,12 +911,26 @@ def report_cmd(
 ) -> None:
     """Comparison figures (paper Figures 6, 7, 8), the share of always-releasing models per
     architecture, and an index.html with the figures and the results table."""
-    from mimic.evaluation.report import make_report
+    from mimic.evaluation.report import make_report, seed_terminal_table
     from mimic.evaluation.sweep import load_table
     from mimic.evaluation.sweep.describe import check_results_table
+    from mimic.terminal import print_table
 
-    check_results_table(load_table(sweep_dir), sweep_dir)  # one line, before any figure
+    table = load_table(sweep_dir)
+    check_results_table(table, sweep_dir)  # one line, before any figure
     index = make_report(sweep_dir, out, metric=metric, overwrite=overwrite if out else None)
+    seeds = seed_terminal_table(table)
+    if seeds is not None:
+        headers, rows, key = seeds
+        print_table(
+            console,
+            headers,
+            rows,
+            title="Mean ± sd over seeds per setting (validation)",
+            key=key,
+            left=range(key),
+            notes=["A difference smaller than about two sd is within seed noise."],
+        )
     console.print(f"report -> {index}")
 
 

@@ -183,6 +183,44 @@ def seed_display(summary: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+#: Headers (with units) of the seed table's metric columns in the terminal.
+SEED_HEADERS = {
+    "target_miss": "target miss (m)",
+    "throw_error_robust": "throw error, robust (m)",
+    "throw_error": "throw error, paper (m)",
+    "release_rate": "release rate (share)",
+}
+
+
+def seed_terminal_table(
+    table: pd.DataFrame, split: str = "val"
+) -> tuple[list[str], list[list[str]], int] | None:
+    """The seed table ``mimic report`` prints, as (headers, rows, key columns): one row per
+    setting (its model and varying settings, the key), the number of seeds, each of
+    SEED_METRICS as "mean ± sd", and how many seeds release on every rollout. None when no
+    setting has more than one seed (nothing to average)."""
+    summary = seed_summary(ok_runs(table), split)
+    if not len(summary) or int(summary["seeds"].max()) < 2:
+        return None
+    shown = seed_display(summary)
+    keys = [
+        c
+        for c in shown.columns
+        if c not in (*SEED_METRICS, "seeds", "seed_values", "share_always_release")
+        and not (c == "group" and shown[c].isna().all())
+    ]
+    metrics = [m for m in SEED_METRICS if m in shown]
+    headers = [*keys, "seeds", *(SEED_HEADERS[m] for m in metrics), "seeds releasing always"]
+    rows = []
+    for i, r in shown.iterrows():
+        always = summary.loc[i].get("share_always_release", float("nan"))
+        n = int(r["seeds"])
+        always_txt = "-" if not np.isfinite(always) else f"{round(always * n)}/{n}"
+        cells = [_fmt(r[c]) for c in keys]
+        rows.append([*cells, str(n), *(str(r[m]) for m in metrics), always_txt])
+    return headers, rows, len(keys)
+
+
 def throw_metric(table: pd.DataFrame, preferred: str = DEFAULT_METRIC) -> str:
     """The throw metric to rank by: ``preferred`` when the table has a value for it in some run
     (finite or inf), else ``throw_error`` (a sweep evaluated before the robust metrics existed)."""

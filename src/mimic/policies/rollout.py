@@ -66,6 +66,7 @@ class Policy:
         #: units), inputs, state and outputs kept in fp32 between steps (see set_precision)
         self.precision = "fp32"
         self._bf16_now = False  # whether the running rollout uses the bf16 weights
+        self._drift_checked = False  # "auto": the bf16 drift check ran (see set_precision)
 
     @property
     def recurrent(self) -> bool:
@@ -85,23 +86,37 @@ class Policy:
         bf16 runs the layers on a bfloat16 copy of the weights (about 2x faster at batch 1000
         on CPUs with bf16 matrix units) while the pose, quaternion, release feedback and the
         carried hidden state stay fp32, so rounding does not accumulate through the feedback.
-        "auto" is possible only where the device has bf16 matrix units and a 150-step rollout
-        of the training targets stays within ``BF16_DRIFT_M`` of the fp32 one (else fp32); it
-        then uses bf16 for rollouts of at least ``BF16_MIN_BATCH`` trajectories and fp32 (the
-        NumPy kernel) for smaller ones, where bf16's casts cost more than its products save.
+        "auto" (``load``'s default) is possible only where the device has bf16 matrix units
+        (else fp32); it uses bf16 for rollouts of at least ``BF16_MIN_BATCH`` trajectories and
+        fp32 (the NumPy kernel) for smaller ones, where bf16's casts cost more than its products
+        save. Before its first bf16 rollout it checks that a rollout of the training targets
+        stays within ``BF16_DRIFT_M`` of the fp32 one, and falls back to fp32 for good if not
+        (checked then, not here: a policy that only ever plans one throw never pays for it).
         Returns the choice ("fp32", "bf16" or "auto").
         """
         if precision not in ("fp32", "bf16", "auto"):
             raise InputError(f"precision must be fp32, bf16 or auto, not {precision!r}")
         if precision != "fp32" and self._net_bf16 is None:
             self._net_bf16 = copy.deepcopy(self.net).to(torch.bfloat16).eval()
-        if precision == "auto" and (
-            not bf16_matmul_available(self.device) or bf16_drift(self) > BF16_DRIFT_M
-        ):
+        if precision == "auto" and not bf16_matmul_available(self.device):
             precision = "fp32"
         self.precision = precision
         self._bf16_now = precision == "bf16"
+        self._drift_checked = False
         return precision
+
+    def _wants_bf16(self, batch: int) -> bool:
+        """Whether a rollout or step of ``batch`` trajectories runs bf16 (see set_precision)."""
+        if self.precision == "bf16":
+            return True
+        if self.precision != "auto" or batch < BF16_MIN_BATCH:
+            return False
+        if not self._drift_checked:
+            self._drift_checked = True
+            if bf16_drift(self) > BF16_DRIFT_M:
+                self.precision = "fp32"
+                return False
+        return True
 
     def initial_state(self, batch: int) -> State:
         """The network state before the first step of ``batch`` trajectories."""
@@ -116,9 +131,7 @@ class Policy:
         x = self._as_tensor(features)
         if state is None:
             state = self.initial_state(x.shape[0])
-        self._bf16_now = self.precision == "bf16" or (
-            self.precision == "auto" and x.shape[0] >= BF16_MIN_BATCH
-        )
+        self._bf16_now = self._wants_bf16(x.shape[0])
         with torch.inference_mode():
             nxt, state = self._advance(x, state)
         out = nxt.to("cpu", torch.float64).numpy()
@@ -142,9 +155,7 @@ class Policy:
             raise ValueError(f"engine must be auto, torch or numpy, not {engine!r}")
         if self.precision == "bf16" and engine == "numpy":
             raise ValueError("the NumPy kernel has no bf16: use engine torch or auto")
-        self._bf16_now = self.precision == "bf16" or (
-            self.precision == "auto" and x.shape[0] >= BF16_MIN_BATCH and engine != "numpy"
-        )
+        self._bf16_now = engine != "numpy" and self._wants_bf16(x.shape[0])
         use_numpy = engine != "torch" and not self._bf16_now
         kernel = self._numpy_kernel() if use_numpy else None
         if engine == "numpy" and kernel is None:
@@ -392,11 +403,13 @@ def describe_plan(plan: CartesianPlan, out: object) -> str:
     return f"{len(plan)} waypoints, {rel} -> {out}"
 
 
-def load(run_dir: str | os.PathLike[str], device: str = "cpu", precision: str = "fp32") -> Policy:
+def load(run_dir: str | os.PathLike[str], device: str = "cpu", precision: str = "auto") -> Policy:
     """Load a run folder written by :func:`mimic.policies.train` as a :class:`Policy`.
 
     ``device``: "cpu" (default: fastest for small batches), "cuda" or "auto"; ``precision``:
-    "fp32" (default), "bf16" or "auto" (:meth:`Policy.set_precision`). Raises CheckpointError
+    "auto" (default: bf16 products for batches of 256 or more where the CPU or GPU has bf16
+    matrix units and the drift check holds, else fp32), "fp32" or "bf16"
+    (:meth:`Policy.set_precision`). Raises CheckpointError
     for a missing, corrupt or foreign checkpoint.
     """
     from mimic.policies.checkpoint import load_checkpoint

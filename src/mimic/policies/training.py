@@ -114,15 +114,13 @@ class TrainConfig(StrictModel):
         1.0, description="Huber loss delta of the pose terms (standardized units)."
     )
     grad_clip: float | None = Field(1.0, description="Max gradient norm (None: no clipping).")
-    # 0.02 by default: on the demo's session it made every GRU rollout release (0.71 of them
-    # without) and cut its val throw error from 0.10 to 0.06 m
+    # why 0.02 is the default: docs/training.md (Training details)
     input_noise: float = Field(
         0.02,
         description="Gaussian pose input noise during training (input std units; 0 = off, as in "
         "the paper).",
     )
-    # 1 is the default because these small matrix products gain little from a 2nd thread and
-    # lose 5-10x when the other core is busy (benchmarks/bench_policies.py)
+    # why 1 is the default: docs/training.md (Speed), measured by benchmarks/bench_policies.py
     threads: int | None = Field(
         1, description="Torch CPU threads while training (None: keep torch's setting)."
     )
@@ -271,9 +269,8 @@ def training_precision(precision: str, device: torch.device, batch_size: int) ->
 
     "auto" is bf16 where it pays: ``device`` has bf16 matrix units (the rollout's test, AMX or
     AVX-512 BF16 on a CPU) and a batch has at least ``BF16_MIN_BATCH`` rows (the rollout's
-    threshold too). Measured on a 2-core AMX Xeon, hidden 256, 1 thread: an MLP epoch at batch
-    64 is 0.8x as fast in bf16 (casts and small products), at batch 1024 1.5x faster; a GRU at
-    batch 32 1.1x (benchmarks/bench_policies.py). ConfigError for an unknown value.
+    threshold too): at smaller batches the casts cost about what the products save (docs/
+    training.md, Precision, has the measurements). ConfigError for an unknown value.
     """
     if precision not in PRECISIONS:
         raise ConfigError(f"invalid training settings: precision={precision!r} (fp32, bf16, auto)")
@@ -386,8 +383,8 @@ def train(
     try:
         # CPU kernels are deterministic for a fixed thread count; the seeded init and shuffling
         # generator make the run reproducible. (torch.use_deterministic_algorithms is not used:
-        # on CPU it changes nothing we need but makes GRU training 2-4x slower.) fork_rng keeps
-        # the caller's global CPU RNG state untouched.
+        # on CPU it changes nothing we need and slows GRU training, docs/training.md, Speed.)
+        # fork_rng keeps the caller's global CPU RNG state untouched.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(cfg.seed)
             net = arch.build(norm.n_inputs, cfg.hidden, cfg.arch).to(device)
@@ -617,7 +614,8 @@ def _fit(
     )
 
     assert cfg.lr is not None and cfg.batch_size is not None
-    # fused Adam: one kernel over all parameters (the optimizer is ~1/4 of an MLP epoch)
+    # fused Adam: one kernel over all parameters (the optimizer is a sizeable share of an MLP
+    # epoch; bench_policies.py profiles it)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, fused=device.type in ("cpu", "cuda"))
     gen = torch.Generator().manual_seed(cfg.seed)
     noise_gen = torch.Generator(device=device).manual_seed(cfg.seed + 1)
