@@ -46,8 +46,9 @@ def test_bf16_training_keeps_fp32_weights_and_learns_like_fp32(dataset, tmp_path
     assert bf16.history[-1]["train_loss"] < bf16.history[0]["train_loss"]
     assert bf16.final_train_loss == pytest.approx(fp32.final_train_loss, rel=0.05)
     assert bf16.final_val_loss == pytest.approx(fp32.final_val_loss, rel=0.05)
-    policy = load(bf16.run_dir)  # an ordinary fp32 policy
-    assert policy.precision == "fp32"
+    policy = load(bf16.run_dir, precision="fp32")  # an ordinary fp32 policy
+    assert policy.precision == "fp32" and policy.net.training is False
+    assert all(p.dtype == torch.float32 for p in policy.net.parameters())
 
 
 def test_bf16_forward_is_close_to_fp32_and_gradients_reach_fp32_weights(dataset):
