@@ -389,3 +389,4 @@ def test_seeds_run_each_setting_several_times_and_give_mean_and_sd(sweep_folder)
         want += f" ± {row['release_rate_sd']:.2g}"
     assert want in res.output, res.output
     assert re.search(r"\b[0-3]/3\b", res.output)  # seeds releasing on every rollout
+    assert "setting 2: mlp, hidden 16" in res.output  # each numbered setting spelt out below

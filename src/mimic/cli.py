@@ -921,15 +921,15 @@ def report_cmd(
     index = make_report(sweep_dir, out, metric=metric, overwrite=overwrite if out else None)
     seeds = seed_terminal_table(table)
     if seeds is not None:
-        headers, rows, key = seeds
+        headers, rows, notes = seeds
         print_table(
             console,
             headers,
             rows,
             title="Mean ± sd over seeds per setting (validation)",
-            key=key,
-            left=range(key),
-            notes=["A difference smaller than about two sd is within seed noise."],
+            key=2,
+            left=(1,),
+            notes=[*notes, "A difference smaller than about two sd is within seed noise."],
         )
     console.print(f"report -> {index}")
 

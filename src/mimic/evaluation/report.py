@@ -194,31 +194,30 @@ SEED_HEADERS = {
 
 def seed_terminal_table(
     table: pd.DataFrame, split: str = "val"
-) -> tuple[list[str], list[list[str]], int] | None:
-    """The seed table ``mimic report`` prints, as (headers, rows, key columns): one row per
-    setting (its model and varying settings, the key), the number of seeds, each of
-    SEED_METRICS as "mean ± sd", and how many seeds release on every rollout. None when no
+) -> tuple[list[str], list[list[str]], list[str]] | None:
+    """The seed table ``mimic report`` prints, as (headers, rows, notes): one row per setting,
+    keyed by its number and model, with the number of seeds, each of SEED_METRICS as
+    "mean ± sd" and how many seeds release on every rollout; ``notes`` spell out each numbered
+    setting (its varying settings), which would not fit a cell at 80 columns. None when no
     setting has more than one seed (nothing to average)."""
     summary = seed_summary(ok_runs(table), split)
     if not len(summary) or int(summary["seeds"].max()) < 2:
         return None
     shown = seed_display(summary)
-    keys = [
-        c
-        for c in shown.columns
-        if c not in (*SEED_METRICS, "seeds", "seed_values", "share_always_release")
-        and not (c == "group" and shown[c].isna().all())
-    ]
+    skip = {*SEED_METRICS, "model", "group", "seeds", "seed_values", "share_always_release"}
+    settings = [c for c in shown.columns if c not in skip]
     metrics = [m for m in SEED_METRICS if m in shown]
-    headers = [*keys, "seeds", *(SEED_HEADERS[m] for m in metrics), "seeds releasing always"]
-    rows = []
-    for i, r in shown.iterrows():
-        always = summary.loc[i].get("share_always_release", float("nan"))
-        n = int(r["seeds"])
-        always_txt = "-" if not np.isfinite(always) else f"{round(always * n)}/{n}"
-        cells = [_fmt(r[c]) for c in keys]
-        rows.append([*cells, str(n), *(str(r[m]) for m in metrics), always_txt])
-    return headers, rows, len(keys)
+    headers = ["setting", "model", "seeds", *(SEED_HEADERS[m] for m in metrics)]
+    headers.append("seeds releasing always")
+    rows, notes = [], []
+    for n, (i, r) in enumerate(shown.iterrows(), start=1):
+        always = float(summary.loc[i].get("share_always_release", float("nan")))
+        k = int(r["seeds"])
+        always_txt = "-" if not np.isfinite(always) else f"{round(always * k)}/{k}"
+        rows.append([str(n), str(r["model"]), str(k), *(str(r[m]) for m in metrics), always_txt])
+        values = ", ".join(f"{c} {_fmt(r[c])}" for c in settings if _fmt(r[c]) != "")
+        notes.append(f"setting {n}: {r['model']}" + (f", {values}" if values else ""))
+    return headers, rows, notes
 
 
 def throw_metric(table: pd.DataFrame, preferred: str = DEFAULT_METRIC) -> str:
