@@ -82,8 +82,9 @@ def test_the_term_is_the_landing_miss_and_has_a_gradient(throw_session, model) -
 
 def test_the_term_is_off_by_default_and_weighs_in_when_on(throw_session) -> None:
     net, data, ctx, *_ = _setup(throw_session, "gru")
-    off = batch_loss(net, data, resolve_config(TrainConfig()), ctx=ctx)
-    on = batch_loss(net, data, resolve_config(TrainConfig(physics_weight=2.0)), ctx=ctx)
+    with torch.no_grad():
+        off = batch_loss(net, data, resolve_config(TrainConfig()), ctx=ctx)
+        on = batch_loss(net, data, resolve_config(TrainConfig(physics_weight=2.0)), ctx=ctx)
     assert float(off[3]) == 0.0 and float(on[3]) > 0
     assert float(on[0]) == pytest.approx(float(off[0]) + 2.0 * float(on[3]), rel=1e-5)
     with pytest.raises(ConfigError, match="physics_weight"):
