@@ -609,6 +609,32 @@ def test_select_target_miss_scores_rollouts(rising_dataset, tmp_path) -> None:
     assert info["selected_by"] == "target_miss"
 
 
+def test_cli_train_and_a_sweep_pass_the_target_miss_scorer(rising_dataset, tmp_path) -> None:
+    """``mimic train --select target_miss`` and a sweep setting select = "target_miss" hand
+    training its scorer (from mimic.evaluation): the runs ship a target_miss-selected epoch."""
+    from typer.testing import CliRunner
+
+    from mimic.cli import app
+    from mimic.evaluation.sweep import run_sweep
+
+    ds_dir = str(rising_dataset.path)
+    args = ["train", ds_dir, "--model", "mlp", "--hidden", "8", "--epochs", "4"]
+    args += ["--val-every", "2", "--select", "target_miss", "--out", str(tmp_path / "cli")]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    info = json.loads((tmp_path / "cli" / "run.json").read_text())["training"]
+    assert info["selected_by"] == "target_miss" and info["best_epoch"] in (2, 4)
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        f'name = "sel"\n[datasets.d]\npath = "{ds_dir}"\n[[groups]]\nname = "m"\n'
+        'settings = { model = "mlp", hidden = 8, epochs = 4, val_every = 2, '
+        'select = "target_miss" }\n'
+    )
+    run_sweep(spec, tmp_path / "sweep", workers=1, progress=False)
+    run_json = next((tmp_path / "sweep").glob("runs/*/policy/run.json"))
+    assert json.loads(run_json.read_text())["training"]["selected_by"] == "target_miss"
+
+
 def test_policies_import_nothing_from_evaluation() -> None:
     """mimic.policies sits below mimic.evaluation: none of its modules imports evaluation, not
     even inside a function (a validation scorer is passed to ``train`` instead)."""
