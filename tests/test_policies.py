@@ -538,6 +538,25 @@ def test_bf16_products_stay_close_to_fp32_and_keep_fp32_state(which, request) ->
         policy.set_precision("fp8")
 
 
+def test_auto_checks_the_drift_before_its_first_bf16_rollout(gru_run, monkeypatch) -> None:
+    """``auto`` (load's default) checks the bf16 drift lazily, before the first large rollout;
+    a policy failing the check rolls out in fp32 from then on."""
+    from mimic.policies import rollout as rollout_mod
+
+    policy = load(gru_run.run_dir)
+    if policy.precision != "auto":
+        pytest.skip("no bf16 matrix units here: auto is fp32 from the start")
+    assert not policy._drift_checked  # loading did not pay for the check
+    init = initial_features(policy, np.array([[-1.2, 0.1, -0.8], [-1.5, -0.2, -0.9]]))
+    policy.rollout(init, 10)  # a small batch: fp32, no check
+    assert not policy._drift_checked
+    monkeypatch.setattr(rollout_mod, "BF16_DRIFT_M", 0.0)  # no drift is small enough now
+    big = np.repeat(init, 150, axis=0)
+    out = policy.rollout(big, 20)
+    assert policy._drift_checked and policy.precision == "fp32"
+    np.testing.assert_array_equal(out, load(gru_run.run_dir, precision="fp32").rollout(big, 20))
+
+
 #: An MLP whose validation loss bottoms at epoch 6 of 20 and then rises (lr too high, 6 demos).
 RISING = dict(model="mlp", hidden=64, epochs=20, lr=1e-2, batch_size=8, seed=1, val_every=1)
 
