@@ -514,7 +514,7 @@ def test_bf16_products_stay_close_to_fp32_and_keep_fp32_state(which, request) ->
     assert policy.precision == "bf16"
     init = initial_features(policy, np.array([[-1.2, 0.1, -0.8], [-1.5, -0.2, -0.9]]))
     low = policy.rollout(init, 60)  # auto engine: torch, the NumPy kernel has no bf16
-    ref = load(run).rollout(init, 60)
+    ref = load(run, precision="fp32").rollout(init, 60)
     assert low.dtype == np.float64
     np.testing.assert_array_equal(low[:, :, 0], ref[:, :, 0])  # carried columns exact
     np.testing.assert_array_equal(low[:, :, 9:], ref[:, :, 9:])
@@ -526,14 +526,35 @@ def test_bf16_products_stay_close_to_fp32_and_keep_fp32_state(which, request) ->
         assert state.dtype == torch.float32  # the carried state is fp32 between steps
     with pytest.raises(ValueError, match="no bf16"):
         policy.rollout(init, 5, engine="numpy")
-    auto = load(run, precision="auto")
+    auto = load(run)  # auto is the default
+    fp32 = load(run, precision="fp32")
     assert auto.precision == ("auto" if bf16_matmul_available(policy.device) else "fp32")
-    np.testing.assert_array_equal(auto.rollout(init, 20), load(run).rollout(init, 20))  # batch 2
-    if auto.precision == "auto":  # a large batch takes bf16
+    np.testing.assert_array_equal(auto.rollout(init, 20), fp32.rollout(init, 20))  # batch 2
+    if auto.precision == "auto":  # a large batch takes bf16 (after its drift check passed)
         big = np.repeat(init, 150, axis=0)
-        assert not np.array_equal(auto.rollout(big, 20), load(run).rollout(big, 20))
+        assert not np.array_equal(auto.rollout(big, 20), fp32.rollout(big, 20))
+        assert auto.precision == "auto" and auto._drift_checked
     with pytest.raises(ValueError, match="precision"):
         policy.set_precision("fp8")
+
+
+def test_auto_checks_the_drift_before_its_first_bf16_rollout(gru_run, monkeypatch) -> None:
+    """``auto`` (load's default) checks the bf16 drift lazily, before the first large rollout;
+    a policy failing the check rolls out in fp32 from then on."""
+    from mimic.policies import rollout as rollout_mod
+
+    policy = load(gru_run.run_dir)
+    if policy.precision != "auto":
+        pytest.skip("no bf16 matrix units here: auto is fp32 from the start")
+    assert not policy._drift_checked  # loading did not pay for the check
+    init = initial_features(policy, np.array([[-1.2, 0.1, -0.8], [-1.5, -0.2, -0.9]]))
+    policy.rollout(init, 10)  # a small batch: fp32, no check
+    assert not policy._drift_checked
+    monkeypatch.setattr(rollout_mod, "BF16_DRIFT_M", 0.0)  # no drift is small enough now
+    big = np.repeat(init, 150, axis=0)
+    out = policy.rollout(big, 20)
+    assert policy._drift_checked and policy.precision == "fp32"
+    np.testing.assert_array_equal(out, load(gru_run.run_dir, precision="fp32").rollout(big, 20))
 
 
 #: An MLP whose validation loss bottoms at epoch 6 of 20 and then rises (lr too high, 6 demos).
@@ -588,8 +609,14 @@ def test_patience_stops_training(rising_dataset, tmp_path) -> None:
 
 
 def test_select_target_miss_scores_rollouts(rising_dataset, tmp_path) -> None:
+    from mimic.evaluation.scoring import scorer_for
+
     cfg = TrainConfig(**{**RISING, "epochs": 6, "val_every": 2}, select="target_miss")
-    res = train(rising_dataset, cfg, tmp_path / "t", progress=False)
+    with pytest.raises(ConfigError, match="scorer"):  # training cannot score rollouts itself
+        train(rising_dataset, cfg, tmp_path / "t", progress=False)
+    res = train(
+        rising_dataset, cfg, tmp_path / "t", progress=False, scorer=scorer_for("target_miss")
+    )
     miss = [r["val_target_miss"] for r in res.history]
     assert np.isnan(miss[0]) and not np.isnan(miss[1])  # scored at the validation epochs
     scored = {i + 1: m for i, m in enumerate(miss) if np.isfinite(m)}
@@ -599,3 +626,49 @@ def test_select_target_miss_scores_rollouts(rising_dataset, tmp_path) -> None:
         assert res.best_score == pytest.approx(scored[res.best_epoch])
     info = json.loads((res.run_dir / "run.json").read_text())["training"]
     assert info["selected_by"] == "target_miss"
+
+
+def test_cli_train_and_a_sweep_pass_the_target_miss_scorer(rising_dataset, tmp_path) -> None:
+    """``mimic train --select target_miss`` and a sweep setting select = "target_miss" hand
+    training its scorer (from mimic.evaluation): the runs ship a target_miss-selected epoch."""
+    from typer.testing import CliRunner
+
+    from mimic.cli import app
+    from mimic.evaluation.sweep import run_sweep
+
+    ds_dir = str(rising_dataset.path)
+    args = ["train", ds_dir, "--model", "mlp", "--hidden", "8", "--epochs", "4"]
+    args += ["--val-every", "2", "--select", "target_miss", "--out", str(tmp_path / "cli")]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    info = json.loads((tmp_path / "cli" / "run.json").read_text())["training"]
+    assert info["selected_by"] == "target_miss" and info["best_epoch"] in (2, 4)
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        f'name = "sel"\n[datasets.d]\npath = "{ds_dir}"\n[[groups]]\nname = "m"\n'
+        'settings = { model = "mlp", hidden = 8, epochs = 4, val_every = 2, '
+        'select = "target_miss" }\n'
+    )
+    run_sweep(spec, tmp_path / "sweep", workers=1, progress=False)
+    run_json = next((tmp_path / "sweep").glob("runs/*/policy/run.json"))
+    assert json.loads(run_json.read_text())["training"]["selected_by"] == "target_miss"
+
+
+def test_policies_import_nothing_from_evaluation() -> None:
+    """mimic.policies sits below mimic.evaluation: none of its modules imports evaluation, not
+    even inside a function (a validation scorer is passed to ``train`` instead)."""
+    import ast
+    import pathlib
+
+    import mimic.policies
+
+    root = pathlib.Path(mimic.policies.__file__).parent
+    for path in sorted(root.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            assert not any(n.startswith("mimic.evaluation") for n in names), (path, names)

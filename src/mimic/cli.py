@@ -88,6 +88,7 @@ OPTION_KEYS: dict[str, tuple[str, dict[str, str]]] = {
             "no_time_signal": "!time_signal",
             "absolute": "!residual",
             "input_noise": "input_noise",
+            "physics_weight": "physics_weight",
             "val_every": "val_every",
             "select": "select",
             "patience": "patience",
@@ -497,6 +498,12 @@ def train_cmd(
         help="Gaussian noise on the pose inputs during training, in input standard deviations "
         "(targets corrected, so the policy learns to steer back). 0 = off, as in the paper.",
     ),
+    physics_weight: float = typer.Option(
+        0.0,
+        "--physics-weight",
+        help="Weight (1/m) of the physics term: how far each demo's predicted release state "
+        "lands from its target (m), flown with the dataset's drag. 0 = off.",
+    ),
     val_every: int = typer.Option(5, "--val-every", help="Epochs between validation losses."),
     select: str = typer.Option(
         "val_loss",
@@ -528,10 +535,11 @@ def train_cmd(
 
     Writes RUN/weights.safetensors, RUN/run.json, RUN/loss.csv and RUN/loss.png.
     """
+    from mimic.evaluation.scoring import scorer_for
     from mimic.policies import TrainConfig, train
 
     cfg = TrainConfig(**_options(ctx, "train", every=True)[0], arch=_arch_settings(arch_options))
-    res = train(dataset, cfg, out, overwrite=overwrite)
+    res = train(dataset, cfg, out, overwrite=overwrite, scorer=scorer_for(cfg.select))
     console.print(res.describe(cfg.model))
 
 
@@ -560,11 +568,11 @@ def rollout_cmd(
     ),
     out: Path = typer.Option(..., "--out", help="Plan CSV to write (time, pose, release, target)."),
     precision: str = typer.Option(
-        "fp32",
+        "auto",
         "--precision",
-        help="fp32, bf16 (the network's products in bfloat16; pose and state fp32) or auto "
-        "(bf16 for batches of 256 or more where the CPU has bf16 matrix units and the drift "
-        "check holds; a single plan is fastest in fp32).",
+        help="auto (bf16 for batches of 256 or more where the CPU has bf16 matrix units and "
+        "the drift check holds, else fp32: a single plan runs fp32), fp32 or bf16 (the "
+        "network's products in bfloat16; pose and state fp32).",
     ),
     force: bool = typer.Option(
         False,
@@ -772,12 +780,26 @@ def report_cmd(
 ) -> None:
     """Comparison figures (paper Figures 6, 7, 8), the share of always-releasing models per
     architecture, and an index.html with the figures and the results table."""
-    from mimic.evaluation.report import make_report
+    from mimic.evaluation.report import make_report, seed_terminal_table
     from mimic.evaluation.sweep import load_table
     from mimic.evaluation.sweep.describe import check_results_table
+    from mimic.terminal import print_table
 
-    check_results_table(load_table(sweep_dir), sweep_dir)  # one line, before any figure
+    table = load_table(sweep_dir)
+    check_results_table(table, sweep_dir)  # one line, before any figure
     index = make_report(sweep_dir, out, metric=metric, overwrite=overwrite if out else None)
+    seeds = seed_terminal_table(table)
+    if seeds is not None:
+        headers, rows, notes = seeds
+        print_table(
+            console,
+            headers,
+            rows,
+            title="Mean ± sd over seeds per setting (validation)",
+            key=2,
+            left=(1,),
+            notes=[*notes, "A difference smaller than about two sd is within seed noise."],
+        )
     console.print(f"report -> {index}")
 
 

@@ -183,6 +183,43 @@ def seed_display(summary: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+#: Headers (with units) of the seed table's metric columns in the terminal.
+SEED_HEADERS = {
+    "target_miss": "target miss (m)",
+    "throw_error_robust": "throw error, robust (m)",
+    "throw_error": "throw error, paper (m)",
+    "release_rate": "release rate (share)",
+}
+
+
+def seed_terminal_table(
+    table: pd.DataFrame, split: str = "val"
+) -> tuple[list[str], list[list[str]], list[str]] | None:
+    """The seed table ``mimic report`` prints, as (headers, rows, notes): one row per setting,
+    keyed by its number and model, with the number of seeds, each of SEED_METRICS as
+    "mean ± sd" and how many seeds release on every rollout; ``notes`` spell out each numbered
+    setting (its varying settings), which would not fit a cell at 80 columns. None when no
+    setting has more than one seed (nothing to average)."""
+    summary = seed_summary(ok_runs(table), split)
+    if not len(summary) or int(summary["seeds"].max()) < 2:
+        return None
+    shown = seed_display(summary)
+    skip = {*SEED_METRICS, "model", "group", "seeds", "seed_values", "share_always_release"}
+    settings = [c for c in shown.columns if c not in skip]
+    metrics = [m for m in SEED_METRICS if m in shown]
+    headers = ["setting", "model", "seeds", *(SEED_HEADERS[m] for m in metrics)]
+    headers.append("seeds releasing always")
+    rows, notes = [], []
+    for n, (i, r) in enumerate(shown.iterrows(), start=1):
+        always = float(summary.loc[i].get("share_always_release", float("nan")))
+        k = int(r["seeds"])
+        always_txt = "-" if not np.isfinite(always) else f"{round(always * k)}/{k}"
+        rows.append([str(n), str(r["model"]), str(k), *(str(r[m]) for m in metrics), always_txt])
+        values = ", ".join(f"{c} {_fmt(r[c])}" for c in settings if _fmt(r[c]) != "")
+        notes.append(f"setting {n}: {r['model']}" + (f", {values}" if values else ""))
+    return headers, rows, notes
+
+
 def throw_metric(table: pd.DataFrame, preferred: str = DEFAULT_METRIC) -> str:
     """The throw metric to rank by: ``preferred`` when the table has a value for it in some run
     (finite or inf), else ``throw_error`` (a sweep evaluated before the robust metrics existed)."""

@@ -60,8 +60,10 @@ from mimic.io_utils import atomic_dir, check_output_dir
 from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
 from mimic.policies.data import Batchable, padded_sequences, perturb_pose, transitions
 from mimic.policies.normalization import Normalization
+from mimic.policies.physics_loss import release_miss, throw_targets
 from mimic.policies.registry import PolicyNet, StepContext, get_architecture
-from mimic.policies.rollout import BF16_MIN_BATCH, bf16_matmul_available
+from mimic.policies.rollout import BF16_MIN_BATCH, Policy, bf16_matmul_available
+from mimic.throw_physics import plane_height, throw_physics
 
 #: Bounds checked before anything is allocated: a GRU of hidden width 8192 already has 400 M
 #: weights (the paper's widths are 128-1024); 200000 would need hundreds of GB.
@@ -70,6 +72,9 @@ MAX_EPOCHS = 1_000_000
 MAX_BATCH = 1_000_000
 #: ``TrainConfig.select``: which epoch a run ships.
 SELECTS = ("val_loss", "target_miss", "last")
+#: A validation score of a policy on a dataset (lower is better), e.g. its val target_miss:
+#: given to ``train`` by the layer above (``mimic.evaluation.scoring``).
+PolicyScorer = Callable[[Policy, Dataset], float]
 
 
 class TrainConfig(StrictModel):
@@ -99,19 +104,23 @@ class TrainConfig(StrictModel):
         True, description="Predict the pose change (true) or the next pose itself (false)."
     )
     release_weight: float = Field(1.0, description="Weight of the release BCE term in the loss.")
+    physics_weight: float = Field(
+        0.0,
+        description="Weight of the physics term (1/m: the loss gains physics_weight x the mean "
+        "horizontal distance, m, from where each demo's predicted release state lands, flown "
+        "with the dataset's drag, to its target; 0 = off). See docs/training.md.",
+    )
     huber_delta: float = Field(
         1.0, description="Huber loss delta of the pose terms (standardized units)."
     )
     grad_clip: float | None = Field(1.0, description="Max gradient norm (None: no clipping).")
-    # 0.02 by default: on the demo's session it made every GRU rollout release (0.71 of them
-    # without) and cut its val throw error from 0.10 to 0.06 m
+    # why 0.02 is the default: docs/training.md (Training details)
     input_noise: float = Field(
         0.02,
         description="Gaussian pose input noise during training (input std units; 0 = off, as in "
         "the paper).",
     )
-    # 1 is the default because these small matrix products gain little from a 2nd thread and
-    # lose 5-10x when the other core is busy (benchmarks/bench_policies.py)
+    # why 1 is the default: docs/training.md (Speed), measured by benchmarks/bench_policies.py
     threads: int | None = Field(
         1, description="Torch CPU threads while training (None: keep torch's setting)."
     )
@@ -187,6 +196,7 @@ def resolve_config(config: TrainConfig) -> TrainConfig:
         "batch_size": 1 <= cfg.batch_size <= MAX_BATCH,
         "val_every": cfg.val_every >= 1,
         "release_weight": cfg.release_weight >= 0,
+        "physics_weight": cfg.physics_weight >= 0 and math.isfinite(cfg.physics_weight),
         "huber_delta": cfg.huber_delta > 0,
         "input_noise": cfg.input_noise >= 0,
         "device": cfg.device in ("auto", "cpu", "cuda"),
@@ -259,9 +269,8 @@ def training_precision(precision: str, device: torch.device, batch_size: int) ->
 
     "auto" is bf16 where it pays: ``device`` has bf16 matrix units (the rollout's test, AMX or
     AVX-512 BF16 on a CPU) and a batch has at least ``BF16_MIN_BATCH`` rows (the rollout's
-    threshold too). Measured on a 2-core AMX Xeon, hidden 256, 1 thread: an MLP epoch at batch
-    64 is 0.8x as fast in bf16 (casts and small products), at batch 1024 1.5x faster; a GRU at
-    batch 32 1.1x (benchmarks/bench_policies.py). ConfigError for an unknown value.
+    threshold too): at smaller batches the casts cost about what the products save (docs/
+    training.md, Precision, has the measurements). ConfigError for an unknown value.
     """
     if precision not in PRECISIONS:
         raise ConfigError(f"invalid training settings: precision={precision!r} (fp32, bf16, auto)")
@@ -293,13 +302,19 @@ def batch_loss(
     cfg: TrainConfig,
     bf16: bool = False,
     ctx: StepContext | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Masked mean loss of one batch: (total, pose part, release part), the network's own
-    ``PolicyNet.loss`` (see the module doc for the default). ``bf16``: the network's forward
-    pass in bfloat16 (``forward``), the loss in fp32. ``ctx``: normalization and step, for a
-    loss that needs them (velocity actions)."""
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Masked mean loss of one batch: (total, pose part, release part, physics part), the
+    network's own ``PolicyNet.loss`` (see the module doc for the default) plus, with
+    ``cfg.physics_weight`` > 0 and release data in ``batch.throw``, ``physics_weight`` x the
+    mean landing miss (m) of its release steps (``physics_loss.release_miss``; else 0).
+    ``bf16``: the network's forward pass in bfloat16 (``forward``), the loss in fp32. ``ctx``:
+    normalization and step, for a loss that needs them (velocity actions, the physics term)."""
     y = forward(net, batch.inputs, bf16)
-    return net.loss(y, batch, cfg.huber_delta, cfg.release_weight, ctx)
+    total, pose_l, rel_l = net.loss(y, batch, cfg.huber_delta, cfg.release_weight, ctx)
+    if cfg.physics_weight > 0 and batch.throw is not None and ctx is not None:
+        phys, _ = release_miss(net, y, batch.throw, ctx)
+        return total + cfg.physics_weight * phys, pose_l, rel_l, phys
+    return total, pose_l, rel_l, torch.zeros((), device=total.device)
 
 
 def train(
@@ -310,8 +325,14 @@ def train(
     snapshots: Mapping[int, str | os.PathLike[str]] | None = None,
     on_snapshot: Callable[[TrainResult], None] | None = None,
     overwrite: bool | None = None,
+    scorer: PolicyScorer | None = None,
 ) -> TrainResult:
     """Train ``config.model`` on the dataset's train split and write the run folder ``out``.
+
+    ``scorer(policy, dataset)`` scores the net as it is on the val split, lower is better; it is
+    what ``select="target_miss"`` selects by and it is required then (it comes from above this
+    package: ``mimic.evaluation.scoring.scorer_for(select)``; ``mimic train`` and ``mimic sweep``
+    pass it).
 
     ``out`` receives ``weights.safetensors``, ``run.json``, ``loss.csv`` and ``loss.png``. It is
     built under a temporary name and renamed into place when training finished, so an interrupted
@@ -348,8 +369,13 @@ def train(
     precision = training_precision(cfg.precision, device, cfg.batch_size)
 
     build = padded_sequences if arch.recurrent else transitions
-    train_data = build(train_seqs, norm).to(device)
-    val_data = build(val_seqs, norm).to(device) if val_seqs else None
+    train_data = build(train_seqs, norm)
+    val_data = build(val_seqs, norm) if val_seqs else None
+    physics_info = _attach_physics(ds, cfg, arch.recurrent, (train_demos, train_data))
+    if val_data is not None:
+        _attach_physics(ds, cfg, arch.recurrent, (val_demos, val_data))
+    train_data = train_data.to(device)
+    val_data = val_data.to(device) if val_data is not None else None
 
     prev_threads = torch.get_num_threads()
     if cfg.threads:
@@ -357,8 +383,8 @@ def train(
     try:
         # CPU kernels are deterministic for a fixed thread count; the seeded init and shuffling
         # generator make the run reproducible. (torch.use_deterministic_algorithms is not used:
-        # on CPU it changes nothing we need but makes GRU training 2-4x slower.) fork_rng keeps
-        # the caller's global CPU RNG state untouched.
+        # on CPU it changes nothing we need and slows GRU training, docs/training.md, Speed.)
+        # fork_rng keeps the caller's global CPU RNG state untouched.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(cfg.seed)
             net = arch.build(norm.n_inputs, cfg.hidden, cfg.arch).to(device)
@@ -367,8 +393,13 @@ def train(
         sel = _Selection(cfg.select if val_data is not None else "last")
         score_fn = None
         if sel.select == "target_miss":
+            if scorer is None:
+                raise ConfigError(
+                    "select = target_miss needs a validation scorer: pass "
+                    "train(..., scorer=mimic.evaluation.scoring.scorer_for('target_miss'))"
+                )
             info0 = _run_info(ds, cfg, arch.name, norm, train_demos, val_demos, train_seqs, device)
-            score_fn = _target_miss_scorer(ds, info0, norm, device)
+            score_fn = _net_scorer(ds, info0, norm, device, scorer)
 
         def finish(
             run_out: Path, history: list[dict[str, float]], seconds: float, epochs: int
@@ -401,6 +432,7 @@ def train(
                 "device": str(device),
                 "precision": precision,
                 "threads": cfg.threads or prev_threads,
+                "physics": _physics_record(physics_info, history),
                 "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             }
             with _weights_of(net, state):
@@ -526,18 +558,19 @@ def _weights_of(net: PolicyNet, state: dict[str, torch.Tensor] | None) -> Iterat
         net.load_state_dict(current)
 
 
-def _target_miss_scorer(
-    ds: Dataset, info: dict[str, Any], norm: Normalization, device: torch.device
+def _net_scorer(
+    ds: Dataset,
+    info: dict[str, Any],
+    norm: Normalization,
+    device: torch.device,
+    scorer: PolicyScorer,
 ) -> Callable[[PolicyNet], float]:
-    """Validation ``target_miss`` (m) of the net as it is: a rollout of every val demo scored by
-    ``mimic.evaluation`` (imported here, at the call: evaluation sits above policies)."""
-    from mimic.evaluation.evaluate import evaluate
-    from mimic.policies.rollout import Policy
+    """``scorer`` of the net as it is, as a loaded policy (a copy: scoring cannot change the
+    weights, and it runs on a forked RNG, so it cannot change the training either)."""
 
     def score(net: PolicyNet) -> float:
         with torch.random.fork_rng(devices=[]):
-            policy = Policy(copy.deepcopy(net), info, norm, device)
-            return float(evaluate(policy, ds, split="val").metrics["target_miss"])
+            return float(scorer(Policy(copy.deepcopy(net), info, norm, device), ds))
 
     return score
 
@@ -581,7 +614,8 @@ def _fit(
     )
 
     assert cfg.lr is not None and cfg.batch_size is not None
-    # fused Adam: one kernel over all parameters (the optimizer is ~1/4 of an MLP epoch)
+    # fused Adam: one kernel over all parameters (the optimizer is a sizeable share of an MLP
+    # epoch; bench_policies.py profiles it)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, fused=device.type in ("cpu", "cuda"))
     gen = torch.Generator().manual_seed(cfg.seed)
     noise_gen = torch.Generator(device=device).manual_seed(cfg.seed + 1)
@@ -605,22 +639,25 @@ def _fit(
         for epoch in range(1, cfg.epochs + 1):
             net.train()
             perm = torch.randperm(n, generator=gen).to(device)
-            sums = torch.zeros(3, device=device)
-            weight = 0.0
+            sums = torch.zeros(4, device=device)
+            weight = weight_phys = 0.0
             for i in range(0, n, cfg.batch_size):
                 batch = train_data.take(perm[i : i + cfg.batch_size])
                 if cfg.input_noise > 0:
                     batch = perturb_pose(batch, norm, cfg.input_noise, noise_gen)
-                total, pose_l, rel_l = batch_loss(net, batch, cfg, bf16, ctx)
+                total, pose_l, rel_l, phys_l = batch_loss(net, batch, cfg, bf16, ctx)
                 opt.zero_grad(set_to_none=True)
                 total.backward()
                 if cfg.grad_clip:
                     torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
                 opt.step()
                 w = float(batch.mask.sum())
-                sums += torch.stack([total, pose_l, rel_l]).detach() * w
+                w_phys = _release_rows(batch)
+                sums += torch.stack([total * w, pose_l * w, rel_l * w, phys_l * w_phys]).detach()
                 weight += w
-            train_l, train_pose, train_rel = (sums / weight).tolist()
+                weight_phys += w_phys
+            train_l, train_pose, train_rel = (sums[:3] / weight).tolist()
+            train_phys = float(sums[3]) / max(weight_phys, 1.0)
             if not math.isfinite(train_l):
                 raise ConfigError(
                     f"training diverged: loss {train_l} at epoch {epoch} "
@@ -635,6 +672,9 @@ def _fit(
                 "val_pose_loss": float("nan"),
                 "val_release_loss": float("nan"),
             }
+            if cfg.physics_weight > 0:  # m: the mean landing miss of the release steps
+                row["train_physics_loss"] = train_phys
+                row["val_physics_loss"] = float("nan")
             if score_fn is not None:
                 row["val_target_miss"] = float("nan")
             last = epoch == cfg.epochs or epoch in snapshot_epochs
@@ -642,7 +682,9 @@ def _fit(
             stop = False
             if val_data is not None and (regular or last):
                 v = evaluate_loss(net, val_data, cfg, ctx=ctx)
-                row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v
+                row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v[:3]
+                if cfg.physics_weight > 0:
+                    row["val_physics_loss"] = v[3]
                 val_loss = v[0]
                 if score_fn is not None:
                     t_score = time.perf_counter()
@@ -675,19 +717,26 @@ def evaluate_loss(
     cfg: TrainConfig,
     chunk: int = 4096,
     ctx: StepContext | None = None,
-) -> tuple[float, float, float]:
-    """Teacher-forced loss (total, pose, release) over all of ``data``, in chunks."""
+) -> tuple[float, float, float, float]:
+    """Teacher-forced loss (total, pose, release, physics) over all of ``data``, in chunks."""
     net.eval()
-    sums = np.zeros(3)
-    weight = 0.0
+    sums = np.zeros(4)
+    weight = weight_phys = 0.0
     for i in range(0, len(data), chunk):
         batch = data.take(torch.arange(i, min(i + chunk, len(data)), device=data.inputs.device))
         parts = batch_loss(net, batch, cfg, ctx=ctx)
-        w = float(batch.mask.sum())
-        sums += np.array([float(p) for p in parts]) * w
+        w, w_phys = float(batch.mask.sum()), _release_rows(batch)
+        sums += np.array([float(p) for p in parts]) * np.array([w, w, w, w_phys])
         weight += w
+        weight_phys += w_phys
     net.train()
-    return tuple((sums / max(weight, 1.0)).tolist())
+    total, pose, rel = (sums[:3] / max(weight, 1.0)).tolist()
+    return total, pose, rel, float(sums[3]) / max(weight_phys, 1.0)
+
+
+def _release_rows(batch: Batchable) -> float:
+    """How many release steps the batch's physics term averages over (0 without the term)."""
+    return 0.0 if batch.throw is None else float(batch.throw.valid.sum())
 
 
 def _run_info(
@@ -725,6 +774,46 @@ def _run_info(
             "target_max": targets.max(axis=0).tolist(),
         },
         "device": str(device),
+    }
+
+
+def _attach_physics(
+    ds: Dataset, cfg: TrainConfig, recurrent: bool, demos_data: tuple[list[Any], Batchable]
+) -> dict[str, Any] | None:
+    """With ``cfg.physics_weight`` > 0, give ``data`` the release data of the physics loss
+    (``physics_loss.throw_targets``; the session's drag, object offset and gravity of
+    ``mimic.throw_physics``) and return what run.json records of it; else None."""
+    if cfg.physics_weight <= 0:
+        return None
+    demos, data = demos_data
+    phys = throw_physics(ds)
+    seqs = [ds.sequence(d.id) for d in demos]
+    planes = [plane_height(ds, d) for d in demos]
+    data.throw = throw_targets(seqs, planes, phys, per_transition=not recurrent)
+    off = None if phys.object_offset is None else [float(v) for v in phys.object_offset]
+    return {
+        "weight": cfg.physics_weight,
+        "drag_k": phys.drag_k,
+        "object_offset": off,
+        "gravity": phys.gravity,
+        "source": phys.source,
+        "release_demos": int(data.throw.valid.sum()),
+        "demos": len(demos),
+    }
+
+
+def _physics_record(
+    info: dict[str, Any] | None, history: list[dict[str, float]]
+) -> dict[str, Any] | None:
+    """run.json ``training.physics``: the physics term's settings and its last losses (m)."""
+    if info is None:
+        return None
+    last = history[-1]
+    val = last.get("val_physics_loss", math.nan)
+    return {
+        **info,
+        "final_train_miss_m": last.get("train_physics_loss"),
+        "final_val_miss_m": None if math.isnan(val) else val,
     }
 
 
