@@ -247,6 +247,14 @@ class EventsConfig(StrictModel):
         "flight just after it): position counts where both models fit the object closely, the "
         "velocity match where they do not.",
     )
+    release_fit_noise_m: float = Field(
+        0.0007,
+        gt=0,
+        description="flight: where the object's samples scatter about the fitted flight from "
+        "sample to sample by more than this (m) just after the release (stamps no camera "
+        "lattice explains), the quadratic around the velocity match widens in proportion, up "
+        "to 10 samples a side.",
+    )
     occluded_min_s: float = Field(
         0.1,
         gt=0,

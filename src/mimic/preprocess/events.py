@@ -194,6 +194,10 @@ def find_release(
     return t_r, sig
 
 
+#: The widest quadratic around the velocity match, in samples a side (noisy recordings).
+MAX_RELEASE_HALF = 10
+
+
 def drag_deviation(
     acc: np.ndarray, vel: np.ndarray, gravity: float, k_bounds: tuple[float, float]
 ) -> np.ndarray:
@@ -294,6 +298,9 @@ def _velocity_match(
         return None
     i0 = int(np.argmin(mag))
     w = 0.0  # weight of the squared position gap against the squared velocity mismatch
+    half = max(
+        4, samples(cfg.flight_refine_half_s, dt)
+    )  # >= 4 samples a side: low rates (50-60 Hz) need them
     if flight_position is not None:
         gap = np.linalg.norm(attached - flight_position, axis=1)
         inner = mag[1:-1]
@@ -304,10 +311,11 @@ def _velocity_match(
             if observed is not None:
                 beta = _gap_uncertainty(times, observed, attached, flight_position, i0, dt)
                 w = (cfg.release_velocity_scale_mps / beta) ** 2
+                # noisy samples (stamps with no camera lattice): a wider quadratic averages them
+                scatter = _sample_scatter(times, observed - flight_position, i0, dt)
+                widen = scatter / cfg.release_fit_noise_m
+                half = int(min(MAX_RELEASE_HALF, max(half, round(half * widen))))
                 i0 = int(minima[np.argmin(mag[minima] ** 2 + w * gap[minima] ** 2)])
-    half = max(
-        4, samples(cfg.flight_refine_half_s, dt)
-    )  # >= 4 samples a side: low rates (50-60 Hz) need them
     sel = np.arange(max(0, i0 - half), min(len(times), i0 + half + 1))
     sel = sel[ok[sel]]
     if len(sel) < 4:
@@ -357,6 +365,18 @@ def _gap_uncertainty(
     after = (times > times[i0] + 1.5 * dt) & (times < times[i0] + 10.5 * dt)
     before = (times < times[i0] - 1.5 * dt) & (times > times[i0] - 10.5 * dt)
     return max(float(np.sqrt(rms(after, flight_position) + rms(before, attached))), 1e-3)
+
+
+def _sample_scatter(times: np.ndarray, resid: np.ndarray, i0: int, dt: float) -> float:
+    """Sample-to-sample scatter (m) of the residuals ``resid`` [n, 3] in the 14 samples after
+    ``i0``: the RMS second difference over sqrt(6), which a smooth bias (an offset pivot) does
+    not raise but noise does. 0 with too few tracked samples."""
+    after = (times > times[i0] + 1.5 * dt) & (times < times[i0] + 15.5 * dt)
+    r = resid[after]
+    r = r[np.isfinite(r).all(axis=1)]
+    if len(r) < 5:
+        return 0.0
+    return float(np.sqrt(np.mean(np.sum(np.diff(r, 2, axis=0) ** 2, axis=1)) / 6.0))
 
 
 def local_quadratic_derivatives(
