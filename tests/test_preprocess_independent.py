@@ -77,6 +77,10 @@ def _score(demos, truth) -> dict[str, float]:
         (9101, ("--msg", "pose", "--rate", "120")),
         (9102, ("--msg", "odom", "--rate", "240", "--yaw", "45")),
         (9103, ("--msg", "pose", "--rate", "360", "--names", "Hand,PET,Bin", "--prefix", "/v/{}")),
+        # 60 Hz: bursts next to dropped frames misplaced samples a frame (the object seemed to
+        # leave the hand and come back), and the hand's turn stopping at release flattened the
+        # velocity match (release 126-175 ms off before both fixes)
+        (9104, ("--msg", "odom", "--rate", "60", "--yaw", "10")),
     ],
 )
 def test_independent_sessions_meet_the_aims_with_no_config(tmp_path, seed, opts):
