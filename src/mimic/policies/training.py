@@ -357,6 +357,73 @@ def train(
     shots = _check_snapshots(snapshots or {}, cfg.epochs, out)
     ds = dataset if isinstance(dataset, Dataset) else load_dataset(dataset)
     arch = get_architecture(cfg.model)
+    data = _prepare(ds, cfg, arch.recurrent)
+    prev_threads = torch.get_num_threads()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    try:
+        # CPU kernels are deterministic for a fixed thread count; the seeded init and shuffling
+        # generator make the run reproducible. (torch.use_deterministic_algorithms is not used:
+        # on CPU it changes nothing we need and slows GRU training, docs/training.md, Speed.)
+        # fork_rng keeps the caller's global CPU RNG state untouched.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(cfg.seed)
+            net = arch.build(data.norm.n_inputs, cfg.hidden, cfg.arch).to(data.device)
+        ctx = StepContext(data.norm.torch(data.device), 1.0 / float(ds.rate_hz))
+        sel = _Selection(cfg.select if data.val is not None else "last")
+        score_fn = _selection_scorer(sel, scorer, ds, cfg, arch.name, data)
+        runs = _RunWriter(ds, cfg, arch.name, data, net, sel, cfg.threads or prev_threads)
+
+        def at_snapshot(epoch: int, history: list[dict[str, float]]) -> None:
+            hist = [dict(r) for r in history]
+            runs.snapshot(shots[epoch], hist, history[-1]["seconds"], epoch, on_snapshot)
+
+        history, seconds = _fit(
+            net,
+            data.train,
+            data.val,
+            data.norm,
+            cfg,
+            data.device,
+            progress,
+            set(shots),
+            at_snapshot,
+            bf16=data.precision == "bf16",
+            selection=sel,
+            score_fn=score_fn,
+            ctx=ctx,
+        )
+        # stopped early: the longer snapshot runs would have stopped at the same epoch
+        for epoch in sorted(e for e in shots if e > len(history)):
+            runs.snapshot(shots[epoch], [dict(r) for r in history], seconds, epoch, on_snapshot)
+        result = runs.write(out, history, seconds, cfg.epochs)
+    finally:
+        torch.set_num_threads(prev_threads)
+    result.snapshots = runs.written
+    return result
+
+
+@dataclass
+class _Prepared:
+    """The dataset as training reads it: the train and val demonstrations (two steps or more),
+    the train sequences, the normalization fitted on them, the device and precision, the
+    batchable train and val data (on the device; the physics term's release data attached)
+    and what run.json records of the physics term (None without it)."""
+
+    train_demos: list[Any]
+    val_demos: list[Any]
+    train_seqs: list[np.ndarray]
+    norm: Normalization
+    device: torch.device
+    precision: str
+    train: Batchable
+    val: Batchable | None
+    physics: dict[str, Any] | None
+
+
+def _prepare(ds: Dataset, cfg: TrainConfig, recurrent: bool) -> _Prepared:
+    """The demonstrations, normalization, device, precision and data of a run (DatasetError
+    when no training demonstration has two steps)."""
     train_demos = [d for d in ds.kept("train") if len(ds.sequence(d.id)) >= 2]
     val_demos = [d for d in ds.kept("val") if len(ds.sequence(d.id)) >= 2]
     if not train_demos:
@@ -368,122 +435,130 @@ def train(
     assert cfg.batch_size is not None  # resolve_config filled it in
     precision = training_precision(cfg.precision, device, cfg.batch_size)
 
-    build = padded_sequences if arch.recurrent else transitions
+    build = padded_sequences if recurrent else transitions
     train_data = build(train_seqs, norm)
     val_data = build(val_seqs, norm) if val_seqs else None
-    physics_info = _attach_physics(ds, cfg, arch.recurrent, (train_demos, train_data))
+    physics_info = _attach_physics(ds, cfg, recurrent, (train_demos, train_data))
     if val_data is not None:
-        _attach_physics(ds, cfg, arch.recurrent, (val_demos, val_data))
+        _attach_physics(ds, cfg, recurrent, (val_demos, val_data))
     train_data = train_data.to(device)
     val_data = val_data.to(device) if val_data is not None else None
+    return _Prepared(
+        train_demos,
+        val_demos,
+        train_seqs,
+        norm,
+        device,
+        precision,
+        train_data,
+        val_data,
+        physics_info,
+    )
 
-    prev_threads = torch.get_num_threads()
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    try:
-        # CPU kernels are deterministic for a fixed thread count; the seeded init and shuffling
-        # generator make the run reproducible. (torch.use_deterministic_algorithms is not used:
-        # on CPU it changes nothing we need and slows GRU training, docs/training.md, Speed.)
-        # fork_rng keeps the caller's global CPU RNG state untouched.
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(cfg.seed)
-            net = arch.build(norm.n_inputs, cfg.hidden, cfg.arch).to(device)
-        ctx = StepContext(norm.torch(device), 1.0 / float(ds.rate_hz))
 
-        sel = _Selection(cfg.select if val_data is not None else "last")
-        score_fn = None
-        if sel.select == "target_miss":
-            if scorer is None:
-                raise ConfigError(
-                    "select = target_miss needs a validation scorer: pass "
-                    "train(..., scorer=mimic.evaluation.scoring.scorer_for('target_miss'))"
-                )
-            info0 = _run_info(ds, cfg, arch.name, norm, train_demos, val_demos, train_seqs, device)
-            score_fn = _net_scorer(ds, info0, norm, device, scorer)
-
-        def finish(
-            run_out: Path, history: list[dict[str, float]], seconds: float, epochs: int
-        ) -> TrainResult:
-            """Write the run folder of the first ``len(history)`` epochs of an ``epochs``-epoch
-            run (the net as it is now, or the selected earlier weights)."""
-            run_cfg = cfg.model_copy(update={"epochs": epochs})
-            info = _run_info(
-                ds, run_cfg, arch.name, norm, train_demos, val_demos, train_seqs, device
-            )
-            # where the dataset is, absolute and from the run folder (either finds it from
-            # any working folder; mimic.dataset.run_dataset_path resolves older run.json too)
-            info["dataset_path"] = str(Path(ds.path).resolve())
-            info["dataset_path_from_run"] = os.path.relpath(
-                Path(ds.path).resolve(), Path(run_out).resolve()
-            )
-            final_train = history[-1]["train_loss"]
-            final_val = None if math.isnan(history[-1]["val_loss"]) else history[-1]["val_loss"]
-            best_epoch, best_score, state = sel.choose(history)
-            info["training"] = {
-                "seconds": seconds,
-                "seconds_per_epoch": seconds / len(history),
-                "epochs": len(history),
-                "stopped_early": len(history) < epochs,
-                "final_train_loss": final_train,
-                "final_val_loss": final_val,
-                "selected_by": sel.select,
-                "best_epoch": best_epoch,
-                "best_score": best_score,
-                "device": str(device),
-                "precision": precision,
-                "threads": cfg.threads or prev_threads,
-                "physics": _physics_record(physics_info, history),
-                "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-            }
-            with _weights_of(net, state):
-                _write_run(run_out, net, info, history)
-            return TrainResult(
-                run_dir=run_out,
-                train_seconds=seconds,
-                final_train_loss=final_train,
-                final_val_loss=final_val,
-                history=history,
-                epochs=len(history),
-                best_epoch=best_epoch,
-                best_score=best_score,
-            )
-
-        written: dict[int, TrainResult] = {}
-
-        def at_snapshot(epoch: int, history: list[dict[str, float]]) -> None:
-            res = finish(shots[epoch], [dict(r) for r in history], history[-1]["seconds"], epoch)
-            written[epoch] = res
-            if on_snapshot is not None:
-                with torch.random.fork_rng(devices=[]):
-                    on_snapshot(res)
-
-        history, seconds = _fit(
-            net,
-            train_data,
-            val_data,
-            norm,
-            cfg,
-            device,
-            progress,
-            set(shots),
-            at_snapshot,
-            bf16=precision == "bf16",
-            selection=sel,
-            score_fn=score_fn,
-            ctx=ctx,
+def _selection_scorer(
+    sel: _Selection,
+    scorer: PolicyScorer | None,
+    ds: Dataset,
+    cfg: TrainConfig,
+    arch: str,
+    data: _Prepared,
+) -> Callable[[PolicyNet], float] | None:
+    """The score of the net as it is that ``select = "target_miss"`` selects by (None for the
+    other selections); ConfigError when it is selected by but no ``scorer`` was given."""
+    if sel.select != "target_miss":
+        return None
+    if scorer is None:
+        raise ConfigError(
+            "select = target_miss needs a validation scorer: pass "
+            "train(..., scorer=mimic.evaluation.scoring.scorer_for('target_miss'))"
         )
-        # stopped early: the longer snapshot runs would have stopped at the same epoch
-        for epoch in sorted(e for e in shots if e > len(history)):
-            res = finish(shots[epoch], [dict(r) for r in history], seconds, epoch)
-            written[epoch] = res
-            if on_snapshot is not None:
-                with torch.random.fork_rng(devices=[]):
-                    on_snapshot(res)
-        result = finish(out, history, seconds, cfg.epochs)
-    finally:
-        torch.set_num_threads(prev_threads)
-    result.snapshots = written
-    return result
+    info0 = _run_info(ds, cfg, arch, data.norm, data.train_demos, data.val_demos,
+                      data.train_seqs, data.device)  # fmt: skip
+    return _net_scorer(ds, info0, data.norm, data.device, scorer)
+
+
+@dataclass
+class _RunWriter:
+    """Writes the run folders of one training run (the run's own and its snapshots', kept in
+    ``written`` by epoch count) from what every run.json records."""
+
+    ds: Dataset
+    cfg: TrainConfig
+    arch: str
+    data: _Prepared
+    net: PolicyNet
+    sel: _Selection
+    threads: int
+    written: dict[int, TrainResult] = field(default_factory=dict)
+
+    def write(
+        self, run_out: Path, history: list[dict[str, float]], seconds: float, epochs: int
+    ) -> TrainResult:
+        """Write the run folder of the first ``len(history)`` epochs of an ``epochs``-epoch
+        run (the net as it is now, or the selected earlier weights)."""
+        info = self._info(run_out, epochs)
+        final_train = history[-1]["train_loss"]
+        final_val = None if math.isnan(history[-1]["val_loss"]) else history[-1]["val_loss"]
+        best_epoch, best_score, state = self.sel.choose(history)
+        info["training"] = {
+            "seconds": seconds,
+            "seconds_per_epoch": seconds / len(history),
+            "epochs": len(history),
+            "stopped_early": len(history) < epochs,
+            "final_train_loss": final_train,
+            "final_val_loss": final_val,
+            "selected_by": self.sel.select,
+            "best_epoch": best_epoch,
+            "best_score": best_score,
+            "device": str(self.data.device),
+            "precision": self.data.precision,
+            "threads": self.threads,
+            "physics": _physics_record(self.data.physics, history),
+            "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        }
+        with _weights_of(self.net, state):
+            _write_run(run_out, self.net, info, history)
+        return TrainResult(
+            run_dir=run_out,
+            train_seconds=seconds,
+            final_train_loss=final_train,
+            final_val_loss=final_val,
+            history=history,
+            epochs=len(history),
+            best_epoch=best_epoch,
+            best_score=best_score,
+        )
+
+    def _info(self, run_out: Path, epochs: int) -> dict[str, Any]:
+        """run.json without the training figures, for a run of ``epochs`` epochs at ``run_out``."""
+        d = self.data
+        run_cfg = self.cfg.model_copy(update={"epochs": epochs})
+        info = _run_info(self.ds, run_cfg, self.arch, d.norm, d.train_demos, d.val_demos,
+                         d.train_seqs, d.device)  # fmt: skip
+        # where the dataset is, absolute and from the run folder (either finds it from
+        # any working folder; mimic.dataset.run_dataset_path resolves older run.json too)
+        info["dataset_path"] = str(Path(self.ds.path).resolve())
+        info["dataset_path_from_run"] = os.path.relpath(
+            Path(self.ds.path).resolve(), Path(run_out).resolve()
+        )
+        return info
+
+    def snapshot(
+        self,
+        run_out: Path,
+        history: list[dict[str, float]],
+        seconds: float,
+        epoch: int,
+        on_snapshot: Callable[[TrainResult], None] | None,
+    ) -> None:
+        """Write the snapshot run of ``epoch`` epochs and hand it to ``on_snapshot`` (on a
+        forked torch RNG, so the callback cannot change the training)."""
+        res = self.write(run_out, history, seconds, epoch)
+        self.written[epoch] = res
+        if on_snapshot is not None:
+            with torch.random.fork_rng(devices=[]):
+                on_snapshot(res)
 
 
 def _check_snapshots(
@@ -617,9 +692,10 @@ def _fit(
     # fused Adam: one kernel over all parameters (the optimizer is a sizeable share of an MLP
     # epoch; bench_policies.py profiles it)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr, fused=device.type in ("cpu", "cuda"))
-    gen = torch.Generator().manual_seed(cfg.seed)
-    noise_gen = torch.Generator(device=device).manual_seed(cfg.seed + 1)
-    n = len(train_data)
+    gens = _Generators(
+        torch.Generator().manual_seed(cfg.seed),
+        torch.Generator(device=device).manual_seed(cfg.seed + 1),
+    )
     history: list[dict[str, float]] = []
     bar = Progress(
         TextColumn("[bold]training {task.fields[model]}"),
@@ -637,59 +713,15 @@ def _fit(
     with bar:
         task = bar.add_task("train", total=cfg.epochs, model=cfg.model, loss="-", val="-")
         for epoch in range(1, cfg.epochs + 1):
-            net.train()
-            perm = torch.randperm(n, generator=gen).to(device)
-            sums = torch.zeros(4, device=device)
-            weight = weight_phys = 0.0
-            for i in range(0, n, cfg.batch_size):
-                batch = train_data.take(perm[i : i + cfg.batch_size])
-                if cfg.input_noise > 0:
-                    batch = perturb_pose(batch, norm, cfg.input_noise, noise_gen)
-                total, pose_l, rel_l, phys_l = batch_loss(net, batch, cfg, bf16, ctx)
-                opt.zero_grad(set_to_none=True)
-                total.backward()
-                if cfg.grad_clip:
-                    torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
-                opt.step()
-                w = float(batch.mask.sum())
-                w_phys = _release_rows(batch)
-                sums += torch.stack([total * w, pose_l * w, rel_l * w, phys_l * w_phys]).detach()
-                weight += w
-                weight_phys += w_phys
-            train_l, train_pose, train_rel = (sums[:3] / weight).tolist()
-            train_phys = float(sums[3]) / max(weight_phys, 1.0)
-            if not math.isfinite(train_l):
-                raise ConfigError(
-                    f"training diverged: loss {train_l} at epoch {epoch} "
-                    f"({cfg.model}, lr={cfg.lr:g}); try a lower --lr"
-                )
-            row = {
-                "epoch": epoch,
-                "train_loss": train_l,
-                "train_pose_loss": train_pose,
-                "train_release_loss": train_rel,
-                "val_loss": float("nan"),
-                "val_pose_loss": float("nan"),
-                "val_release_loss": float("nan"),
-            }
-            if cfg.physics_weight > 0:  # m: the mean landing miss of the release steps
-                row["train_physics_loss"] = train_phys
-                row["val_physics_loss"] = float("nan")
-            if score_fn is not None:
-                row["val_target_miss"] = float("nan")
+            losses = _train_epoch(net, train_data, opt, gens, norm, cfg, bf16, ctx)
+            _check_finite(losses[0], epoch, cfg)
+            row = _epoch_row(epoch, losses, cfg, score_fn is not None)
             last = epoch == cfg.epochs or epoch in snapshot_epochs
             regular = epoch % cfg.val_every == 0
             stop = False
             if val_data is not None and (regular or last):
-                v = evaluate_loss(net, val_data, cfg, ctx=ctx)
-                row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v[:3]
-                if cfg.physics_weight > 0:
-                    row["val_physics_loss"] = v[3]
-                val_loss = v[0]
-                if score_fn is not None:
-                    t_score = time.perf_counter()
-                    row["val_target_miss"] = score_fn(net)
-                    paused += time.perf_counter() - t_score  # scoring is not training
+                val_loss, scoring = _validate(net, val_data, cfg, ctx, row, score_fn)
+                paused += scoring  # scoring is not training
                 if selection is not None and regular:
                     selection.offer(epoch, row[selection.column], net)
                     stop = bool(cfg.patience) and epoch - selection.epoch >= (cfg.patience or 0)
@@ -702,12 +734,109 @@ def _fit(
             bar.update(
                 task,
                 advance=1,
-                loss=f"{train_l:.4g}",
+                loss=f"{losses[0]:.4g}",
                 val="-" if math.isnan(val_loss) else f"{val_loss:.4g}",
             )
             if stop:
                 break
     return history, time.perf_counter() - start - paused
+
+
+@dataclass
+class _Generators:
+    """The seeded generators of a run: the shuffling (CPU) and the input noise (device)."""
+
+    shuffle: torch.Generator
+    noise: torch.Generator
+
+
+def _train_epoch(
+    net: PolicyNet,
+    data: Batchable,
+    opt: torch.optim.Optimizer,
+    gens: _Generators,
+    norm: Normalization,
+    cfg: TrainConfig,
+    bf16: bool,
+    ctx: StepContext | None,
+) -> tuple[float, float, float, float]:
+    """One pass over ``data`` in shuffled batches, an optimizer step each; returns the
+    epoch's mean losses (total, pose, release per step; physics per release step)."""
+    assert cfg.batch_size is not None
+    net.train()
+    n = len(data)
+    perm = torch.randperm(n, generator=gens.shuffle).to(data.inputs.device)
+    sums = torch.zeros(4, device=data.inputs.device)
+    weight = weight_phys = 0.0
+    for i in range(0, n, cfg.batch_size):
+        batch = data.take(perm[i : i + cfg.batch_size])
+        if cfg.input_noise > 0:
+            batch = perturb_pose(batch, norm, cfg.input_noise, gens.noise)
+        total, pose_l, rel_l, phys_l = batch_loss(net, batch, cfg, bf16, ctx)
+        opt.zero_grad(set_to_none=True)
+        total.backward()
+        if cfg.grad_clip:
+            torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.grad_clip)
+        opt.step()
+        w = float(batch.mask.sum())
+        w_phys = _release_rows(batch)
+        sums += torch.stack([total * w, pose_l * w, rel_l * w, phys_l * w_phys]).detach()
+        weight += w
+        weight_phys += w_phys
+    train_l, train_pose, train_rel = (sums[:3] / weight).tolist()
+    return train_l, train_pose, train_rel, float(sums[3]) / max(weight_phys, 1.0)
+
+
+def _check_finite(train_loss: float, epoch: int, cfg: TrainConfig) -> None:
+    """ConfigError when the training loss is no longer finite (the run diverged)."""
+    if not math.isfinite(train_loss):
+        raise ConfigError(
+            f"training diverged: loss {train_loss} at epoch {epoch} "
+            f"({cfg.model}, lr={cfg.lr:g}); try a lower --lr"
+        )
+
+
+def _epoch_row(
+    epoch: int, losses: tuple[float, float, float, float], cfg: TrainConfig, scored: bool
+) -> dict[str, float]:
+    """loss.csv's row of an epoch, its validation columns NaN until ``_validate`` fills them."""
+    train_l, train_pose, train_rel, train_phys = losses
+    row = {
+        "epoch": epoch,
+        "train_loss": train_l,
+        "train_pose_loss": train_pose,
+        "train_release_loss": train_rel,
+        "val_loss": float("nan"),
+        "val_pose_loss": float("nan"),
+        "val_release_loss": float("nan"),
+    }
+    if cfg.physics_weight > 0:  # m: the mean landing miss of the release steps
+        row["train_physics_loss"] = train_phys
+        row["val_physics_loss"] = float("nan")
+    if scored:
+        row["val_target_miss"] = float("nan")
+    return row
+
+
+def _validate(
+    net: PolicyNet,
+    val_data: Batchable,
+    cfg: TrainConfig,
+    ctx: StepContext | None,
+    row: dict[str, float],
+    score_fn: Callable[[PolicyNet], float] | None,
+) -> tuple[float, float]:
+    """Fill ``row``'s validation losses (and target miss with ``score_fn``); returns the
+    validation loss and the seconds spent scoring."""
+    v = evaluate_loss(net, val_data, cfg, ctx=ctx)
+    row["val_loss"], row["val_pose_loss"], row["val_release_loss"] = v[:3]
+    if cfg.physics_weight > 0:
+        row["val_physics_loss"] = v[3]
+    if score_fn is None:
+        return v[0], 0.0
+    t_score = time.perf_counter()
+    row["val_target_miss"] = score_fn(net)
+    return v[0], time.perf_counter() - t_score
 
 
 @torch.no_grad()
