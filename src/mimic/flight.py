@@ -645,15 +645,8 @@ def fit_drag_flight(
         raise ValueError("need at least 3 samples: t [n], p [n, 3]")
     start = float(t[0]) if t0 is None else float(t0)
     tt = t - start
-    lead = tt[0]
-    steps, nodes = _steps(tt - lead, max_step)
-    if lead != 0.0:  # the state is at t0, not at the first sample: integrate from t0 to it
-        n_lead = max(1, int(np.ceil(abs(lead) / (np.median(np.abs(steps)) if len(steps) else 1))))
-        steps = np.concatenate([np.full(n_lead, lead / n_lead), steps])
-        nodes = nodes + n_lead
-    fit_k = drag_k is None
-    k_fixed = 0.0 if drag_k is None else float(drag_k)
-    rot = None
+    steps, nodes = _steps_from(tt, max_step)
+    mats = None
     if orientations is not None:
         rot = (
             orientations
@@ -661,46 +654,128 @@ def fit_drag_flight(
             else Rotation.from_quat(np.asarray(orientations, dtype=np.float64))
         )
         mats = rot.as_matrix()  # [n, 3, 3]
-    n_state = 6
-    ik = 6 if fit_k else -1
-    io = (7 if fit_k else 6) if rot is not None else -1
-    n_par = 6 + int(fit_k) + (3 if rot is not None else 0)
-    prior_w = 1e-3 / offset_prior_m
+    model = _FlightModel(steps, nodes, gravity, None if drag_k is None else float(drag_k), mats)
+    residuals = _Residuals(model, p, 1e-3 / offset_prior_m)
+    x0, lower, upper = _initial_params(model, tt, p, initial_state, k_bounds)
+    kw: dict[str, object] = {"loss": loss}
+    if f_scale is not None:
+        kw["f_scale"] = float(f_scale)
+    res = least_squares(
+        residuals,
+        x0,
+        jac=residuals.jacobian,
+        bounds=(lower, upper),
+        method="trf",
+        **kw,
+    )
+    return _drag_fit(model, residuals, res.x, k_bounds, start)
 
-    def model(x: np.ndarray, k_over: np.ndarray | None = None) -> np.ndarray:
-        """Tracked positions [B, n, 3] of parameter rows ``x`` [B, n_par]."""
+
+def _steps_from(tt: np.ndarray, max_step: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """``_steps`` of the sample times ``tt`` (relative to the fitted state's time), preceded,
+    when the state is not at the first sample, by the steps from the state's time to it."""
+    lead = tt[0]
+    steps, nodes = _steps(tt - lead, max_step)
+    if lead != 0.0:  # the state is at t0, not at the first sample: integrate from t0 to it
+        n_lead = max(1, int(np.ceil(abs(lead) / (np.median(np.abs(steps)) if len(steps) else 1))))
+        steps = np.concatenate([np.full(n_lead, lead / n_lead), steps])
+        nodes = nodes + n_lead
+    return steps, nodes
+
+
+@dataclass(frozen=True)
+class _FlightModel:
+    """What :func:`fit_drag_flight` fits: the tracked positions a parameter row predicts.
+
+    A row is the state (p, v) [6], then k (1/m) unless ``k_fixed`` gives it, then the pivot
+    offset [3] where ``mats`` (the body's rotation matrices [n, 3, 3]) switch the pivot mode
+    on; the flight is integrated over ``steps`` and read at the samples' ``nodes``."""
+
+    steps: np.ndarray
+    nodes: np.ndarray
+    gravity: float
+    k_fixed: float | None
+    mats: np.ndarray | None
+
+    @property
+    def fit_k(self) -> bool:
+        """Whether k is a parameter."""
+        return self.k_fixed is None
+
+    @property
+    def ik(self) -> int:
+        """The index of k in a row (-1 when given)."""
+        return 6 if self.fit_k else -1
+
+    @property
+    def io(self) -> int:
+        """The index of the offset's first component in a row (-1 without pivot mode)."""
+        return (7 if self.fit_k else 6) if self.mats is not None else -1
+
+    @property
+    def n_par(self) -> int:
+        """The number of parameters in a row."""
+        return 6 + int(self.fit_k) + (3 if self.mats is not None else 0)
+
+    def positions(self, x: np.ndarray, k_over: np.ndarray | None = None) -> np.ndarray:
+        """Tracked positions [B, n, 3] of parameter rows ``x`` [B, n_par] (``k_over`` [B]: the
+        drag of each row instead of its own or the given one)."""
         x = np.atleast_2d(x)
         if k_over is not None:
             k = k_over
         else:
-            k = x[:, ik] if fit_k else np.full(len(x), k_fixed)
-        pos = integrate(x[:, :n_state], k, gravity, steps)[:, nodes, :3]
-        if rot is not None:
-            pos = pos + np.einsum("nij,bj->bni", mats, x[:, io : io + 3])
+            k = x[:, self.ik] if self.fit_k else np.full(len(x), self.k_fixed or 0.0)
+        pos = integrate(x[:, :6], k, self.gravity, self.steps)[:, self.nodes, :3]
+        if self.mats is not None:
+            io = self.io
+            pos = pos + np.einsum("nij,bj->bni", self.mats, x[:, io : io + 3])
         return pos
 
-    cache: dict[bytes, np.ndarray] = {}
-    eps = 1e-6
 
-    def residuals(x: np.ndarray) -> np.ndarray:
+class _Residuals:
+    """The residuals of a parameter row against the samples ``p`` [n, 3] (flattened, plus the
+    offset prior's three in pivot mode, weighted ``prior_w``), with their finite-difference
+    Jacobian from the same batched integration, kept for the row last evaluated."""
+
+    EPS = 1e-6
+
+    def __init__(self, model: _FlightModel, p: np.ndarray, prior_w: float) -> None:
+        self.model = model
+        self.p = p
+        self.prior_w = prior_w
+        self.cache: dict[bytes, np.ndarray] = {}
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
         # one batched integration gives the residual and every finite-difference perturbation
-        sim = model(np.vstack([x, x + eps * np.eye(len(x))]))
+        eps, io = self.EPS, self.model.io
+        sim = self.model.positions(np.vstack([x, x + eps * np.eye(len(x))]))
         jac = ((sim[1:] - sim[0]) / eps).reshape(len(x), -1).T
-        r = (sim[0] - p).ravel()
-        if rot is not None:
+        r = (sim[0] - self.p).ravel()
+        if self.model.mats is not None:
             jp = np.zeros((3, len(x)))
-            jp[:, io : io + 3] = prior_w * np.eye(3)
+            jp[:, io : io + 3] = self.prior_w * np.eye(3)
             jac = np.vstack([jac, jp])
-            r = np.concatenate([r, prior_w * x[io : io + 3]])
-        cache.clear()
-        cache[x.tobytes()] = jac
+            r = np.concatenate([r, self.prior_w * x[io : io + 3]])
+        self.cache.clear()
+        self.cache[x.tobytes()] = jac
         return r
 
-    def jacobian(x: np.ndarray) -> np.ndarray:
-        if x.tobytes() not in cache:
-            residuals(x)
-        return cache[x.tobytes()]
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """The Jacobian at ``x`` (evaluating the residuals there if they were not)."""
+        if x.tobytes() not in self.cache:
+            self(x)
+        return self.cache[x.tobytes()]
 
+
+def _initial_params(
+    model: _FlightModel,
+    tt: np.ndarray,
+    p: np.ndarray,
+    initial_state: np.ndarray | None,
+    k_bounds: tuple[float, float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first row (the given state or a per-axis quadratic's, k = 0.15 within its bounds,
+    offset 0) and the rows' lower and upper bounds (only k is bounded)."""
     if initial_state is None:
         cq = np.polyfit(tt, p, 2)  # per-axis quadratic: the initial state guess
         guess = np.concatenate([cq[2], cq[1]])
@@ -708,33 +783,35 @@ def fit_drag_flight(
         guess = np.asarray(initial_state, dtype=np.float64)
     lo_k, hi_k = k_bounds
     parts = [guess]
-    if fit_k:
+    if model.fit_k:
         parts.append(np.array([float(np.clip(0.15, lo_k, hi_k))]))
-    if rot is not None:
+    if model.mats is not None:
         parts.append(np.zeros(3))
     x0 = np.concatenate(parts)
-    lower = np.full(n_par, -np.inf)
-    upper = np.full(n_par, np.inf)
-    if fit_k:
-        lower[ik], upper[ik] = lo_k, hi_k
-    kw: dict[str, object] = {"loss": loss}
-    if f_scale is not None:
-        kw["f_scale"] = float(f_scale)
-    res = least_squares(
-        residuals,
-        x0,
-        jac=jacobian,
-        bounds=(lower, upper),
-        method="trf",
-        **kw,
-    )
-    x = res.x
+    lower = np.full(model.n_par, -np.inf)
+    upper = np.full(model.n_par, np.inf)
+    if model.fit_k:
+        lower[model.ik], upper[model.ik] = lo_k, hi_k
+    return x0, lower, upper
+
+
+def _drag_fit(
+    model: _FlightModel,
+    residuals: _Residuals,
+    x: np.ndarray,
+    k_bounds: tuple[float, float],
+    start: float,
+) -> DragFit:
+    """The :class:`DragFit` of the solution ``x``: residuals, RMS, Gauss-Newton covariance,
+    k's standard error (inf where k is given, on a bound or not identified) and the
+    residuals' sensitivity to k."""
+    n_par, ik, io, fit_k = model.n_par, model.ik, model.io, model.fit_k
     r_all = residuals(x)
-    jac = cache[x.tobytes()]
-    r_data = r_all[: 3 * len(t)]
+    jac = residuals.cache[x.tobytes()]
+    r_data = r_all[: residuals.p.size]
     res3 = r_data.reshape(-1, 3)
     rms = float(np.sqrt(np.mean(np.sum(res3**2, axis=1))))
-    k = float(x[ik]) if fit_k else k_fixed
+    k = float(x[ik]) if fit_k else (model.k_fixed or 0.0)
     dof = r_data.size - n_par
     sigma2 = float(r_data @ r_data) / dof if dof > 0 else np.inf
     try:
@@ -742,16 +819,17 @@ def fit_drag_flight(
     except np.linalg.LinAlgError:
         cov = np.full((n_par, n_par), np.nan)
     k_std = np.inf
+    lo_k, hi_k = k_bounds
     span = hi_k - lo_k
     if fit_k and dof > 0 and lo_k + 1e-3 * span < k < hi_k - 1e-3 * span:
         if np.isfinite(cov[ik, ik]) and cov[ik, ik] > 0:
             k_std = float(np.sqrt(cov[ik, ik]))
     # the residuals' sensitivity to k (also where k is given): for a given k's uncertainty
     dk = 1e-6
-    sim = model(np.vstack([x, x]), k_over=np.array([k, k + dk]))
+    sim = model.positions(np.vstack([x, x]), k_over=np.array([k, k + dk]))
     jac_k = ((sim[1] - sim[0]) / dk).ravel()
     names = ("px", "py", "pz", "vx", "vy", "vz") + (("k",) if fit_k else ())
-    names += ("ox", "oy", "oz") if rot is not None else ()
+    names += ("ox", "oy", "oz") if model.mats is not None else ()
     return DragFit(
         state=x[:6].copy(),
         k=k,
@@ -764,9 +842,9 @@ def fit_drag_flight(
         jac=jac,
         jac_k=jac_k,
         sigma2=sigma2,
-        gravity=gravity,
+        gravity=model.gravity,
         t0=start,
-        offset=None if rot is None else x[io : io + 3].copy(),
+        offset=None if model.mats is None else x[io : io + 3].copy(),
     )
 
 
