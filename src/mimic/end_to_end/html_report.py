@@ -13,6 +13,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -84,98 +85,13 @@ def trajectory_figure_html(trajectories: Sequence[Trajectory3D], div_id: str = "
 
     fig = go.Figure()
     for i, tr in enumerate(trajectories):
-        p = np.asarray(tr.positions)
         color = f"hsl({(i * 97) % 360}, 70%, 45%)"
-        fig.add_trace(
-            go.Scatter3d(
-                x=p[:, 0],
-                y=p[:, 1],
-                z=p[:, 2],
-                mode="lines",
-                name=tr.name,
-                line={"color": color, "width": 5},
-            )
-        )
-        if tr.release_index is not None:
-            r = p[tr.release_index]
-            fig.add_trace(
-                go.Scatter3d(
-                    x=[r[0]],
-                    y=[r[1]],
-                    z=[r[2]],
-                    mode="markers",
-                    name=f"{tr.name} release",
-                    marker={"size": 6, "color": color, "symbol": "diamond"},
-                )
-            )
-        for k, arm in enumerate(tr.arm_poses):
-            a = np.asarray(arm)
-            fig.add_trace(
-                go.Scatter3d(
-                    x=a[:, 0],
-                    y=a[:, 1],
-                    z=a[:, 2],
-                    mode="lines+markers",
-                    name=f"{tr.name} arm {k + 1}",
-                    legendgroup=tr.name,
-                    showlegend=k == 0,
-                    line={"color": color, "width": 9},
-                    marker={"size": 3, "color": "#444"},
-                    opacity=0.35 + 0.65 * (k + 1) / len(tr.arm_poses),
-                )
-            )
-        if tr.flight is not None and len(tr.flight):
-            f = np.asarray(tr.flight)
-            fig.add_trace(
-                go.Scatter3d(
-                    x=f[:, 0],
-                    y=f[:, 1],
-                    z=f[:, 2],
-                    mode="lines",
-                    name=f"{tr.name} bottle flight",
-                    line={"color": color, "width": 3, "dash": "dash"},
-                )
-            )
-        for label, pt, sym in (("target", tr.target, "cross"), ("landing", tr.landing, "circle")):
-            if pt is not None and np.all(np.isfinite(pt)):
-                fig.add_trace(
-                    go.Scatter3d(
-                        x=[pt[0]],
-                        y=[pt[1]],
-                        z=[pt[2]],
-                        mode="markers",
-                        name=f"{tr.name} {label}",
-                        marker={"size": 5, "color": color, "symbol": sym},
-                    )
-                )
+        for trace in _throw_traces(tr, color):
+            fig.add_trace(trace)
     tables = [tr.table_z for tr in trajectories if tr.table_z is not None]
     if tables:
-        z = float(tables[0])
-        h = 0.6  # the table top around the base (1.2 m x 1.2 m)
-        fig.add_trace(
-            go.Mesh3d(
-                x=[-h, h, h, -h],
-                y=[-h, -h, h, h],
-                z=[z] * 4,
-                i=[0, 0],
-                j=[1, 2],
-                k=[2, 3],
-                name="table",
-                color="#bbbbbb",
-                opacity=0.4,
-                showlegend=True,
-            )
-        )
-    fig.add_trace(
-        go.Scatter3d(
-            x=[0],
-            y=[0],
-            z=[0],
-            mode="markers",
-            name="robot base",
-            marker={"size": 7, "color": "black", "symbol": "square"},
-        )
-    )
+        fig.add_trace(_table_trace(float(tables[0])))
+    fig.add_trace(_marker_trace([0, 0, 0], "robot base", size=7, color="black", symbol="square"))
     fig.update_layout(
         height=640,
         margin={"l": 0, "r": 0, "t": 30, "b": 0},
@@ -192,6 +108,84 @@ def trajectory_figure_html(trajectories: Sequence[Trajectory3D], div_id: str = "
     )
     post = f"var d=document.getElementById('{div_id}'); if (d) {{ d.dataset.rendered='1'; }}"
     return pio.to_html(fig, include_plotlyjs=True, full_html=False, div_id=div_id, post_script=post)
+
+
+def _throw_traces(tr: Trajectory3D, color: str) -> list[Any]:
+    """The plotly traces of one throw, in legend order: its tool path, release point, arm
+    poses (fading in), bottle flight, target and landing (those it has)."""
+    import plotly.graph_objects as go
+
+    p = np.asarray(tr.positions)
+    traces = [_line_trace(p, tr.name, {"color": color, "width": 5})]
+    if tr.release_index is not None:
+        traces.append(_marker_trace(p[tr.release_index], f"{tr.name} release", size=6,
+                                    color=color, symbol="diamond"))  # fmt: skip
+    for k, arm in enumerate(tr.arm_poses):
+        a = np.asarray(arm)
+        traces.append(
+            go.Scatter3d(
+                x=a[:, 0],
+                y=a[:, 1],
+                z=a[:, 2],
+                mode="lines+markers",
+                name=f"{tr.name} arm {k + 1}",
+                legendgroup=tr.name,
+                showlegend=k == 0,
+                line={"color": color, "width": 9},
+                marker={"size": 3, "color": "#444"},
+                opacity=0.35 + 0.65 * (k + 1) / len(tr.arm_poses),
+            )
+        )
+    if tr.flight is not None and len(tr.flight):
+        traces.append(_line_trace(np.asarray(tr.flight), f"{tr.name} bottle flight",
+                                  {"color": color, "width": 3, "dash": "dash"}))  # fmt: skip
+    for label, pt, sym in (("target", tr.target, "cross"), ("landing", tr.landing, "circle")):
+        if pt is not None and np.all(np.isfinite(pt)):
+            traces.append(_marker_trace(pt, f"{tr.name} {label}", size=5, color=color,
+                                        symbol=sym))  # fmt: skip
+    return traces
+
+
+def _line_trace(p: np.ndarray, name: str, line: dict[str, Any]) -> Any:
+    """A 3D polyline through the points ``p`` [N, 3]."""
+    import plotly.graph_objects as go
+
+    return go.Scatter3d(x=p[:, 0], y=p[:, 1], z=p[:, 2], mode="lines", name=name, line=line)
+
+
+def _marker_trace(
+    pt: Sequence[float] | np.ndarray, name: str, *, size: int, color: str, symbol: str
+) -> Any:
+    """One 3D marker at the point ``pt`` [3]."""
+    import plotly.graph_objects as go
+
+    return go.Scatter3d(
+        x=[pt[0]],
+        y=[pt[1]],
+        z=[pt[2]],
+        mode="markers",
+        name=name,
+        marker={"size": size, "color": color, "symbol": symbol},
+    )
+
+
+def _table_trace(z: float) -> Any:
+    """The table top at height ``z`` (base frame), 1.2 m x 1.2 m around the base."""
+    import plotly.graph_objects as go
+
+    h = 0.6
+    return go.Mesh3d(
+        x=[-h, h, h, -h],
+        y=[-h, -h, h, h],
+        z=[z] * 4,
+        i=[0, 0],
+        j=[1, 2],
+        k=[2, 3],
+        name="table",
+        color="#bbbbbb",
+        opacity=0.4,
+        showlegend=True,
+    )
 
 
 def write_report(
