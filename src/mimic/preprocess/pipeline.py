@@ -6,6 +6,9 @@ events (Eq. 10-15), fit its flight and target (Fig. 4, ``flight``), assemble its
 (Eq. 16). A demonstration that fails a step is kept in the list as ``rejected`` with a reason;
 a file that cannot be read is reported and the other files are processed. What is found is
 held in the dataclasses of ``analysis``; ``summary`` words it for the user.
+
+The steps live in ``stages`` (clock, split, assembly), ``demo_events`` and ``demo_targets``;
+``analyse_recording`` and ``preprocess`` only run them in order and time them.
 """
 
 from __future__ import annotations
