@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import json
 import os
 import re
@@ -12,8 +13,9 @@ import pytest
 from typer.testing import CliRunner
 
 from mimic.cli import app
-from mimic.end_to_end.browser import find_chromium, render_page
+from mimic.end_to_end.browser import find_chromium, measure_layout, render_page
 from mimic.end_to_end.html_report import ReportSection, Trajectory3D, write_report
+from mimic.evaluation.report_training import run_loss_notes
 
 
 def _errors(dom: str) -> int:
@@ -56,7 +58,11 @@ def test_demo_quick_renders_in_chromium(tmp_path) -> None:
     # every new target is thrown (--method throw) and lands on it; the report names the frame
     results = [json.loads(p.read_text()) for p in sorted((out / "throws").glob("result-?.json"))]
     assert len(results) == 3 and all(r["miss_distance"] < 0.02 for r in results)
-    assert "robot base (m)" in index.read_text() and "bottle flight" in index.read_text()
+    assert "robot base frame" in index.read_text() and "bottle flight" in index.read_text()
+    # a validation loss that rose after the shipped epoch is said in the Training section
+    notes = [n for run in sorted((out / "runs").iterdir()) for n in run_loss_notes(run)]
+    for note in notes:
+        assert html.escape(note) in index.read_text()
     if find_chromium() is None:
         if os.environ.get("CI"):
             pytest.fail("chromium is missing in CI (.ci/run installs Debian's chromium)")
@@ -67,3 +73,6 @@ def test_demo_quick_renders_in_chromium(tmp_path) -> None:
     assert 'id="view3d"' in page.dom and 'data-rendered="1"' in page.dom
     assert "gl-container" in page.dom  # plotly's WebGL scene was built
     assert page.screenshot is not None and page.screenshot.stat().st_size > 10_000
+    layout = measure_layout(index, width=1280)
+    assert layout.overflowing_tables() == [] and layout.shrunk_images() == []
+    assert len(layout.tables) >= 5

@@ -81,6 +81,7 @@ class DemoResult:
     trajectories: list[Any] = field(default_factory=list)
     figures: dict[str, list[Path]] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    training_notes: list[str] = field(default_factory=list)  # a validation loss that rose
     index: Path | None = None
 
 
@@ -274,6 +275,7 @@ def _preprocess(out: Path, s: DemoSettings, res: DemoResult, console: Console) -
 
 
 def _train(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
+    from mimic.evaluation.report_training import run_loss_notes
     from mimic.policies import TrainConfig, train
 
     ds_dir = res.datasets["compact"].path
@@ -300,6 +302,9 @@ def _train(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
                 f"{r.best_epoch} of {r.epochs} (lowest validation loss) -> {run_dir}"
             )
         res.runs[model] = run_dir
+        for note in run_loss_notes(run_dir):
+            res.training_notes.append(note)
+            console.print(f"note: {note}", markup=False, highlight=False)
         loss_png = run_dir / "loss.png"
         if loss_png.exists():
             res.figures.setdefault("training", []).append(loss_png)
@@ -507,11 +512,19 @@ def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> No
         sections.append(
             ReportSection(
                 f"Pre-processing: {name} session",
-                tables=[("Demonstrations", summary)],
+                tables=[(f"Demonstrations ({name} session)", summary)],
                 figures=res.figures.get(f"pre-processing ({name})", []),
             )
         )
-    sections.append(ReportSection("Training", figures=res.figures.get("training", [])))
+    sections.append(
+        ReportSection(
+            "Training",
+            text="Training and validation loss per epoch; each run ships the epoch of its "
+            "lowest validation loss.",
+            notes=res.training_notes,
+            figures=res.figures.get("training", []),
+        )
+    )
     if res.metrics is not None:
         sections.append(
             ReportSection("Evaluation", text=EVAL_TEXT, tables=[("Metrics", res.metrics)])
@@ -523,14 +536,18 @@ def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> No
             "(relative to the motion start, mocap axes) placed like the plan. miss_m is the "
             "horizontal distance of the simulated landing from the target."
         )
-        if len(refused):
-            text += " Refused: " + "; ".join(
-                f"throw {r.throw} ({r.method}): {r.reason}" for r in refused.itertuples()
-            )
+        # a refusal's reason is a sentence: below the table, not in a cell
+        notes = [f"refused: throw {r.throw} ({r.method}): {r.reason}" for r in refused.itertuples()]
+        shown = res.throws.drop(columns=["reason", "frame"])
         sections.append(
-            ReportSection("Throws to new targets", text=text, tables=[("Throws", res.throws)])
+            ReportSection(
+                "Throws to new targets",
+                text=text,
+                notes=notes,
+                tables=[("Throws (robot base frame, m)", shown)],
+            )
         )
     timings = pd.DataFrame([{"step": k, "seconds": v} for k, v in res.timings.items()])
-    sections.append(ReportSection("Timings", tables=[("", timings)]))
+    sections.append(ReportSection("Timings", tables=[("Step timings", timings)]))
     res.index = write_report(out / "index.html", "mimic demo", sections, res.trajectories)
     console.print(f"wrote {res.index}")

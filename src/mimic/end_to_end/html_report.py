@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mimic.evaluation.report_tables import TABLE_CSS, table_frame
 from mimic.io_utils import write_text_atomic
 
 
@@ -36,12 +37,15 @@ class Trajectory3D:
 
 @dataclass
 class ReportSection:
-    """A titled block of the page: optional text, tables and figures (PNG paths)."""
+    """A titled block of the page: optional text, named tables, notes (one sentence each, below
+    the text: what a reader must not miss, such as a validation loss that rose) and figures (PNG
+    paths, shown at their own size so their labels stay readable)."""
 
     title: str
     text: str = ""
     tables: list[tuple[str, pd.DataFrame]] = field(default_factory=list)
     figures: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
 _ERROR_HOOK = """<script>
@@ -56,15 +60,15 @@ window.addEventListener('error', function (e) {
 });
 </script>"""
 
-_STYLE = """<style>
-body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; color: #222; }
-h1 { margin-bottom: 0.2em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: 0.2em; }
-table.data { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
-table.data th, table.data td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; }
-table.data th { background: #f2f2f2; }
-.figs { display: flex; flex-wrap: wrap; gap: 10px; }
-.figs img { max-width: 560px; border: 1px solid #ddd; }
-#js-errors { color: #b00; white-space: pre; }
+_STYLE = f"""<style>
+body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; padding: 0 1em;
+  color: #222; }}
+h1 {{ margin-bottom: 0.2em; }} h2 {{ border-bottom: 1px solid #ccc; padding-bottom: 0.2em; }}
+{TABLE_CSS}
+.figs {{ display: flex; flex-wrap: wrap; gap: 10px; }}
+.figs img {{ max-width: 100%; border: 1px solid #ddd; }}
+ul.notes {{ color: #7a4a00; }}
+#js-errors {{ color: #b00; white-space: pre; }}
 </style>"""
 
 
@@ -73,8 +77,15 @@ def _img_tag(path: Path) -> str:
     return f'<img alt="{html.escape(Path(path).name)}" src="data:image/png;base64,{data}">'
 
 
-def _table_html(df: pd.DataFrame) -> str:
-    return df.to_html(classes="data", index=False, float_format=lambda v: f"{v:.4g}", na_rep="–")
+def _key_columns(df: pd.DataFrame) -> int:
+    """How many leading columns name a row (text columns, at most two): repeated in each part
+    of a table split to fit the page."""
+    n = 0
+    for col in df.columns[:2]:
+        if pd.api.types.is_numeric_dtype(df[col]):
+            break
+        n += 1
+    return max(1, n)
 
 
 def trajectory_figure_html(trajectories: Sequence[Trajectory3D], div_id: str = "view3d") -> str:
@@ -217,10 +228,11 @@ def write_report(
         parts.append(f"<h2>{html.escape(sec.title)}</h2>")
         if sec.text:
             parts.append(f"<p>{html.escape(sec.text)}</p>")
+        if sec.notes:
+            items = "".join(f"<li>{html.escape(n)}</li>" for n in sec.notes)
+            parts.append(f"<ul class='notes'>{items}</ul>")
         for caption, df in sec.tables:
-            if caption:
-                parts.append(f"<h3>{html.escape(caption)}</h3>")
-            parts.append(_table_html(df))
+            parts.append(table_frame(caption or sec.title, df, key=_key_columns(df)))
         if sec.figures:
             parts.append(
                 "<div class='figs'>" + "".join(_img_tag(f) for f in sec.figures) + "</div>"

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from mimic.errors import DatasetError
+from mimic.evaluation.report_tables import TABLE_CSS, table_frame
 from mimic.evaluation.sweep.results import TIMING_KEYS, load_table
 from mimic.io_utils import atomic_dir, atomic_path, check_output_dir
 
@@ -275,10 +276,31 @@ def _plt():
     return plt
 
 
+#: Resolution of the figures. With at most 11 inches of width a figure is at most ~1100 px wide:
+#: shown at its own size on the page (never scaled down), a 9 pt label stays 12 px tall.
+DPI = 100
+#: Most panels in one row of a figure (more wrap to the next row).
+PANELS_PER_ROW = 4
+
+
 def _save(fig, path: Path) -> None:
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        fig.savefig(tmp, dpi=DPI, bbox_inches="tight")
     _plt().close(fig)
+
+
+def _panel_grid(plt, n: int, width: float, height: float, per_row: int = PANELS_PER_ROW):
+    """A figure of ``n`` panels in rows of at most ``per_row`` (unused ones hidden): a row of
+    seven panels would be shrunk on the page until its labels could not be read."""
+    cols = max(1, min(per_row, n))
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(width * cols, height * rows), squeeze=False, layout="constrained"
+    )
+    flat = list(axes.ravel())
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
 
 
 def figure6(table: pd.DataFrame, path: Path) -> None:
@@ -286,9 +308,7 @@ def figure6(table: pd.DataFrame, path: Path) -> None:
     plt = _plt()
     data = best_table(table)
     models = sorted(data["model"].unique())
-    fig, axes = plt.subplots(
-        1, len(FIG6_METRICS), figsize=(3.2 * len(FIG6_METRICS), 3.6), layout="constrained"
-    )
+    fig, axes = _panel_grid(plt, len(FIG6_METRICS), 2.7, 3.1)
     x = np.arange(len(models))
     for ax, (key, label, higher) in zip(axes, FIG6_METRICS, strict=True):
         for j, split in enumerate(SPLITS):
@@ -303,7 +323,7 @@ def figure6(table: pd.DataFrame, path: Path) -> None:
                     (b.get_x() + b.get_width() / 2, b.get_height()),
                     ha="center",
                     va="bottom",
-                    fontsize=7,
+                    fontsize=8,
                 )
         ax.set_xticks(x, models)
         ax.set_title(f"{label}\n({'higher' if higher else 'lower'} is better)", fontsize=9)
@@ -321,11 +341,9 @@ def figure7(
     metric = throw_metric(table, metric)
     settings = varying_settings(table) or ["model"]
     models = sorted(table["model"].unique())
-    fig, axes = plt.subplots(
-        1, len(settings), figsize=(3.4 * len(settings), 3.6), squeeze=False, layout="constrained"
-    )
+    fig, axes = _panel_grid(plt, len(settings), 2.7, 3.1)
     col = f"{split}_{metric}"
-    for ax, setting in zip(axes[0], settings, strict=True):
+    for ax, setting in zip(axes, settings, strict=True):
         values = sorted(table[setting].astype(str).unique(), key=_sort_key)
         x = np.arange(len(values))
         width = 0.8 / max(1, len(models))
@@ -336,7 +354,7 @@ def figure7(
         ax.set_xticks(x, values, rotation=30 if len(values) > 3 else 0, fontsize=8)
         ax.set_title(setting, fontsize=9)
         ax.set_ylabel(f"best {split} {METRIC_LABELS[metric]}", fontsize=8)
-    axes[0][0].legend(fontsize=8)
+    axes[0].legend(fontsize=8)
     name = METRIC_LABELS[metric].split(" (")[0]
     fig.suptitle(f"Figure 7: best {name} per hyperparameter value (missing: no release)")
     _save(fig, path)
@@ -354,7 +372,7 @@ def figure8(table: pd.DataFrame, path: Path, metric: str = DEFAULT_METRIC) -> No
     held at the values of each architecture's best run (lowest val throw metric)."""
     plt = _plt()
     metric = throw_metric(table, metric)
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), layout="constrained")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), layout="constrained")
     others = [c for c in varying_settings(table) if c != "hidden"]
     for model, sub in table.groupby("model", sort=True):
         ref = sub.loc[_best_index(sub, "val", metric)]
@@ -380,7 +398,7 @@ def figure8(table: pd.DataFrame, path: Path, metric: str = DEFAULT_METRIC) -> No
         ax.set_xticks(widths, [str(w) for w in widths])
         ax.minorticks_off()
         ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7)
+    axes[1].legend(fontsize=8)
     held = ", ".join(others) if others else "nothing else varies"
     fig.suptitle(
         f"Figure 8: width, other settings held at each architecture's best ({held})", fontsize=9
@@ -431,7 +449,8 @@ def make_report(
         tops.to_csv(tmp / "best_runs.csv", index=False)
         seeds = seed_summary(runs)
         seeds.to_csv(tmp / "seeds.csv", index=False)
-        (tmp / "index.html").write_text(_html(table, runs, share, tops, metric, seeds))
+        notes = best_run_notes(source, tops)
+        (tmp / "index.html").write_text(_html(table, runs, share, tops, metric, seeds, notes))
     return out / "index.html"
 
 
@@ -454,10 +473,24 @@ def _fmt(v: object) -> str:
     return str(v)
 
 
-def _html_table(df: pd.DataFrame) -> str:
-    return df.to_html(
-        index=False, formatters=dict.fromkeys(df.columns, _fmt), border=0, classes="t"
-    )
+def _html_table(name: str, df: pd.DataFrame, key: int = 1) -> str:
+    """``df`` in a named frame that fits the page (mimic.evaluation.report_tables)."""
+    return table_frame(name, df, key=key, fmt=_fmt)
+
+
+def best_run_notes(source: Path, tops: pd.DataFrame) -> list[str]:
+    """The loss notes (mimic.evaluation.report_training) of each architecture's best run, read
+    from the sweep folder's run folders (``runs/RUN_ID/policy``); none for a bare table file."""
+    from mimic.evaluation.report_training import run_loss_notes
+
+    notes: list[str] = []
+    if not source.is_dir() or "run_id" not in tops:
+        return notes
+    for run_id in tops["run_id"]:
+        policy = source / "runs" / str(run_id) / "policy"
+        if (policy / "run.json").is_file():
+            notes += [f"{n} (run {run_id})" for n in run_loss_notes(policy)]
+    return notes
 
 
 def _html(
@@ -467,6 +500,7 @@ def _html(
     tops: pd.DataFrame,
     metric: str = DEFAULT_METRIC,
     seeds: pd.DataFrame | None = None,
+    notes: list[str] | None = None,
 ) -> str:
     n_failed = len(table) - len(runs)
     seed_part = ""
@@ -474,15 +508,19 @@ def _html(
         seed_part = (
             "<h2>Mean ± sd over seeds per setting (validation)</h2>\n<p>A difference between "
             "two settings smaller than about two sd is within seed noise.</p>\n"
-            + _html_table(seed_display(seeds))
+            + _html_table("Seeds", seed_display(seeds))
         )
     label = html.escape(METRIC_LABELS[metric].split(" (")[0])
+    note_part = ""
+    if notes:
+        note_part = "<ul class='notes'>" + "".join(f"<li>{html.escape(n)}</li>" for n in notes)
+        note_part += "</ul>"
     figs = "\n".join(f'<p><img src="{html.escape(n)}" alt="{html.escape(n)}"></p>' for n in FIGURES)
     return f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>mimic sweep report</title>
-<style>body{{font-family:sans-serif;margin:1.5em}} img{{max-width:100%}}
-table.t{{border-collapse:collapse;font-size:12px}} .t td,.t th{{padding:2px 6px;
-border-bottom:1px solid #ddd;text-align:right}}</style></head><body>
+<style>body{{font-family:sans-serif;margin:1.5em auto;max-width:1200px;padding:0 1em}}
+img{{max-width:100%}} ul.notes{{color:#7a4a00}}
+{TABLE_CSS}</style></head><body>
 <h1>Sweep report</h1>
 <p>{len(runs)} finished runs ({n_failed} failed). Throw metrics "inf": some rollout never
 released. Metrics: paper Section 5.5 (Eq. 19-25) and mimic's throw metrics.</p>
@@ -494,13 +532,14 @@ landing against the demo's) with that estimator. <b>throw_error</b> is the paper
 one-step velocity of the tool marker, no drag), kept for comparison with the paper: a millimetre
 of mocap noise moves it by decimetres.</p>
 <h2>Best run per architecture (lowest val {label})</h2>
-{_html_table(tops)}
+{note_part}
+{_html_table("Best runs", tops)}
 <h2>Models that release on every rollout</h2>
-{_html_table(share)}
+{_html_table("Release on every rollout", share)}
 {seed_part}
 <h2>Figures</h2>
 {figs}
 <h2>All runs</h2>
-{_html_table(table)}
+{_html_table("All runs", table)}
 </body></html>
 """
