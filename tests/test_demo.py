@@ -45,10 +45,12 @@ def test_report_page_is_self_contained(tmp_path) -> None:
 
 
 @pytest.mark.slow
-def test_demo_quick_renders_in_chromium(tmp_path) -> None:
+def test_demo_quick_renders_in_chromium(tmp_path, monkeypatch) -> None:
     out = tmp_path / "demo"
-    res = CliRunner().invoke(app, ["demo", "--quick", "--out", str(out)])
+    monkeypatch.setenv("COLUMNS", "80")  # as `make demo` prints: through make, not a TTY
+    res = CliRunner().invoke(app, ["demo", "--quick", "--out", str(out)], terminal_width=80)
     assert res.exit_code == 0, res.output
+    assert "…" not in res.output  # no table cuts a number or a header at 80 columns
     index = out / "index.html"
     assert index.is_file()
     for name in ("compact", "wide"):

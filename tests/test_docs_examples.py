@@ -487,7 +487,13 @@ def test_sweeps_md_small_sweep_and_report_run(tmp_path, monkeypatch) -> None:
     for cmd in page_commands("README.md"):
         if cmd.startswith(("mimic sweep ", "mimic report ")):
             _mimic(cmd)
-    assert (tmp_path / "sweep" / "report" / "index.html").is_file()
+    index = tmp_path / "sweep" / "report" / "index.html"
+    assert index.is_file()
+    from mimic.end_to_end.browser import find_chromium, measure_layout
+
+    if find_chromium() is not None:  # tests/test_report_layout.py fails in CI without it
+        layout = measure_layout(index)
+        assert layout.overflowing_tables() == [] and layout.shrunk_images() == []
 
 
 def test_training_md_runs(tour, tmp_path, monkeypatch) -> None:
