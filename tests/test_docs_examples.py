@@ -468,7 +468,9 @@ def _check_json_shown(cmd: str, shown: list[str], out: str) -> None:
 
 def test_sweeps_md_counts_its_runs() -> None:
     sweeps = (DOCS / "sweeps.md").read_text()
-    for spec, n in re.findall(r"sweeps/(\w+)\.toml.*?(\d+)[ -]runs?\b", sweeps):
+    claims = re.findall(r"sweeps/(\w+)\.toml.*?(\d+)[ -]runs?\b", sweeps)
+    assert {spec for spec, _ in claims} == {"small", "paper"}, claims
+    for spec, n in claims:
         out = CliRunner().invoke(
             app, ["sweep", f"{ROOT}/sweeps/{spec}.toml", "--out", "x", "--dry-run"],
             terminal_width=200,
