@@ -163,6 +163,25 @@ def test_a_validation_loss_that_rose_gets_a_note(throw_session, tmp_path) -> Non
     assert run_loss_notes(run) == []
 
 
+def test_the_sweep_report_notes_a_best_run_whose_loss_rose(throw_session, tmp_path) -> None:
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    hand_table().to_csv(sweep / "results.csv", index=False)
+    # r6 is the best GRU by target miss (hand_table): its run folder with a rising history
+    run = _tiny_run(throw_session, sweep / "runs" / "r6" / "policy", lr=1e-3)
+    info = json.loads((run / "run.json").read_text())
+    info["training"]["best_epoch"] = 2
+    (run / "run.json").write_text(json.dumps(info))
+    _rewrite_val_loss(run, [1.0, 0.5, 0.6, 0.8])
+    text = make_report(sweep).read_text()
+    assert "run r6: the validation loss rose after the shipped epoch 2" in text
+    # a table file alone (no run folders): no note, no error
+    assert (
+        "validation loss rose"
+        not in make_report(sweep / "results.csv", tmp_path / "r2").read_text()
+    )
+
+
 def _need_chromium() -> None:
     if find_chromium() is None:
         if os.environ.get("CI"):

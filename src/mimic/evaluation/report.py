@@ -489,7 +489,7 @@ def best_run_notes(source: Path, tops: pd.DataFrame) -> list[str]:
     for run_id in tops["run_id"]:
         policy = source / "runs" / str(run_id) / "policy"
         if (policy / "run.json").is_file():
-            notes += [f"{n} (run {run_id})" for n in run_loss_notes(policy)]
+            notes += run_loss_notes(policy, name=f"run {run_id}")
     return notes
 
 

@@ -34,9 +34,10 @@ class LossHistory:
     selected_by: str
 
 
-def read_loss_history(run_dir: str | Path) -> LossHistory | None:
-    """The run's history from ``run.json`` and ``loss.csv``; None when the run has no validation
-    loss (no validation demos) or was written by a mimic without ``best_epoch``."""
+def read_loss_history(run_dir: str | Path, name: str | None = None) -> LossHistory | None:
+    """The run's history from ``run.json`` and ``loss.csv`` (``name``: how notes call the run,
+    by default its folder's name); None when the run has no validation loss (no validation
+    demos) or was written by a mimic without ``best_epoch``."""
     run_dir = Path(run_dir)
     try:
         info = json.loads((run_dir / "run.json").read_text())
@@ -50,7 +51,7 @@ def read_loss_history(run_dir: str | Path) -> LossHistory | None:
     if not val.notna().any():
         return None
     return LossHistory(
-        name=run_dir.name,
+        name=name or run_dir.name,
         epochs=[int(e) for e in table["epoch"]],
         val_loss=[float(v) for v in val],
         shipped_epoch=int(training["best_epoch"]),
@@ -86,7 +87,7 @@ def loss_notes(history: LossHistory, tolerance: float = RISE_TOLERANCE) -> list[
     return notes
 
 
-def run_loss_notes(run_dir: str | Path) -> list[str]:
+def run_loss_notes(run_dir: str | Path, name: str | None = None) -> list[str]:
     """:func:`loss_notes` of a run folder (none for a run without a validation loss)."""
-    history = read_loss_history(run_dir)
+    history = read_loss_history(run_dir, name)
     return [] if history is None else loss_notes(history)
