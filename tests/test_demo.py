@@ -65,6 +65,11 @@ def test_demo_quick_renders_in_chromium(tmp_path, monkeypatch) -> None:
     notes = [n for run in sorted((out / "runs").iterdir()) for n in run_loss_notes(run)]
     for note in notes:
         assert html.escape(note) in index.read_text()
+    # and every inf throw metric (null in metrics.json) has its reason below the Metrics table
+    for path in sorted((out / "runs").glob("*/metrics-*.json")):
+        for key, value in json.loads(path.read_text()).items():
+            if value is None and key in ("throw_error", "throw_error_robust", "target_miss"):
+                assert f"{key} is inf" in index.read_text(), (path, key)
     if find_chromium() is None:
         if os.environ.get("CI"):
             pytest.fail("chromium is missing in CI (.ci/run installs Debian's chromium)")

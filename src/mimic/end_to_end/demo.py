@@ -82,6 +82,7 @@ class DemoResult:
     figures: dict[str, list[Path]] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
     training_notes: list[str] = field(default_factory=list)  # a validation loss that rose
+    eval_notes: list[str] = field(default_factory=list)  # why a metric is inf
     index: Path | None = None
 
 
@@ -343,6 +344,7 @@ def _evaluate(res: DemoResult, console: Console) -> None:
     ]
     df = pd.DataFrame(rows)
     res.metrics = df[[c for c in keep if c in df.columns]]
+    res.eval_notes = notes
     _print_table(
         console,
         res.metrics,
@@ -527,7 +529,12 @@ def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> No
     )
     if res.metrics is not None:
         sections.append(
-            ReportSection("Evaluation", text=EVAL_TEXT, tables=[("Metrics", res.metrics)])
+            ReportSection(
+                "Evaluation",
+                text=EVAL_TEXT,
+                notes=res.eval_notes,
+                tables=[("Metrics (errors and misses in m, rotation in rad)", res.metrics)],
+            )
         )
     if res.throws is not None:
         refused = res.throws[res.throws["status"] == "refused"]
@@ -544,7 +551,7 @@ def _report(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> No
                 "Throws to new targets",
                 text=text,
                 notes=notes,
-                tables=[("Throws (robot base frame, m)", shown)],
+                tables=[("Throws (robot base frame: m; release_s in s, speed in m/s)", shown)],
             )
         )
     timings = pd.DataFrame([{"step": k, "seconds": v} for k, v in res.timings.items()])

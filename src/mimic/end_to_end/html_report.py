@@ -78,11 +78,11 @@ def _img_tag(path: Path) -> str:
 
 
 def _key_columns(df: pd.DataFrame) -> int:
-    """How many leading columns name a row (text columns, at most two): repeated in each part
-    of a table split to fit the page."""
+    """How many leading columns name a row (text or whole numbers, such as ``model, split`` or
+    ``throw, method``; at most two): repeated in each part of a table split to fit the page."""
     n = 0
     for col in df.columns[:2]:
-        if pd.api.types.is_numeric_dtype(df[col]):
+        if pd.api.types.is_float_dtype(df[col]):
             break
         n += 1
     return max(1, n)
