@@ -478,8 +478,10 @@ def test_sweeps_md_counts_its_runs() -> None:
         assert out.exit_code == 0, out.output
         assert re.search(rf"\b{n} runs \(", out.output), f"{spec}.toml: not {n} runs"
     for cmd in page_commands("sweeps.md"):
-        if "--dry-run" in cmd:
-            _mimic(cmd.replace("sweeps/", f"{ROOT}/sweeps/"))
+        if cmd == "mimic sweep sweeps/small.toml --out small-sweep":
+            continue  # the README's small sweep: test_sweeps_md_small_sweep_and_report_run
+        assert "--dry-run" in cmd, f"sweeps.md: {cmd!r}: run it here or list it in NOT_RUN"
+        _mimic(cmd.replace("sweeps/", f"{ROOT}/sweeps/"))
 
 
 @pytest.mark.slow
@@ -501,6 +503,12 @@ def test_sweeps_md_small_sweep_and_report_run(tmp_path, monkeypatch) -> None:
 def test_training_md_runs(tour, tmp_path, monkeypatch) -> None:
     _workdir(tour, tmp_path, monkeypatch, "dataset")
     run_page("training.md")
+    # the defaults a comment claims are the ones the run records
+    page = (DOCS / "training.md").read_text()
+    claim = re.search(r"--model mlp .*--out runs/mlp\s+# lr ([\d.e-]+), batch (\d+)", page)
+    assert claim is not None
+    hyper = json.loads(Path("runs/mlp/run.json").read_text())["hyperparameters"]
+    assert (hyper["lr"], hyper["batch_size"]) == (float(claim.group(1)), int(claim.group(2)))
     ex = python_example("training.md", "from mimic.policies import TrainConfig, train, load")
     shutil.rmtree("runs/gru")  # the block trains it again
     ns = run_python(
