@@ -13,7 +13,8 @@ import typer
 from pydantic import BaseModel
 from typer.testing import CliRunner
 
-from mimic.cli import OPTION_KEYS, app
+from mimic.cli import app
+from mimic.cli.option_keys import OPTION_KEYS
 from mimic.config import StrictModel, config_models, load_toml_model
 from mimic.errors import ConfigError
 

@@ -119,7 +119,7 @@ def _in(module: str, package: str) -> bool:
 def test_the_graph_sees_imports_inside_functions(tmp_path):
     graph = import_graph()
     assert "mimic.mocap_sim.config" in graph["mimic.mocap_sim.session"]
-    assert "mimic.mocap_sim.files" in graph["mimic.cli"]  # imported inside simulate_command
+    assert "mimic.mocap_sim.files" in graph["mimic.cli.recordings"]  # inside simulate_command
     assert import_circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 

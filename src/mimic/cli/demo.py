@@ -1,0 +1,31 @@
+"""``mimic demo``: the whole pipeline in one command, and its HTML report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from mimic.cli.present import console, friendly_errors
+
+commands = typer.Typer(rich_markup_mode=None)
+
+
+@commands.command(short_help="Run the whole pipeline and write an HTML report.")
+@friendly_errors
+def demo(
+    out: Path = typer.Option(
+        Path("demo-out"), "--out", help="Folder for everything the demo makes."
+    ),
+    quick: bool = typer.Option(
+        False, "--quick", help="Smaller sessions and fewer epochs (about 50 s on 2 cores)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the simulated sessions and the training."),
+) -> None:
+    """Run the whole pipeline: simulate, pre-process, train, evaluate, plan, throw, report."""
+    from mimic.end_to_end import DemoSettings, check_demo_folder, run_demo
+
+    check_demo_folder(out)
+    settings = DemoSettings.quick(seed) if quick else DemoSettings(seed=seed)
+    result = run_demo(out, settings, console)
+    console.print(f"[bold green]demo finished[/]: open {result.index}")
