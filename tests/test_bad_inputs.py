@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import typer.main
 from typer.testing import CliRunner
 
 from mimic.cli import app
@@ -1191,7 +1192,7 @@ def test_catalogue_covers_every_command() -> None:
     from collections import Counter
 
     counts = Counter(c.cmd for c in CASES)
-    commands = {cmd.name or cmd.callback.__name__ for cmd in app.registered_commands}
+    commands = set(typer.main.get_command(app).commands)  # type: ignore[attr-defined]
     assert set(counts) == commands, commands - set(counts)
     assert len(CASES) >= 80
     assert len({c.id for c in CASES}) == len(CASES)

@@ -14,7 +14,7 @@ from pydantic import BaseModel
 from typer.testing import CliRunner
 
 from mimic.cli import app
-from mimic.cli.option_keys import OPTION_KEYS
+from mimic.cli_options import model_option_list
 from mimic.config import StrictModel, config_models, load_toml_model
 from mimic.errors import ConfigError
 
@@ -64,33 +64,52 @@ def test_every_stage_has_a_strict_described_model():
     assert not missing, f"fields without a one-line description: {missing}"
 
 
+def _command_models() -> dict[str, type[BaseModel]]:
+    """The commands whose setting options are generated from a config model (mimic.cli_options),
+    by the model (a stage of ``config_models()``)."""
+    models = config_models()
+    return {
+        "simulate": models["simulate"],
+        "train": models["train"],
+        "evaluate": models["evaluate"],
+        "plan": models["robot"],
+        "sim-throw": models["scene"],
+    }
+
+
 def test_option_defaults_are_the_models():
     """Walk every command's options: an option that sets a config key defaults to the model's
-    default (or to None, meaning the model's); an option named like a key of its command's model
-    but not mapped to it is a default that could drift."""
-    models = config_models()
+    default (or to None, meaning the model's or the command's); an option named like a key of its
+    command's model but not generated from it is a second declaration that could drift."""
     commands = _commands()
-    assert set(OPTION_KEYS) <= set(commands)
     checked = 0
-    for name, command in commands.items():
-        stage, keys = OPTION_KEYS.get(name, (None, {}))
-        options = {p.name: p for p in command.params if p.param_type_name == "option"}
-        for option, key in keys.items():
-            assert option in options, f"{name}: OPTION_KEYS names no option {option!r}"
-            model = models[stage]
-            want = _default(model, key.lstrip("!"))
-            if key.startswith("!"):
-                want = not want
-            got = options[option].default
-            if got is None:  # None: "the model's default"
+    for name, model in _command_models().items():
+        options = {p.name: p for p in commands[name].params if p.param_type_name == "option"}
+        generated = {o.param: o for o in model_option_list(model)}
+        shown = [p for p in options if p in generated]
+        assert shown, f"mimic {name}: no option comes from {model.__name__}"
+        for param in shown:
+            want = _default(model, generated[param].key)
+            got = options[param].default
+            if got is None:  # None: "the model's default", or the command decides
                 continue
-            assert got == want, f"mimic {name} --{option}: default {got!r}, {key} = {want!r}"
+            if isinstance(want, tuple):
+                want = ",".join(f"{v:g}" for v in want)
+            if isinstance(want, bool):  # a flag turns the default around: never given, False
+                assert got is False, f"mimic {name} --{param}: a flag defaulting to {got!r}"
+                continue
+            assert got == want, f"mimic {name} --{param}: default {got!r}, model {want!r}"
             checked += 1
-        if stage is not None:
-            fields = set(models[stage].model_fields)
-            unmapped = [o for o in options if o in fields and o not in keys]
-            assert not unmapped, f"mimic {name}: options {unmapped} shadow {stage} keys"
-    assert checked >= 9
+        shadow = [o for o in options if o in model.model_fields and o not in generated]
+        assert not shadow, f"mimic {name}: options {shadow} shadow {model.__name__} keys"
+    assert checked >= 20
+
+
+def test_the_option_keys_are_gone():
+    """One declaration per setting: no hand-kept table of option -> key is left in the CLI."""
+    import mimic.cli
+
+    assert not hasattr(mimic.cli, "OPTION_KEYS")
 
 
 def test_simulate_options_are_simconfig_fields():

@@ -4,6 +4,9 @@ one field, and it shows on --help and reaches the config without another edit.""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from typing import Any, Literal
 
 import pytest
 import typer
@@ -13,6 +16,7 @@ from typer.testing import CliRunner
 from mimic.cli import app, friendly_errors, simulate_command
 from mimic.cli_options import given_settings, model_option_list, model_options
 from mimic.config import StrictModel, override
+from mimic.errors import ConfigError
 from mimic.mocap_sim import SimConfig, truth_path
 
 #: every option name the docs, the README and earlier releases use
@@ -164,3 +168,99 @@ def test_two_fields_with_one_flag_are_refused():
 
     with pytest.raises(ValueError, match="--same"):
         model_options(Clash)
+
+
+# --- a command's own flags, a subset of keys, a choice of words --------------------------------
+
+
+class _Chosen(StrictModel):
+    mode: Literal["fast", "slow"] = Field("fast", description="How (fast or slow).")
+    residual: bool = Field(True, description="Predict the change.")
+    hidden: int = Field(8, description="Not exposed.")
+    inner: _Inner = Field(_Inner(), description="A nested section.")
+
+
+def _chosen_app(**decorator: Any) -> typer.Typer:
+    chosen = typer.Typer(add_completion=False, rich_markup_mode=None)
+
+    @chosen.command("run")
+    @friendly_errors
+    @model_options(_Chosen, **decorator)
+    def run(ctx: typer.Context, **settings: object) -> None:
+        top, sections = given_settings(ctx, _Chosen)
+        typer.echo(json.dumps({"top": top, "sections": sections}))
+
+    chosen.command("other")(lambda: None)
+    return chosen
+
+
+def _run_chosen(args: list[str], **decorator: Any) -> tuple[int, str]:
+    res = CliRunner().invoke(_chosen_app(**decorator), ["run", *args], terminal_width=200)
+    return res.exit_code, res.output
+
+
+def test_own_flags_subset_and_unset_defaults():
+    kw: dict[str, Any] = {
+        "only": ("mode", "residual", "inner.at_xy"),
+        "flags": {"residual": "--absolute", "inner.at_xy": ["--at", "-a"]},
+        "unset": ("mode",),
+    }
+    code, output = _run_chosen(["--absolute", "-a", "1,2", "--mode", "slow"], **kw)
+    assert code == 0, output
+    assert json.loads(output) == {
+        "top": {"residual": False, "mode": "slow"},
+        "sections": {"inner": {"at_xy": [1.0, 2.0]}},
+    }
+    help_text = _run_chosen(["--help"], **kw)[1]
+    assert "--hidden" not in help_text and "--no-residual" not in help_text
+    assert "This flag sets residual = false." in help_text
+    assert "[default: fast]" not in help_text  # unset: the command says what leaving it means
+    assert "[default: fast]" in _run_chosen(["--help"])[1]
+    assert "--no-residual" in _run_chosen(["--help"])[1]  # the field's own flag, turned around
+
+
+def test_a_choice_of_words_is_checked_by_the_model():
+    code, output = _run_chosen(["--mode", "sideways"])
+    assert code == 0  # the option is text; the model refuses it where the config is built
+    with pytest.raises(ConfigError, match="mode.*sideways"):
+        override(_Chosen(), json.loads(output)["top"])
+
+
+def test_bad_declarations_are_refused_at_import():
+    with pytest.raises(ValueError, match="no option for"):
+        model_options(_Chosen, only=("mode", "nothing"))
+    with pytest.raises(ValueError, match="--mode"):
+        _clash = typer.Option("x", "--mode", help="The command's own.")
+
+        @model_options(_Chosen)
+        def cmd(ctx: typer.Context, other: str = _clash, **settings: object) -> None:
+            """Nothing."""
+
+
+def test_help_imports_no_command_module():
+    """`mimic --help` lists every command without importing the command groups' modules (nor
+    torch, which the policies' commands need): the list comes from mimic.cli.COMMANDS."""
+    code = (
+        "import sys\n"
+        "from typer.testing import CliRunner\n"
+        "from mimic.cli import COMMANDS, app\n"
+        "res = CliRunner().invoke(app, ['--help'])\n"
+        "assert res.exit_code == 0, res.output\n"
+        "assert all(name in res.output for name in COMMANDS), res.output\n"
+        "loaded = sorted(m for m in sys.modules if m.startswith('mimic.cli.') or m == 'torch')\n"
+        "print(loaded)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert out.strip() == "['mimic.cli.present']", out
+
+
+def test_python_dash_m_runs_the_app(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "mimic.cli", "--version"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert out.startswith("mimic ")

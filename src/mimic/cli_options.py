@@ -24,7 +24,7 @@ import inspect
 import re
 import types
 import typing
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -107,6 +107,9 @@ def _scalar(annotation: Any) -> type | None:
     args = [a for a in typing.get_args(annotation) if a is not type(None)]
     if typing.get_origin(annotation) in (typing.Union, types.UnionType) and len(args) == 1:
         annotation = args[0]
+    if typing.get_origin(annotation) is typing.Literal:  # a choice of words: the model checks it
+        words = typing.get_args(annotation)
+        return str if all(isinstance(w, str) for w in words) else None
     return annotation if annotation in (bool, int, float, str) else None
 
 
@@ -116,22 +119,45 @@ def _nested(annotation: Any) -> type[BaseModel] | None:
     return None
 
 
-def model_option_list(model: type[BaseModel], prefix: str = "") -> Iterator[ModelOption]:
-    """The options of every field of ``model`` and of its nested models, in field order."""
+def model_option_list(
+    model: type[BaseModel],
+    prefix: str = "",
+    *,
+    only: Collection[str] | None = None,
+    flags: Mapping[str, str | Sequence[str]] | None = None,
+) -> Iterator[ModelOption]:
+    """The options of every field of ``model`` and of its nested models, in field order.
+
+    ``only``: the keys (``section.key`` in a nested model) a command exposes, when not all;
+    ``flags``: a command's own flags for some keys (``{"residual": "--absolute"}``), written as
+    they are shown (for a flag, the one that turns the field's default around)."""
     for name, field in model.model_fields.items():
+        key = prefix + name
         sub = _nested(field.annotation)
         if sub is not None:
-            yield from model_option_list(sub, f"{prefix}{name}.")
+            yield from model_option_list(sub, f"{key}.", only=only, flags=flags)
             continue
-        flags = _extra(field).get("cli", "--" + name.replace("_", "-"))
-        flags = (flags,) if isinstance(flags, str) else tuple(flags)
-        key, param = prefix + name, (prefix + name).replace(".", "__")
         lengths = _tuple_lengths(field.annotation)
         kind = tuple if lengths else _scalar(field.annotation)
-        if kind is None:
-            continue  # a table or a list: config-file only
+        if kind is None or (only is not None and key not in only):
+            continue  # a table or a list: config-file only; or a key the command leaves out
+        shown = _flags(name, field, kind, (flags or {}).get(key))
         metavar = _extra(field).get("metavar")
-        yield ModelOption(key, param, flags, kind, lengths, metavar)
+        yield ModelOption(key, key.replace(".", "__"), shown, kind, lengths, metavar)
+
+
+def _flags(
+    name: str, field: FieldInfo, kind: type, given: str | Sequence[str] | None
+) -> tuple[str, ...]:
+    """An option's flags as shown: ``given`` (a command's own), else the field's ``cli`` (or
+    ``--field-name``), as ``--no-...`` for a flag whose default is true."""
+    if given is not None:
+        return (given,) if isinstance(given, str) else tuple(given)
+    flags = _extra(field).get("cli", "--" + name.replace("_", "-"))
+    flags = (flags,) if isinstance(flags, str) else tuple(flags)
+    if kind is bool and field.get_default(call_default_factory=True):
+        flags = tuple(f"--no-{f[2:]}" for f in flags)
+    return flags
 
 
 def _shown(value: Any) -> str:
@@ -139,14 +165,16 @@ def _shown(value: Any) -> str:
     return ",".join(f"{v:g}" for v in value) if isinstance(value, tuple) else str(value)
 
 
-def _parameter(option: ModelOption, field: FieldInfo) -> inspect.Parameter:
-    """The Typer parameter (name, annotation, ``typer.Option``) of one generated option."""
-    default = field.get_default(call_default_factory=True)
+def _parameter(option: ModelOption, field: FieldInfo, unset: bool = False) -> inspect.Parameter:
+    """The Typer parameter (name, annotation, ``typer.Option``) of one generated option;
+    ``unset``: shown without a default (the command decides what leaving it out means)."""
+    default = None if unset else field.get_default(call_default_factory=True)
     help_text = field.description or ""
     settings: dict[str, Any] = {"help": help_text}
-    if option.kind is bool:
-        flags = option.flags if not default else tuple(f"--no-{f[2:]}" for f in option.flags)
-        typer_option = typer.Option(False, *flags, **settings)
+    if option.kind is bool:  # the flag turns the field's default around (given_settings)
+        if default:
+            settings["help"] = f"{help_text} This flag sets {option.key} = false.".strip()
+        typer_option = typer.Option(False, *option.flags, **settings)
         return inspect.Parameter(
             option.param, inspect.Parameter.KEYWORD_ONLY, default=typer_option, annotation=bool
         )
@@ -170,14 +198,27 @@ def _field(model: type[BaseModel], key: str) -> FieldInfo:
     return model.model_fields[leaf]
 
 
-def model_options(model: type[BaseModel]) -> Callable[[F], F]:
+def model_options(
+    model: type[BaseModel],
+    *,
+    only: Collection[str] | None = None,
+    flags: Mapping[str, str | Sequence[str]] | None = None,
+    unset: Collection[str] = (),
+) -> Callable[[F], F]:
     """Decorate a command function taking ``**settings``: Typer sees one option per field of
     ``model`` in place of ``**settings`` (after the context and the arguments, before the
     command's own options, e.g. ``--config``), and the function receives them in ``settings``.
     The function's signature and annotations are set in place (what Typer reads). Nested
     models are one level deep (``[geometry]``), as :func:`mimic.config.override` takes them.
-    Two fields with the same flag are a programming error, raised here (at import)."""
-    options = list(model_option_list(model))
+    ``only`` and ``flags``: the keys a command exposes and its own flags for some of them
+    (:func:`model_option_list`); ``unset``: keys shown without a default, where what leaving the
+    option out means is the command's to say (``mimic plan --method``). Two options with the
+    same flag (two fields, or a field and one of the command's own options) are a programming
+    error, raised here (at import)."""
+    options = list(model_option_list(model, only=only, flags=flags))
+    missing = set(only or ()) - {o.key for o in options}
+    if missing:
+        raise ValueError(f"{model.__name__}: no option for {sorted(missing)}")
     seen: dict[str, str] = {}
     for opt in options:
         for flag in opt.flags:
@@ -188,11 +229,12 @@ def model_options(model: type[BaseModel]) -> Callable[[F], F]:
     def decorate(func: F) -> F:
         sig = inspect.signature(func)
         own = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
-        generated = [_parameter(o, _field(model, o.key)) for o in options]
+        generated = [_parameter(o, _field(model, o.key), o.key in unset) for o in options]
         names = {p.name for p in own} | {"return"}
         hints = {k: v for k, v in typing.get_type_hints(func).items() if k in names}
         # the generated options after the context and the arguments, before the command's own
         options_first = [p for p in own if not isinstance(p.default, typer.models.OptionInfo)]
+        _check_own_flags(func, [p for p in own if p not in options_first], seen)
         rest = [p.replace(kind=p.KEYWORD_ONLY) for p in own if p not in options_first]
         # what Typer reads: the signature (inspect.signature honours __signature__) and the hints
         params = options_first + generated + rest
@@ -201,6 +243,16 @@ def model_options(model: type[BaseModel]) -> Callable[[F], F]:
         return func
 
     return decorate
+
+
+def _check_own_flags(
+    func: Callable[..., Any], own: list[inspect.Parameter], seen: dict[str, str]
+) -> None:
+    """ValueError when one of the command's own options uses a generated option's flag."""
+    for p in own:
+        for flag in p.default.param_decls or ("--" + p.name.replace("_", "-"),):
+            if flag in seen:
+                raise ValueError(f"{func.__name__}: --{p.name} and {seen[flag]} both use {flag}")
 
 
 def given_settings(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Any, cast
 
@@ -9,95 +10,53 @@ import typer
 from rich.markup import escape as rich_escape
 
 from mimic.cli.arguments import arch_settings, numbers_callback
-from mimic.cli.option_keys import _options
-from mimic.cli.present import console, err_console, friendly_errors
+from mimic.cli.present import (
+    console,
+    err_console,
+    fitted_table,
+    friendly_errors,
+    say,
+    warning,
+)
+from mimic.cli_options import given_settings, model_options
 from mimic.errors import MimicError
+from mimic.evaluation.config import EvalConfig
+from mimic.policies.training import TrainConfig
 
 commands = typer.Typer(rich_markup_mode=None)
 
 
+#: train's own flags for TrainConfig keys (kept from earlier releases; docs and scripts use them)
+TRAIN_FLAGS = {"residual": "--absolute"}
+
+
 @commands.command("train")
 @friendly_errors
+@model_options(TrainConfig, flags=TRAIN_FLAGS)
 def train_cmd(
     ctx: typer.Context,
     dataset: Path = typer.Argument(..., help="Dataset folder written by `mimic preprocess`."),
-    model: str = typer.Option(
-        "gru",
-        "--model",
-        help="Architecture: mlp, gru, transformer, gru-velocity (velocity actions) or lstm.",
-    ),
-    hidden: int = typer.Option(
-        256, "--hidden", help="Hidden width (paper: 128-1024 MLP, 128-512 GRU)."
-    ),
     arch_options: list[str] = typer.Option(
         [],
         "--arch",
         help="An architecture's own setting KEY=VALUE (repeatable), e.g. --arch layers=2 for "
         "the transformer (docs/training.md lists them).",
     ),
-    epochs: int = typer.Option(200, "--epochs", help="Training epochs."),
-    lr: float | None = typer.Option(
-        None, "--lr", help="Adam learning rate (default: mlp 1e-4, gru 1e-3)."
-    ),
-    batch_size: int | None = typer.Option(
-        None, "--batch-size", help="Batch size (default: mlp 64 transitions, gru 32 demos)."
-    ),
-    seed: int = typer.Option(0, "--seed", help="Seed of the initial weights and the shuffling."),
-    no_time_signal: bool = typer.Option(
-        False, "--no-time-signal", help="Train without the time-signal input (column t)."
-    ),
-    absolute: bool = typer.Option(
-        False,
-        "--absolute",
-        help="Predict the next pose itself instead of the step-to-step change (residual).",
-    ),
-    input_noise: float = typer.Option(
-        0.02,
-        "--input-noise",
-        help="Gaussian noise on the pose inputs during training, in input standard deviations "
-        "(targets corrected, so the policy learns to steer back). 0 = off, as in the paper.",
-    ),
-    physics_weight: float = typer.Option(
-        0.0,
-        "--physics-weight",
-        help="Weight (1/m) of the physics term: how far each demo's predicted release state "
-        "lands from its target (m), flown with the dataset's drag. 0 = off.",
-    ),
-    val_every: int = typer.Option(5, "--val-every", help="Epochs between validation losses."),
-    select: str = typer.Option(
-        "val_loss",
-        "--select",
-        help="Weights the run ships: the validation epoch with the lowest val_loss or "
-        "target_miss (m), or the last epoch (last).",
-    ),
-    patience: int | None = typer.Option(
-        None,
-        "--patience",
-        help="Stop when the selected score has not improved for this many epochs.",
-    ),
-    threads: int = typer.Option(
-        1, "--threads", help="CPU threads for training (1 is fastest for these small models)."
-    ),
-    device: str = typer.Option("auto", "--device", help="auto (GPU when available), cpu or cuda."),
-    precision: str = typer.Option(
-        "fp32",
-        "--precision",
-        help="fp32, bf16 (forward pass in bfloat16; weights, optimizer and loss fp32) or auto "
-        "(bf16 where the CPU has bf16 matrix units and batches of 256 or more).",
-    ),
     out: Path = typer.Option(..., "--out", help="Run folder to write (weights, run.json, losses)."),
     overwrite: bool = typer.Option(
         False, "--overwrite", help="Replace an existing run folder at OUT (and its evaluation)."
     ),
+    **settings: Any,
 ) -> None:
     """Train a policy on a dataset's train split; validation loss on its val split.
 
-    Writes RUN/weights.safetensors, RUN/run.json, RUN/loss.csv and RUN/loss.png.
-    """
+    Writes RUN/weights.safetensors, RUN/run.json, RUN/loss.csv and RUN/loss.png. The options
+    are TrainConfig's keys (docs/config.md)."""
     from mimic.evaluation.scoring import scorer_for
-    from mimic.policies import TrainConfig, train
+    from mimic.policies import train
 
-    cfg = TrainConfig(**_options(ctx, "train", every=True)[0], arch=arch_settings(arch_options))
+    top, _ = given_settings(ctx, TrainConfig)
+    cfg = TrainConfig(**top, arch=arch_settings(arch_options))
     res = train(dataset, cfg, out, overwrite=overwrite, scorer=scorer_for(cfg.select))
     console.print(res.describe(cfg.model))
 
@@ -152,56 +111,40 @@ def rollout_cmd(
     policy = load(run, precision=precision)
     xyz = cast(tuple[float, float, float], target)  # floats: _numbers_callback converted them
     quat = cast("tuple[float, float, float, float] | None", start_orientation)
-    warning = check_target(policy, xyz, run, force)
-    if warning is not None:
-        err_console.print(f"[yellow]warning:[/] {rich_escape(warning)}", highlight=False)
+    far = check_target(policy, xyz, run, force)
+    if far is not None:
+        warning(far)
     try:
         plan = policy.plan(xyz, quat, steps)
     except ValueError as exc:  # InputError: a bad target, start orientation or step count
         raise MimicError(f"{run}: {exc}") from None
     write_plan_csv(plan, out)
-    console.print(describe_plan(plan, out))
+    say(describe_plan(plan, out))
+
+
+#: evaluate's own flags for EvalConfig keys (kept from earlier releases; docs and scripts use them)
+EVAL_FLAGS = {
+    "robot_chain": "--robot",
+    "robot.gripper_delay_s": "--gripper-delay",
+    "robot.gripper_jitter_s": "--gripper-jitter",
+    "robot.max_throws": "--robot-max",
+}
 
 
 @commands.command("evaluate")
 @friendly_errors
+@model_options(EvalConfig, flags=EVAL_FLAGS)
 def evaluate_cmd(
     ctx: typer.Context,
     run: Path = typer.Argument(..., help="Run folder written by `mimic train`."),
     dataset: Path = typer.Option(..., "--dataset", help="Dataset folder to evaluate on."),
-    split: str = typer.Option(
-        "val", "--split", help="Demonstrations to roll out: train, val or all."
-    ),
     out: Path | None = typer.Option(
         None,
         "--out",
         help="metrics.json to write (a per-demo CSV <stem>_per_demo.csv goes beside it).",
     ),
-    robot: bool = typer.Option(
-        False,
-        "--robot",
-        help="Also run the whole chain: plan every rollout with --method throw (the dataset's "
-        "drag and object offset), throw it in MuJoCo, report the landing miss (metrics.json "
-        "'robot'). About 1-3 s per throw.",
-    ),
     robot_config: Path | None = typer.Option(
         None, "--robot-config", help="--robot: robot config TOML (default: built-in defaults)."
-    ),
-    robot_max: int | None = typer.Option(
-        None, "--robot-max", min=1, help="--robot: throw only the first N demos of the split."
-    ),
-    gripper_delay: float = typer.Option(
-        0.03, "--gripper-delay", help="--robot: gripper opening delay after the trigger (s)."
-    ),
-    gripper_jitter: float = typer.Option(
-        0.0, "--gripper-jitter", help="--robot: standard deviation of the delay (s); 0 = none."
-    ),
-    seed: int = typer.Option(0, "--seed", help="--robot: seed of the jitter (+ demo index)."),
-    sim_drag: str = typer.Option(
-        "demo",
-        "--sim-drag",
-        help="--robot: drag of the MuJoCo bottle: 'demo' (each demo's measured k; the planner "
-        "aims with the session's median), 'session' (the planner's k) or 'mujoco' (built-in).",
     ),
     config: Path | None = typer.Option(
         None,
@@ -210,55 +153,71 @@ def evaluate_cmd(
         help="Evaluation TOML (split, robot_chain, [robot] of mimic.evaluation.config."
         "EvalConfig); the options given here override it.",
     ),
+    **settings: Any,
 ) -> None:
     """Roll the policy out from every demonstration's start and compare (paper Section 5.5):
     global (Eq. 19), stepwise (Eq. 20) and throw (Eq. 21-25) metrics, plus the robust throw
     metrics (throw_error_robust, target_miss: bottle point, local-polynomial release velocity,
-    the session's drag). --robot adds the whole chain: plan, MuJoCo throw, landing miss."""
-    import contextlib
-
-    from mimic.config import override
+    the session's drag). --robot adds the whole chain (robot_chain): plan every rollout with
+    --method throw, throw it in MuJoCo, report the landing miss (metrics.json 'robot'); the
+    --gripper-*, --seed, --robot-max and --sim-drag options are its [robot] keys."""
     from mimic.evaluation import evaluate, write_result
-    from mimic.evaluation.config import load_eval_config
     from mimic.evaluation.evaluate import per_demo_path
-    from mimic.evaluation.robot_chain import format_summary, rich_progress
     from mimic.io_utils import check_output_file
-    from mimic.terminal import print_table
 
     if out is not None:  # before any rollout: both outputs must be writable files
         check_output_file(out)
         check_output_file(per_demo_path(out))
-    cfg = load_eval_config(config)
-    top, sections = _options(ctx, "evaluate")
+    cfg = _eval_config(ctx, config, robot_config)
+    opts = cfg.robot if cfg.robot_chain else None
+    with _chain_progress(opts) as advance:
+        res = evaluate(run, dataset, cfg.split, robot=opts, progress=advance)
+    _show_evaluation(res, cfg.split)
+    if out is not None:
+        metrics_path, csv_path = write_result(res, out)
+        say(f"-> {metrics_path}, {csv_path}")
+
+
+def _eval_config(ctx: typer.Context, config: Path | None, robot_config: Path | None) -> EvalConfig:
+    """The --config file's EvalConfig (or the defaults) with the options given laid over it;
+    --robot-config is the [robot] chain's robot config."""
+    from mimic.config import override
+    from mimic.evaluation.config import load_eval_config
+
+    top, sections = given_settings(ctx, EvalConfig)
     chain = sections.get("robot", {})
     if robot_config is not None:
         from mimic.robot import load_robot_config
 
         chain["config"] = load_robot_config(robot_config)
-    cfg = override(cfg, top, {"robot": chain})
-    opts = cfg.robot if cfg.robot_chain else None
-    bar: Any = contextlib.nullcontext(None)
-    if opts is not None:
-        bar = rich_progress(err_console, opts.max_throws)
-    with bar as advance:
-        res = evaluate(run, dataset, cfg.split, robot=opts, progress=advance)
+    return override(load_eval_config(config), top, {"robot": chain})
+
+
+def _chain_progress(opts: Any) -> contextlib.AbstractContextManager[Any]:
+    """The whole chain's bar on stderr (one step per throw); nothing without --robot."""
+    if opts is None:
+        return contextlib.nullcontext(None)
+    from mimic.evaluation.robot_chain import rich_progress
+
+    return rich_progress(err_console, opts.max_throws)
+
+
+def _show_evaluation(res: Any, split: str) -> None:
+    """Warnings, the dataset check, the physics line, the metrics table and the chain's summary."""
+    from mimic.evaluation.robot_chain import format_summary
+
     for w in res.warnings:  # another dataset than the run's (mimic.evaluation.dataset_check)
-        err_console.print(f"[yellow]warning:[/] {rich_escape(w)}", highlight=False, soft_wrap=True)
-    console.print(rich_escape(res.info["dataset_check"]), highlight=False, soft_wrap=True)
+        warning(w)
+    say(rich_escape(res.info["dataset_check"]))
     physics = res.describe_physics()
     if physics is not None:
-        console.print(physics, highlight=False, soft_wrap=True)
-    print_table(
-        console,
+        say(physics)
+    fitted_table(
         ["metric", "value", "unit"],
         res.metric_rows(),
-        title=f"{cfg.split} split, {res.n_demos} demos",
+        title=f"{split} split, {res.n_demos} demos",
         left=(0, 2),
         notes=res.infinite_reasons(),
     )
     if res.robot is not None:
-        for line in format_summary(res.robot.summary):
-            console.print(line, highlight=False, soft_wrap=True)
-    if out is not None:
-        metrics_path, csv_path = write_result(res, out)
-        console.print(f"-> {metrics_path}, {csv_path}")
+        say(*format_summary(res.robot.summary))

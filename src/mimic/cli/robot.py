@@ -1,44 +1,38 @@
-"""Commands for the robot: ``mimic plan``, ``mimic place`` and ``mimic sim-throw``."""
+"""Commands for the robot: ``mimic plan`` (a plan CSV -> TRAJ.json, URScript, ROS 2), ``mimic
+place`` (where to put the base) and ``mimic sim-throw`` (the throw in MuJoCo). Their settings'
+options are the config models' fields: RobotConfig's ``[timing]`` and ``throw.drag_k`` for plan,
+SceneConfig's ``[gripper]`` for sim-throw."""
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import typer
 
 from mimic.cli.arguments import numbers_callback
-from mimic.cli.option_keys import _options
-from mimic.cli.present import console, friendly_errors, with_file
+from mimic.cli.present import friendly_errors, say, say_plain, with_file
+from mimic.cli_options import given_settings, model_options
 from mimic.errors import MimicError
+from mimic.robot.config import RobotConfig
+from mimic.robot_sim.config import SceneConfig
 
 commands = typer.Typer(rich_markup_mode=None)
+
+#: the RobotConfig keys `mimic plan` takes as options; --method shows no default (see plan_cmd)
+PLAN_KEYS = ("timing.method", "timing.scale_to_fit", "throw.drag_k")
 
 
 @commands.command("plan")
 @friendly_errors
+@model_options(RobotConfig, only=PLAN_KEYS, unset=("timing.method",))
 def plan_cmd(
+    ctx: typer.Context,
     plan_csv: Path = typer.Argument(
         ..., help="Cartesian plan CSV (from `mimic rollout`, or a demonstration)."
     ),
     config: Path | None = typer.Option(
         None, "--config", help="Robot config TOML (README 'Robot'); default: built-in defaults."
-    ),
-    method: str | None = typer.Option(
-        None,
-        "--method",
-        help="Timing: 'throw' (searches the release state whose drag flight lands on the "
-        "target; the default for a plan with a target), or the paper's 'retime' (TOPP-RA "
-        "time-optimal, stretched to the demonstrated duration) and 'exact' (every waypoint at "
-        "its own time stamp), which copy the human's timing and land short (their predicted "
-        "miss is printed). Default: the config's timing.method when the config sets it.",
-    ),
-    scale_to_fit: bool = typer.Option(
-        False,
-        "--scale-to-fit",
-        help="exact: when the demonstrated timing breaks a limit, slow it down uniformly by the "
-        "smallest factor that fits instead of refusing.",
     ),
     out: Path = typer.Option(..., "--out", help="Write the joint trajectory here (TRAJ.json)."),
     urscript_path: Path | None = typer.Option(
@@ -63,68 +57,110 @@ def plan_cmd(
         help="throw: dataset folder, or a policy's run folder (its run.json names the dataset), "
         "whose kept demos give the drag coefficient and the tool-to-object offset.",
     ),
-    drag_k: float | None = typer.Option(
-        None,
-        "--drag-k",
-        help="throw: drag coefficient k (1/m) of a = -g e_z - k|v|v (default: the dataset's, "
-        "else 0.17).",
-    ),
+    **settings: Any,
 ) -> None:
-    """Plan a UR5e joint trajectory for a Cartesian plan: IK, timing, release trigger, export."""
-    from mimic.io_utils import atomic_path, check_output_file, write_text_atomic
+    """Plan a UR5e joint trajectory for a Cartesian plan: IK, timing, release trigger, export.
+
+    --method: 'throw' searches the release state whose drag flight lands on the target; the
+    paper's 'retime' (TOPP-RA time-optimal, stretched to the demonstrated duration) and 'exact'
+    (every waypoint at its own time stamp) copy the human's timing and land short (their
+    predicted miss is printed). Left out: the --config file's timing.method when it sets one,
+    else 'throw' for a plan with a target and 'retime' for one without. --drag-k (throw.drag_k)
+    comes before the config's and the --dataset's drag."""
     from mimic.plan import read_plan_csv
-    from mimic.robot import (
-        load_robot_config,
-        plan_trajectory,
-        write_trajectory_json,
-        write_urscript,
-    )
-    from mimic.robot.describe import (
-        check_method,
-        check_outputs,
-        default_method,
-        describe_trajectory,
-        predict_landing,
-    )
+    from mimic.robot.describe import describe_trajectory
+
+    cfg, drag_k = _plan_settings(ctx, config)
+    _check_plan_outputs(out, urscript_path, ros2_bag, ros2_goal)
+    plan = read_plan_csv(plan_csv)
+    traj = _plan(plan, plan_csv, cfg, drag_k, dataset)
+    _write_plan(traj, cfg, out, urscript_path, ros2_bag, ros2_goal)
+    say(*describe_trajectory(traj, plan_csv, len(plan), cfg.limits))
+    extras = [p for p in (urscript_path, ros2_goal, ros2_bag) if p is not None]
+    say(f"wrote {out}" + "".join(f" and {p}" for p in extras))
+
+
+def _plan_settings(ctx: typer.Context, config: Path | None) -> tuple[RobotConfig, float | None]:
+    """The robot config (--config, else the defaults) with the [timing] options laid over it,
+    and --drag-k: given explicitly to the planner, it outranks the config's throw.drag_k."""
+    from mimic.config import override
+    from mimic.robot import load_robot_config
+    from mimic.robot.describe import check_method
 
     cfg = load_robot_config(config)
-    check_method(method)
-    check_outputs(out, urscript_path)  # before any work: a bad output path fails at once
+    _, sections = given_settings(ctx, RobotConfig)
+    check_method(sections.get("timing", {}).get("method"))
+    drag_k = sections.get("throw", {}).get("drag_k")
+    return override(cfg, {}, {"timing": sections.get("timing", {})}), drag_k
+
+
+def _check_plan_outputs(
+    out: Path, urscript: Path | None, ros2_bag: Path | None, ros2_goal: Path | None
+) -> None:
+    """Before any work: every output path must be writable (a bad one fails at once)."""
+    from mimic.io_utils import check_output_file
+    from mimic.robot.describe import check_outputs
+
+    check_outputs(out, urscript)
     if ros2_goal is not None:
         check_output_file(ros2_goal)
     if ros2_bag is not None and ros2_bag.exists():
         raise MimicError(f"{ros2_bag}: exists; a ROS 2 bag is a new folder (remove it first)")
-    plan = read_plan_csv(plan_csv)
-    method = default_method(method, cfg, plan)
-    extra = {}
-    if method == "throw":
-        extra = {"drag_k": drag_k, "dataset": dataset}
+
+
+def _plan(
+    plan: Any, plan_csv: Path, cfg: RobotConfig, drag_k: float | None, dataset: Path | None
+) -> Any:
+    """The checked joint trajectory of ``plan`` by the method in force (the paper's methods
+    with their predicted landing); an error as ``FILE: reason``, FILE the plan unless the error
+    names its own."""
+    from mimic.robot import plan_trajectory
+    from mimic.robot.describe import default_method, predict_landing
+
+    method = default_method(None, cfg, plan)
+    extra: dict[str, Any] = {"drag_k": drag_k, "dataset": dataset} if method == "throw" else {}
     try:
-        traj = plan_trajectory(plan, cfg, method=method, scale_to_fit=scale_to_fit or None, **extra)
+        traj = plan_trajectory(plan, cfg, method=method, **extra)
         if method != "throw":
             predict_landing(traj, cfg, drag_k=drag_k, dataset=dataset)
-    except MimicError as exc:  # `error: FILE: reason`, FILE the plan unless it names its own
+    except MimicError as exc:
         raise MimicError(with_file(plan_csv, exc)) from None
-    # both outputs or neither: TRAJ.json is renamed into place only once the URScript is written
+    return traj
+
+
+def _write_plan(
+    traj: Any,
+    cfg: RobotConfig,
+    out: Path,
+    urscript: Path | None,
+    ros2_bag: Path | None,
+    ros2_goal: Path | None,
+) -> None:
+    """TRAJ.json and the outputs asked for, all or none: TRAJ.json is renamed into place only
+    once the others are written."""
+    from mimic.io_utils import atomic_path
+    from mimic.robot import write_trajectory_json, write_urscript
+
     with atomic_path(out) as tmp_traj:
         write_trajectory_json(traj, tmp_traj)
-        if urscript_path is not None:
-            write_urscript(traj, urscript_path)
+        if urscript is not None:
+            write_urscript(traj, urscript)
         if ros2_bag is not None or ros2_goal is not None:
-            import json
+            _write_ros2(Path(tmp_traj), cfg, ros2_bag, ros2_goal)
 
-            from mimic.robot.ros2 import goal_yaml, write_trajectory_bag
 
-            data = json.loads(Path(tmp_traj).read_text())
-            if ros2_goal is not None:
-                write_text_atomic(ros2_goal, goal_yaml(data, cfg.controller.gripper_output))
-            if ros2_bag is not None:
-                write_trajectory_bag(data, ros2_bag)
-    say = functools.partial(console.print, soft_wrap=True, highlight=False)
-    for line in describe_trajectory(traj, plan_csv, len(plan), cfg.limits):
-        say(line)
-    extras = [p for p in (urscript_path, ros2_goal, ros2_bag) if p is not None]
-    say(f"wrote {out}" + "".join(f" and {p}" for p in extras))
+def _write_ros2(traj_json: Path, cfg: RobotConfig, bag: Path | None, goal: Path | None) -> None:
+    """The ROS 2 outputs of a written TRAJ.json: the FollowJointTrajectory goal, the bag."""
+    import json
+
+    from mimic.io_utils import write_text_atomic
+    from mimic.robot.ros2 import goal_yaml, write_trajectory_bag
+
+    data = json.loads(traj_json.read_text())
+    if goal is not None:
+        write_text_atomic(goal, goal_yaml(data, cfg.controller.gripper_output))
+    if bag is not None:
+        write_trajectory_bag(data, bag)
 
 
 @commands.command("place")
@@ -154,19 +190,25 @@ def place_cmd(
     if out is not None:
         check_output_file(out)
     res = propose_placement(dataset, cfg, n_targets=targets, check=check)
-    for line in describe_placement(res):
-        console.print(line, soft_wrap=True, highlight=False)
+    say(*describe_placement(res))
     text = res.toml(cfg)
     if out is None:
-        console.print(text, soft_wrap=True, highlight=False, markup=False)
+        say_plain(text)
     else:
         with atomic_path(out) as tmp:
             Path(tmp).write_text(text)
-        console.print(f"wrote {out}")
+        say(f"wrote {out}")
+
+
+#: sim-throw's own flags for SceneConfig's [gripper] keys (kept from earlier releases)
+THROW_FLAGS = {"gripper.delay_s": "--gripper-delay", "gripper.jitter_s": "--gripper-jitter"}
 
 
 @commands.command("sim-throw")
 @friendly_errors
+@model_options(
+    SceneConfig, only=("gripper.delay_s", "gripper.jitter_s", "gripper.seed"), flags=THROW_FLAGS
+)
 def sim_throw(
     ctx: typer.Context,
     traj: Path = typer.Argument(..., help="TRAJ.json written by `mimic plan`."),
@@ -182,41 +224,38 @@ def sim_throw(
         None, "--video", help="Render the throw offscreen (MUJOCO_GL=egl) to this .mp4."
     ),
     out: Path | None = typer.Option(None, "--out", help="Write the full result as JSON here."),
-    gripper_delay: float = typer.Option(
-        0.03, "--gripper-delay", help="Gripper opening delay after the trigger fires (s)."
-    ),
-    gripper_jitter: float = typer.Option(
-        0.005, "--gripper-jitter", help="Standard deviation of the opening delay (s); 0 = none."
-    ),
-    seed: int = typer.Option(0, "--seed", help="Seed of the gripper's delay jitter."),
+    **settings: Any,
 ) -> None:
     """Throw the bottle in a MuJoCo simulation of the UR5e and report where it lands."""
+    from mimic.config import override
     from mimic.io_utils import check_output_file, write_json_atomic
-    from mimic.robot_sim import GripperSpec, load_trajectory, simulate_throw
-    from mimic.robot_sim.describe import (
-        check_throw_inputs,
-        check_throwable,
-        describe_throw,
-        failures,
-    )
+    from mimic.robot_sim import load_trajectory, simulate_throw
+    from mimic.robot_sim.describe import check_throw_inputs, check_throwable, describe_throw
 
-    check_throw_inputs(gripper_delay, gripper_jitter)
+    top, sections = given_settings(ctx, SceneConfig)
+    gripper = override(SceneConfig(), top, sections).gripper
+    check_throw_inputs(gripper.delay_s, gripper.jitter_s)
     for path in (out, video):
         if path is not None:
             check_output_file(path)
     tr = load_trajectory(traj)  # checks the file, its stored limits and the UR5e's own
     check_throwable(tr, traj)
-    gripper = GripperSpec(**_options(ctx, "sim-throw", every=True)[1]["gripper"])
-    xyz = cast("tuple[float, float, float] | None", target)  # floats: _numbers_callback
+    xyz = cast("tuple[float, float, float] | None", target)  # floats: numbers_callback
     result = simulate_throw(tr, target=xyz, video=video, gripper=gripper)
     if out is not None:
         write_json_atomic(out, result.to_dict())
-    say = functools.partial(console.print, soft_wrap=True, highlight=False)
-    for line in describe_throw(result):
-        say(line)
+    say(*describe_throw(result))
     if out is not None:
         say(f"result: {out}")
+    _refuse_failed(result, traj, out)
+
+
+def _refuse_failed(result: Any, traj: Path, out: Path | None) -> None:
+    """MimicError when the throw is not a valid one (the result is still written: it is what
+    happened, kept for inspection)."""
+    from mimic.robot_sim.describe import failures
+
     failed = failures(result)
-    if failed:  # the result is still written: it is what happened, but not a valid throw
+    if failed:
         kept = f"; result written to {out} for inspection" if out is not None else ""
         raise MimicError(f"{traj}: " + " and ".join(failed) + kept)

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
-from mimic.cli.present import console, err_console, friendly_errors
+from mimic.cli.present import console, err_console, fitted_table, friendly_errors, rich_table
 
 commands = typer.Typer(rich_markup_mode=None)
 
@@ -43,16 +44,13 @@ def sweep_cmd(
     )
 
     if dry_run:
-        from rich.table import Table
-
         plan = plan_sweep(spec, out)
-        table = Table(title=f"sweep {plan.spec.name}")
-        table.add_column("run", no_wrap=True)
-        table.add_column("settings that vary", overflow="fold")
-        table.add_column("state", no_wrap=True)
-        for row in dry_run_rows(plan):
-            table.add_row(*row)
-        console.print(table)
+        columns: list[tuple[str, dict[str, Any]]] = [
+            ("run", {"no_wrap": True}),
+            ("settings that vary", {"overflow": "fold"}),
+            ("state", {"no_wrap": True}),
+        ]
+        rich_table(f"sweep {plan.spec.name}", columns, dry_run_rows(plan))
         console.print(dry_run_line(plan))
         return
     check_settings(spec, plan_sweep(spec, out))  # every run's settings before any work
@@ -86,7 +84,6 @@ def report_cmd(
     from mimic.evaluation.report import make_report, seed_terminal_table
     from mimic.evaluation.sweep import load_table
     from mimic.evaluation.sweep.describe import check_results_table
-    from mimic.terminal import print_table
 
     table = load_table(sweep_dir)
     check_results_table(table, sweep_dir)  # one line, before any figure
@@ -94,8 +91,7 @@ def report_cmd(
     seeds = seed_terminal_table(table)
     if seeds is not None:
         headers, rows, notes = seeds
-        print_table(
-            console,
+        fitted_table(
             headers,
             rows,
             title="Mean ± sd over seeds per setting (validation)",
