@@ -1,8 +1,9 @@
 """The ``mimic`` command line: one Typer app whose commands live in one module per command group
 (``recordings``, ``policies``, ``sweeps``, ``robot``, ``export``, ``demo``); what they show is
-rendered by :mod:`mimic.cli.present`. A command group's module (and the libraries it needs) is
-imported only when one of its commands runs or shows its help, so ``mimic --help`` stays quick:
-:data:`COMMANDS` names each command's module and its one-line help."""
+rendered by :mod:`mimic.cli.present`. A command is built only when it runs or shows its help
+(its module's ``BUILDERS`` entry; a command whose options come from a config model imports the
+model then), so ``mimic --help`` imports no command module and one command's help only what
+that command needs: :data:`COMMANDS` names each command's module and its one-line help."""
 
 from __future__ import annotations
 
@@ -39,10 +40,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def load_command(name: str) -> click.Command:
-    """The click command ``name``, built from its group module's Typer app (imported now)."""
+    """The click command ``name``, built from its group module's builder (imported now)."""
     module = importlib.import_module(f"mimic.cli.{COMMANDS[name][0]}")
-    group = typer.main.get_group(module.commands)
-    command = group.commands[name]
+    one = typer.Typer(rich_markup_mode=None)
+    one.command(name)(module.BUILDERS[name]())
+    command = typer.main.get_group(one).commands[name]
     command.short_help = COMMANDS[name][1]
     return command
 

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import typer
 
 from mimic.cli.present import console, friendly_errors
 
-commands = typer.Typer(rich_markup_mode=None)
 
-
-@commands.command(short_help="Run the whole pipeline and write an HTML report.")
 @friendly_errors
 def demo(
     out: Path = typer.Option(
@@ -29,3 +27,9 @@ def demo(
     settings = DemoSettings.quick(seed) if quick else DemoSettings(seed=seed)
     result = run_demo(out, settings, console)
     console.print(f"[bold green]demo finished[/]: open {result.index}")
+
+
+#: the commands of this group, each built on first use (mimic.cli.load_command)
+BUILDERS: dict[str, Callable[[], Callable[..., None]]] = {
+    "demo": lambda: demo,
+}

@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import typer
 
 from mimic.cli.present import console, friendly_errors
 
-commands = typer.Typer(rich_markup_mode=None)
 
-
-@commands.command("export")
 @friendly_errors
 def export_cmd(
     dataset: Path = typer.Argument(..., help="Dataset folder (from `mimic preprocess`)."),
@@ -43,7 +41,6 @@ def export_cmd(
     )
 
 
-@commands.command("view")
 @friendly_errors
 def view_cmd(
     source: Path = typer.Argument(
@@ -63,3 +60,10 @@ def view_cmd(
         soft_wrap=True,
         highlight=False,
     )
+
+
+#: the commands of this group, each built on first use (mimic.cli.load_command)
+BUILDERS: dict[str, Callable[[], Callable[..., None]]] = {
+    "export": lambda: export_cmd,
+    "view": lambda: view_cmd,
+}

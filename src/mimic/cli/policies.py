@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import functools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import typer
 from rich.markup import escape as rich_escape
@@ -20,20 +22,24 @@ from mimic.cli.present import (
 )
 from mimic.cli_options import given_settings, model_options
 from mimic.errors import MimicError
-from mimic.evaluation.config import EvalConfig
-from mimic.policies.training import TrainConfig
 
-commands = typer.Typer(rich_markup_mode=None)
+if TYPE_CHECKING:
+    from mimic.evaluation.config import EvalConfig
 
 
 #: train's own flags for TrainConfig keys (kept from earlier releases; docs and scripts use them)
 TRAIN_FLAGS = {"residual": "--absolute"}
 
 
-@commands.command("train")
-@friendly_errors
-@model_options(TrainConfig, flags=TRAIN_FLAGS)
-def train_cmd(
+@functools.cache
+def train_command() -> Callable[..., None]:
+    """``mimic train``: its options are TrainConfig's fields (imported here, with torch)."""
+    from mimic.policies.training import TrainConfig
+
+    return friendly_errors(model_options(TrainConfig, flags=TRAIN_FLAGS)(_train))
+
+
+def _train(
     ctx: typer.Context,
     dataset: Path = typer.Argument(..., help="Dataset folder written by `mimic preprocess`."),
     arch_options: list[str] = typer.Option(
@@ -53,7 +59,7 @@ def train_cmd(
     Writes RUN/weights.safetensors, RUN/run.json, RUN/loss.csv and RUN/loss.png. The options
     are TrainConfig's keys (docs/config.md)."""
     from mimic.evaluation.scoring import scorer_for
-    from mimic.policies import train
+    from mimic.policies import TrainConfig, train
 
     top, _ = given_settings(ctx, TrainConfig)
     cfg = TrainConfig(**top, arch=arch_settings(arch_options))
@@ -61,7 +67,6 @@ def train_cmd(
     console.print(res.describe(cfg.model))
 
 
-@commands.command("rollout")
 @friendly_errors
 def rollout_cmd(
     run: Path = typer.Argument(..., help="Run folder written by `mimic train`."),
@@ -131,10 +136,16 @@ EVAL_FLAGS = {
 }
 
 
-@commands.command("evaluate")
-@friendly_errors
-@model_options(EvalConfig, flags=EVAL_FLAGS)
-def evaluate_cmd(
+@functools.cache
+def evaluate_command() -> Callable[..., None]:
+    """``mimic evaluate``: its options are EvalConfig's fields (imported here, with the
+    evaluation and robot packages)."""
+    from mimic.evaluation.config import EvalConfig
+
+    return friendly_errors(model_options(EvalConfig, flags=EVAL_FLAGS)(_evaluate))
+
+
+def _evaluate(
     ctx: typer.Context,
     run: Path = typer.Argument(..., help="Run folder written by `mimic train`."),
     dataset: Path = typer.Option(..., "--dataset", help="Dataset folder to evaluate on."),
@@ -182,7 +193,7 @@ def _eval_config(ctx: typer.Context, config: Path | None, robot_config: Path | N
     """The --config file's EvalConfig (or the defaults) with the options given laid over it;
     --robot-config is the [robot] chain's robot config."""
     from mimic.config import override
-    from mimic.evaluation.config import load_eval_config
+    from mimic.evaluation.config import EvalConfig, load_eval_config
 
     top, sections = given_settings(ctx, EvalConfig)
     chain = sections.get("robot", {})
@@ -221,3 +232,11 @@ def _show_evaluation(res: Any, split: str) -> None:
     )
     if res.robot is not None:
         say(*format_summary(res.robot.summary))
+
+
+#: the commands of this group, each built on first use (mimic.cli.load_command)
+BUILDERS: dict[str, Callable[[], Callable[..., None]]] = {
+    "train": train_command,
+    "rollout": lambda: rollout_cmd,
+    "evaluate": evaluate_command,
+}

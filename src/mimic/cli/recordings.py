@@ -13,7 +13,6 @@ from mimic.cli.arguments import BODIES_HELP, marker_sets
 from mimic.cli.present import (
     console,
     count_progress,
-    err_console,
     error,
     friendly_errors,
     rich_table,
@@ -25,14 +24,11 @@ from mimic.cli_options import given_settings, model_options
 from mimic.errors import MimicError
 from mimic.mocap_sim.config import SimConfig
 
-commands = typer.Typer(rich_markup_mode=None)
-
 _RECORDINGS = (
     "ROS 1 .bag, ROS 2 bag folder/.db3/.mcap, Motive .csv, paper-layout .csv, Qualisys .tsv, .c3d."
 )
 
 
-@commands.command("inspect")
 @friendly_errors
 def inspect_cmd(
     files: list[Path] = typer.Argument(..., help=f"Recording files: {_RECORDINGS}"),
@@ -124,10 +120,6 @@ def simulate_command(model: type[SimConfig] = SimConfig) -> Callable[..., None]:
     return simulate_cmd
 
 
-commands.command("simulate")(simulate_command())
-
-
-@commands.command("preprocess")
 @friendly_errors
 def preprocess_cmd(
     files: list[Path] = typer.Argument(..., help=f"Recordings of one session: {_RECORDINGS}"),
@@ -186,4 +178,9 @@ def _show_preprocessed(result: Any, out: Path) -> None:
     say(*summary_lines(s, dataset_id, out))
 
 
-__all__ = ["commands", "err_console", "simulate_command"]
+#: the commands of this group, each built on first use (mimic.cli.load_command)
+BUILDERS: dict[str, Callable[[], Callable[..., None]]] = {
+    "inspect": lambda: inspect_cmd,
+    "simulate": simulate_command,
+    "preprocess": lambda: preprocess_cmd,
+}

@@ -5,8 +5,10 @@ SceneConfig's ``[gripper]`` for sim-throw."""
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import typer
 
@@ -14,19 +16,25 @@ from mimic.cli.arguments import numbers_callback
 from mimic.cli.present import friendly_errors, say, say_plain, with_file
 from mimic.cli_options import given_settings, model_options
 from mimic.errors import MimicError
-from mimic.robot.config import RobotConfig
-from mimic.robot_sim.config import SceneConfig
 
-commands = typer.Typer(rich_markup_mode=None)
+if TYPE_CHECKING:
+    from mimic.robot.config import RobotConfig
 
 #: the RobotConfig keys `mimic plan` takes as options; --method shows no default (see plan_cmd)
 PLAN_KEYS = ("timing.method", "timing.scale_to_fit", "throw.drag_k")
 
 
-@commands.command("plan")
-@friendly_errors
-@model_options(RobotConfig, only=PLAN_KEYS, unset=("timing.method",))
-def plan_cmd(
+@functools.cache
+def plan_command() -> Callable[..., None]:
+    """``mimic plan``: its settings' options are RobotConfig fields (imported here, with the
+    robot package)."""
+    from mimic.robot.config import RobotConfig
+
+    options = model_options(RobotConfig, only=PLAN_KEYS, unset=("timing.method",))
+    return friendly_errors(options(_plan_cmd))
+
+
+def _plan_cmd(
     ctx: typer.Context,
     plan_csv: Path = typer.Argument(
         ..., help="Cartesian plan CSV (from `mimic rollout`, or a demonstration)."
@@ -84,7 +92,7 @@ def _plan_settings(ctx: typer.Context, config: Path | None) -> tuple[RobotConfig
     """The robot config (--config, else the defaults) with the [timing] options laid over it,
     and --drag-k: given explicitly to the planner, it outranks the config's throw.drag_k."""
     from mimic.config import override
-    from mimic.robot import load_robot_config
+    from mimic.robot import RobotConfig, load_robot_config
     from mimic.robot.describe import check_method
 
     cfg = load_robot_config(config)
@@ -163,7 +171,6 @@ def _write_ros2(traj_json: Path, cfg: RobotConfig, bag: Path | None, goal: Path 
         write_trajectory_bag(data, bag)
 
 
-@commands.command("place")
 @friendly_errors
 def place_cmd(
     dataset: Path = typer.Argument(
@@ -204,12 +211,20 @@ def place_cmd(
 THROW_FLAGS = {"gripper.delay_s": "--gripper-delay", "gripper.jitter_s": "--gripper-jitter"}
 
 
-@commands.command("sim-throw")
-@friendly_errors
-@model_options(
-    SceneConfig, only=("gripper.delay_s", "gripper.jitter_s", "gripper.seed"), flags=THROW_FLAGS
-)
-def sim_throw(
+#: the SceneConfig keys `mimic sim-throw` takes as options
+THROW_KEYS = ("gripper.delay_s", "gripper.jitter_s", "gripper.seed")
+
+
+@functools.cache
+def sim_throw_command() -> Callable[..., None]:
+    """``mimic sim-throw``: its settings' options are SceneConfig's [gripper] fields."""
+    from mimic.robot_sim.config import SceneConfig
+
+    options = model_options(SceneConfig, only=THROW_KEYS, flags=THROW_FLAGS)
+    return friendly_errors(options(_sim_throw))
+
+
+def _sim_throw(
     ctx: typer.Context,
     traj: Path = typer.Argument(..., help="TRAJ.json written by `mimic plan`."),
     target: tuple[str, str, str] | None = typer.Option(
@@ -230,6 +245,7 @@ def sim_throw(
     from mimic.config import override
     from mimic.io_utils import check_output_file, write_json_atomic
     from mimic.robot_sim import load_trajectory, simulate_throw
+    from mimic.robot_sim.config import SceneConfig
     from mimic.robot_sim.describe import check_throw_inputs, check_throwable, describe_throw
 
     top, sections = given_settings(ctx, SceneConfig)
@@ -259,3 +275,11 @@ def _refuse_failed(result: Any, traj: Path, out: Path | None) -> None:
     if failed:
         kept = f"; result written to {out} for inspection" if out is not None else ""
         raise MimicError(f"{traj}: " + " and ".join(failed) + kept)
+
+
+#: the commands of this group, each built on first use (mimic.cli.load_command)
+BUILDERS: dict[str, Callable[[], Callable[..., None]]] = {
+    "plan": plan_command,
+    "place": lambda: place_cmd,
+    "sim-throw": sim_throw_command,
+}

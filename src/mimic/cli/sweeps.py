@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -9,10 +10,7 @@ import typer
 
 from mimic.cli.present import console, err_console, fitted_table, friendly_errors, rich_table
 
-commands = typer.Typer(rich_markup_mode=None)
 
-
-@commands.command("sweep")
 @friendly_errors
 def sweep_cmd(
     spec: Path = typer.Argument(..., help="Sweep spec TOML (datasets + grids of settings)."),
@@ -64,7 +62,6 @@ def sweep_cmd(
         raise typer.Exit(1)
 
 
-@commands.command("report")
 @friendly_errors
 def report_cmd(
     sweep_dir: Path = typer.Argument(..., help="Sweep folder (or a results .parquet/.csv)."),
@@ -100,3 +97,10 @@ def report_cmd(
             notes=[*notes, "A difference smaller than about two sd is within seed noise."],
         )
     console.print(f"report -> {index}")
+
+
+#: the commands of this group, each built on first use (mimic.cli.load_command)
+BUILDERS: dict[str, Callable[[], Callable[..., None]]] = {
+    "sweep": lambda: sweep_cmd,
+    "report": lambda: report_cmd,
+}
