@@ -20,7 +20,7 @@ from mimic.errors import MimicError
 if TYPE_CHECKING:
     from mimic.robot.config import RobotConfig
 
-#: the RobotConfig keys `mimic plan` takes as options; --method shows no default (see plan_cmd)
+#: the RobotConfig keys `mimic plan` takes as options; --method shows no default (see _plan_cmd)
 PLAN_KEYS = ("timing.method", "timing.scale_to_fit", "throw.drag_k")
 
 
