@@ -14,7 +14,7 @@ from rich.markup import escape as rich_escape
 from mimic.cli.arguments import arch_settings, numbers_callback
 from mimic.cli.present import (
     console,
-    err_console,
+    count_progress,
     fitted_table,
     friendly_errors,
     say,
@@ -208,9 +208,8 @@ def _chain_progress(opts: Any) -> contextlib.AbstractContextManager[Any]:
     """The whole chain's bar on stderr (one step per throw); nothing without --robot."""
     if opts is None:
         return contextlib.nullcontext(None)
-    from mimic.evaluation.robot_chain import rich_progress
-
-    return rich_progress(err_console, opts.max_throws)
+    what = "rolling out, then planning and throwing"
+    return count_progress(what, opts.max_throws, item="threw")
 
 
 def _show_evaluation(res: Any, split: str) -> None:

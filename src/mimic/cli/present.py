@@ -99,23 +99,31 @@ def friendly_errors(func: F) -> F:
 
 
 @contextlib.contextmanager
-def count_progress(what: str, total: int, last: str | None = None) -> Iterator[Any]:
-    """A transient bar on stderr while ``total`` items are done; ``last`` is shown once they all
-    are (while the output is written). Yields the ``progress(done, total)`` call."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+def count_progress(
+    what: str, total: int | None, last: str | None = None, *, item: str | None = None
+) -> Iterator[Callable[..., None]]:
+    """A transient bar on stderr while ``total`` items are done (None: the first call says);
+    ``last`` is shown once they all are (while the output is written). Yields the
+    ``progress(done, total, name=None)`` call; with ``item`` the bar shows ``"{item} {name}"``
+    (``threw demo_3``) and the time remaining."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=err_console,
-        transient=True,
-    ) as bar:
+    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn()]
+    columns += [TimeElapsedColumn(), *([TimeRemainingColumn()] if item is not None else [])]
+    with Progress(*columns, console=err_console, transient=True) as bar:
         task = bar.add_task(what, total=total)
 
-        def advance(done: int, total: int) -> None:
-            bar.update(task, completed=done)
+        def advance(done: int, total: int, name: str | None = None) -> None:
+            bar.update(task, completed=done, total=total)
+            if item is not None and name is not None:
+                bar.update(task, description=f"{item} {name}")
             if done == total and last is not None:
                 bar.update(task, description=last)
 
