@@ -14,7 +14,8 @@ from pydantic import BaseModel
 from typer.testing import CliRunner
 
 from mimic.cli import OPTION_KEYS, app
-from mimic.config import StrictModel, config_models, load_toml_model
+from mimic.config import StrictModel, load_toml_model
+from mimic.config_reference import config_models
 from mimic.errors import ConfigError
 
 

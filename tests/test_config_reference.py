@@ -12,9 +12,10 @@ from typing import Literal
 import pytest
 from pydantic import Field
 
-from mimic.config import StrictModel, config_models, load_toml_model
+from mimic.config import StrictModel, load_toml_model
 from mimic.config_reference import (
     REGENERATE,
+    config_models,
     fields_without_description,
     iter_keys,
     render,

@@ -196,7 +196,7 @@ def toml_blocks(path: Path) -> list[str]:
 def config_key_spans(path: Path) -> list[tuple[str, str]]:
     """(span, key) for every inline code span that names a config key: ``section.key`` (first
     part a section of some config model), ``[section] key`` or ``[section]``."""
-    from mimic.config import config_models
+    from mimic.config_reference import config_models
 
     sections = {
         k.key.split(".")[0]
@@ -228,7 +228,7 @@ def test_documented_config_keys_exist(page: Path) -> None:
     """Config keys named in the docs are keys of a config model, and a ``toml`` block of the
     docs is a valid config file of some stage: a renamed key cannot stay in the docs (config.md
     is generated from the models, see test_config_reference.py)."""
-    from mimic.config import config_models
+    from mimic.config_reference import config_models
 
     keys = {k.key for model in config_models().values() for k in iter_keys(model)}
     prefixes = {key.rsplit(".", 1)[0] for key in keys if "." in key}

@@ -17,8 +17,8 @@ from mimic.evaluation.report import (
     make_report,
     release_share,
     throw_metric,
-    varying_settings,
 )
+from mimic.evaluation.sweep.results import varying_settings
 
 
 def hand_table() -> pd.DataFrame:

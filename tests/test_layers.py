@@ -7,14 +7,36 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: layers of docs/architecture.md, lowest first: a module imports its own layer or lower ones
+#: (the longest matching prefix decides; every module of the package must match one)
 LAYERS: dict[str, int] = {
+    "mimic": 0,  # the package itself: its version
+    "mimic.errors": 0,
+    "mimic.config": 0,
+    "mimic.io_utils": 0,
+    "mimic.features": 0,
+    "mimic.quaternions": 0,
+    "mimic.physics": 0,
+    "mimic.flight": 0,
+    "mimic.terminal": 0,
+    "mimic.sniff": 0,
+    "mimic.plan": 0,
+    "mimic.recording": 1,
+    "mimic.dataset": 1,
+    "mimic.throw_physics": 1,
     "mimic.mocap_sim": 2,
+    "mimic.preprocess": 2,
+    "mimic.policies": 2,
+    "mimic.robot": 2,
+    "mimic.robot_sim": 3,
+    "mimic.evaluation": 3,
+    "mimic.export": 3,
+    "mimic.end_to_end": 4,
+    "mimic.cli": 5,
     "mimic.cli_options": 5,
+    "mimic.config_reference": 5,
 }
 #: the modules the simulator may import, beyond its own package (docs/architecture.md, layers 0-1)
 SIM_BELOW = (
@@ -116,6 +138,24 @@ def _in(module: str, package: str) -> bool:
     return module == package or module.startswith(package + ".")
 
 
+def layer_of(module: str) -> int | None:
+    """The layer of ``module``: that of the longest LAYERS entry it is or lies in."""
+    owners = [p for p in LAYERS if _in(module, p)]
+    return LAYERS[max(owners, key=len)] if owners else None
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """``A (layer a) -> B (layer b)`` for every import of a higher layer's module."""
+    out = []
+    for module, targets in sorted(graph.items()):
+        here = layer_of(module)
+        for target in sorted(targets):
+            there = layer_of(target)
+            if here is not None and there is not None and there > here:
+                out.append(f"{module} (layer {here}) -> {target} (layer {there})")
+    return out
+
+
 def test_the_graph_sees_imports_inside_functions(tmp_path):
     graph = import_graph()
     assert "mimic.mocap_sim.config" in graph["mimic.mocap_sim.session"]
@@ -123,14 +163,26 @@ def test_the_graph_sees_imports_inside_functions(tmp_path):
     assert import_circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
-def test_simulator_and_option_builder_are_in_no_circle():
-    """Apart from the stage-config registry (``mimic.config.config_models()`` imports every
-    stage's config, moving to config_reference.py under issue 24): mimic.config is the base."""
-    graph = import_graph()
-    graph["mimic.config"] = {t for t in graph["mimic.config"] if t == "mimic.errors"}
-    circles = import_circles(graph)
-    ours = [c for c in circles if any(_in(m, p) for m in c for p in LAYERS)]
-    assert not ours, ours
+def test_config_base_imports_no_stage():
+    """``mimic.config`` is the base every stage's config builds on: the registry of the stages'
+    models lives in ``mimic.config_reference``, above them."""
+    assert import_graph()["mimic.config"] <= {"mimic.errors"}
+
+
+def test_every_module_has_a_layer():
+    """A new module (or package) gets its row in LAYERS and docs/architecture.md."""
+    missing = [m for m in import_graph() if layer_of(m) is None]
+    assert not missing, missing
+
+
+def test_no_import_points_to_a_higher_layer():
+    upward = upward_imports(import_graph())
+    assert not upward, "\n".join(upward)
+
+
+def test_the_layer_check_sees_an_upward_import():
+    graph = {"mimic.config": {"mimic.errors", "mimic.policies.training"}, "mimic.cli": {"mimic"}}
+    assert upward_imports(graph) == ["mimic.config (layer 0) -> mimic.policies.training (layer 2)"]
 
 
 def test_simulator_imports_only_lower_layers():
@@ -146,14 +198,6 @@ def test_simulator_imports_only_lower_layers():
         assert not above, f"{module} imports {above}"
 
 
-_CIRCLES = import_circles(import_graph())
-
-
-@pytest.mark.xfail(
-    bool(_CIRCLES),
-    reason=f"{len(_CIRCLES)} import circle(s) left outside mimic.mocap_sim (issue 24: config "
-    "registry, policies, robot); make this strict once they are gone",
-    strict=False,
-)
 def test_no_import_circle():
-    assert not _CIRCLES, "\n".join(" -> ".join(c) for c in _CIRCLES)
+    circles = import_circles(import_graph())
+    assert not circles, "\n".join(" -> ".join(c) for c in circles)

@@ -17,7 +17,7 @@ from mimic.evaluation.spec import train_config_fields
 from mimic.policies import TrainConfig, load, train
 from mimic.policies import training as training_mod
 from mimic.policies.checkpoint import RUN_JSON, WEIGHTS
-from mimic.policies.rollout import BF16_MIN_BATCH, bf16_matmul_available
+from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available
 from mimic.policies.training import config_from_settings, forward, training_precision
 
 

@@ -1,7 +1,8 @@
 """Loading TOML configs into pydantic models: every key optional with a default, unknown keys
 are an error (a typo must never be silently ignored). Each stage defines its own models on top of
-``StrictModel``; :func:`config_models` lists the top-level one of every stage (the config
-reference in the docs is generated from their field descriptions)."""
+``StrictModel``; the registry of every stage's top-level model is
+:func:`mimic.config_reference.config_models`, above the stages, so this base module imports none
+of them."""
 
 from __future__ import annotations
 
@@ -180,23 +181,3 @@ def describe_errors(exc: ValidationError, model: type[BaseModel] | None = None) 
         given = f" = {e['input']!r}" if e["type"] != "missing" and e["loc"] else ""
         parts.append(f"{key}{given}: {e['msg']}")
     return "; ".join(parts)
-
-
-def config_models() -> dict[str, type[StrictModel]]:
-    """The top-level config model of every stage, by stage name (imported on call, so that
-    importing ``mimic.config`` stays cheap): what a TOML file of that stage fills."""
-    from mimic.evaluation.config import EvalConfig
-    from mimic.mocap_sim.config import SimConfig
-    from mimic.policies.training import TrainConfig
-    from mimic.preprocess.config import SessionConfig
-    from mimic.robot.config import RobotConfig
-    from mimic.robot_sim.config import SceneConfig
-
-    return {
-        "simulate": SimConfig,
-        "preprocess": SessionConfig,
-        "train": TrainConfig,
-        "evaluate": EvalConfig,
-        "robot": RobotConfig,
-        "scene": SceneConfig,
-    }

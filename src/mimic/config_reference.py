@@ -1,8 +1,10 @@
 """The config reference (``docs/config.md``), generated from the config models themselves.
 
-Every top-level model of :func:`mimic.config.config_models` becomes one section with a table of
-its keys as they are written in TOML (``section.key``; nested sections ``a.b.key``), each with its
-type and value constraints, its default and the field's ``description``. Generating the page from
+Every top-level model of :func:`config_models` (the registry of the stages' configs, kept here,
+above every stage, so that ``mimic.config`` stays the base that imports none of them) becomes one
+section with a table of its keys as they are written in TOML (``section.key``; nested sections
+``a.b.key``), each with its type and value constraints, its default and the field's
+``description``. Generating the page from
 the models is what keeps it true: a test compares the committed page with :func:`render` and
 fails with the command that regenerates it::
 
@@ -28,6 +30,14 @@ import annotated_types
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
+
+from mimic.config import StrictModel
+from mimic.evaluation.config import EvalConfig
+from mimic.mocap_sim.config import SimConfig
+from mimic.policies.training import TrainConfig
+from mimic.preprocess.config import SessionConfig
+from mimic.robot.config import RobotConfig
+from mimic.robot_sim.config import SceneConfig
 
 REGENERATE = ".venv/bin/python -m mimic.config_reference > docs/config.md"
 
@@ -149,10 +159,21 @@ def iter_keys(model: type[BaseModel], prefix: str = "") -> Iterator[KeyDoc]:
         )
 
 
+def config_models() -> dict[str, type[StrictModel]]:
+    """The top-level config model of every stage, by stage name: what a TOML file of that stage
+    fills (the reference's sections, in this order)."""
+    return {
+        "simulate": SimConfig,
+        "preprocess": SessionConfig,
+        "train": TrainConfig,
+        "evaluate": EvalConfig,
+        "robot": RobotConfig,
+        "scene": SceneConfig,
+    }
+
+
 def fields_without_description() -> list[str]:
     """``model: key`` of every leaf field of every config model that has no description."""
-    from mimic.config import config_models
-
     return [
         f"{name}: {k.key}"
         for name, model in config_models().items()
@@ -193,8 +214,6 @@ def render_model(name: str, model: type[BaseModel]) -> str:
 
 def render() -> str:
     """The whole reference page (Markdown), every model of ``config_models()`` in its order."""
-    from mimic.config import config_models
-
     models = config_models()
     head = [
         "# Config reference",

@@ -169,7 +169,7 @@ def _slug(value: Any) -> str:
 
 def setting_id(dataset: str, settings: dict[str, Any]) -> str:
     """The id of a run's setting: its dataset and settings except the seed (the runs of one
-    setting over several seeds share it; ``mimic.evaluation.report.seed_summary``)."""
+    setting over several seeds share it; ``mimic.evaluation.sweep.results.seed_summary``)."""
     rest = {k: v for k, v in settings.items() if k != "seed"}
     blob = json.dumps({"dataset": dataset, "settings": rest}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:10]

@@ -11,8 +11,8 @@ Targets are the standardized pose values of ``normalization`` and the next relea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -20,8 +20,58 @@ import torch
 from mimic.features import G
 from mimic.policies.normalization import Normalization
 
-if TYPE_CHECKING:
-    from mimic.policies.physics_loss import ThrowTargets
+
+@dataclass
+class ThrowTargets:
+    """Per-sample release data of a training tensor set (``Batchable.throw``).
+
+    Sequences: one row per demonstration, ``step`` the output index r-1 whose prediction is the
+    release step r. Transitions: one row per transition, ``valid`` marks the transitions into a
+    release step (``step`` unused). ``base`` is the raw feature vector [N, 12] of step r-1,
+    ``plane`` the target plane height and ``target`` the target (relative to motion start),
+    ``valid`` False where a demonstration has no usable release step (none, or the first).
+    """
+
+    base: torch.Tensor
+    plane: torch.Tensor
+    target: torch.Tensor
+    step: torch.Tensor
+    valid: torch.Tensor
+    drag_k: float
+    offset: torch.Tensor
+    gravity: float
+
+    def take(self, idx: torch.Tensor) -> ThrowTargets:
+        """The rows ``idx``."""
+        return replace(
+            self,
+            base=self.base[idx],
+            plane=self.plane[idx],
+            target=self.target[idx],
+            step=self.step[idx],
+            valid=self.valid[idx],
+        )
+
+    def to(self, device: torch.device | str) -> ThrowTargets:
+        return replace(
+            self,
+            base=self.base.to(device),
+            plane=self.plane.to(device),
+            target=self.target.to(device),
+            step=self.step.to(device),
+            valid=self.valid.to(device),
+            offset=self.offset.to(device),
+        )
+
+    def input_mask(self, lead: Sequence[int]) -> torch.Tensor:
+        """1.0 at the inputs the term predicts the release step from, else 0 (shape ``lead``:
+        [N] transitions, [B, T] sequences)."""
+        mask = torch.zeros(tuple(lead), dtype=torch.float32, device=self.valid.device)
+        if len(lead) == 1:
+            return mask.masked_fill(self.valid, 1.0)
+        rows = torch.nonzero(self.valid).flatten()
+        mask[rows, self.step[rows]] = 1.0
+        return mask
 
 
 @dataclass

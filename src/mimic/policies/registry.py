@@ -22,6 +22,7 @@ import importlib
 import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import torch
@@ -194,6 +195,7 @@ _INFRASTRUCTURE = frozenset(
         "data",
         "training",
         "checkpoint",
+        "device",
         "rollout",
         "fastpath",
         "flight_torch",
@@ -204,11 +206,10 @@ _INFRASTRUCTURE = frozenset(
 
 def discover_builtin() -> None:
     """Import every architecture module of ``mimic.policies`` so that it registers itself."""
-    import mimic.policies as pkg
-
-    for mod in pkgutil.iter_modules(pkg.__path__):
+    package = __name__.rpartition(".")[0]  # by name: importing the package here is a circle
+    for mod in pkgutil.iter_modules([str(Path(__file__).parent)]):
         if mod.name not in _INFRASTRUCTURE and not mod.name.startswith("_"):
-            importlib.import_module(f"{pkg.__name__}.{mod.name}")
+            importlib.import_module(f"{package}.{mod.name}")
 
 
 def get_architecture(name: str) -> Architecture:

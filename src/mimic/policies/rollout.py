@@ -29,6 +29,8 @@ from numpy.typing import ArrayLike
 from mimic.errors import InputError, MimicError
 from mimic.features import FEATURES, QUAT, RATE_HZ, RELEASE_THRESHOLD, TARGET
 from mimic.plan import CartesianPlan, plan_from_features
+from mimic.policies.checkpoint import load_checkpoint
+from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_device
 from mimic.policies.normalization import Normalization
 from mimic.policies.registry import PolicyNet, State, StepContext
 
@@ -284,20 +286,6 @@ def _exact_carried(out: np.ndarray, initial: np.ndarray, dt: float) -> np.ndarra
 
 #: "auto" keeps fp32 when bf16 moves a 150-step rollout's position further than this (m).
 BF16_DRIFT_M = 0.01
-#: "auto" uses bf16 for rollouts of at least this many trajectories (measured: at batch 1 the
-#: NumPy fp32 kernel is 8x faster than bf16 torch, at batch 1000 bf16 is 1.7x faster).
-BF16_MIN_BATCH = 256
-
-
-def bf16_matmul_available(device: torch.device) -> bool:
-    """Whether bf16 matrix products are native on ``device``: CUDA with bf16 support, or a
-    CPU whose oneDNN has bf16 kernels (AVX-512 BF16 or AMX)."""
-    if device.type == "cuda":
-        return bool(torch.cuda.is_bf16_supported())
-    try:
-        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    except (AttributeError, RuntimeError):
-        return False
 
 
 def bf16_drift(policy: Policy, steps: int | None = None, batch: int = 8) -> float:
@@ -412,9 +400,6 @@ def load(run_dir: str | os.PathLike[str], device: str = "cpu", precision: str = 
     (:meth:`Policy.set_precision`). Raises CheckpointError
     for a missing, corrupt or foreign checkpoint.
     """
-    from mimic.policies.checkpoint import load_checkpoint
-    from mimic.policies.training import pick_device
-
     dev = pick_device(device)
     net, info, norm = load_checkpoint(run_dir, dev)
     policy = Policy(net, info, norm, dev)

@@ -59,10 +59,11 @@ from mimic.features import FEATURES, OUTPUTS, QUAT, TARGET
 from mimic.io_utils import atomic_dir, check_output_dir
 from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
 from mimic.policies.data import Batchable, padded_sequences, perturb_pose, transitions
+from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_device
 from mimic.policies.normalization import Normalization
 from mimic.policies.physics_loss import release_miss, throw_targets
 from mimic.policies.registry import PolicyNet, StepContext, get_architecture
-from mimic.policies.rollout import BF16_MIN_BATCH, Policy, bf16_matmul_available
+from mimic.policies.rollout import Policy
 from mimic.throw_physics import plane_height, throw_physics
 
 #: Bounds checked before anything is allocated: a GRU of hidden width 8192 already has 400 M
@@ -250,15 +251,6 @@ def config_from_settings(settings: Mapping[str, Any]) -> TrainConfig:
             want = " or ".join(getattr(t, "__name__", str(t)) for t in allowed)
             raise ConfigError(f"setting {key} = {value!r} must be {want}")
     return resolve_config(TrainConfig(**settings))
-
-
-def pick_device(name: str) -> torch.device:
-    """``auto`` -> CUDA when available, else CPU; ``cuda`` without a GPU is a ConfigError."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("--device cuda requested but no CUDA GPU is available")
-    return torch.device(name)
 
 
 PRECISIONS = ("fp32", "bf16", "auto")

@@ -8,10 +8,11 @@
 
 from mimic.robot.config import RobotConfig, load_robot_config
 from mimic.robot.export import urscript, verify, write_trajectory_json, write_urscript
-from mimic.robot.planner import JointTrajectory, plan_trajectory
+from mimic.robot.planner import plan_trajectory
 from mimic.robot.reference import reference_throw
 from mimic.robot.throw import plan_throw
 from mimic.robot.timing import LimitExceeded, LimitReport
+from mimic.robot.trajectory import JointTrajectory
 from mimic.robot.trigger import ReleaseTrigger
 
 __all__ = [

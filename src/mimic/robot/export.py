@@ -12,9 +12,9 @@ from mimic.errors import PlanningError
 from mimic.io_utils import write_text_atomic
 from mimic.robot.ik_path import check_joint_limits
 from mimic.robot.limits import check_config_within_arm
-from mimic.robot.planner import JointTrajectory
 from mimic.robot.timing import check_trajectory
 from mimic.robot.traj_json import write_traj_json
+from mimic.robot.trajectory import JointTrajectory
 from mimic.robot.trigger import first_sample_within
 
 

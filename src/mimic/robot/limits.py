@@ -16,15 +16,63 @@ validation), and in ``mimic sim-throw`` on the limits a TRAJ.json stores.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from mimic.errors import ConfigError
 from mimic.robot.arms import Arm
 
-if TYPE_CHECKING:  # config.py imports this module
-    from mimic.robot.config import ControllerConfig, LimitsConfig, RobotConfig
+
+# The checks read a config by the keys they need (``mimic.robot.config`` validates with them, so
+# this module cannot import it): ``LimitsConfig``, ``ControllerConfig`` and ``RobotConfig`` are
+# the classes that have these keys.
+class LimitsConfig(Protocol):
+    """The keys of ``[limits]`` the checks compare with the arm's datasheet."""
+
+    @property
+    def position_lower_deg(self) -> Sequence[float]: ...
+    @property
+    def position_upper_deg(self) -> Sequence[float]: ...
+    @property
+    def velocity_deg_s(self) -> Sequence[float]: ...
+    @property
+    def acceleration_deg_s2(self) -> Sequence[float]: ...
+    @property
+    def tool_speed(self) -> float: ...
+
+
+class ControllerConfig(Protocol):
+    """The keys of ``[controller]`` the URScript program passes to the arm."""
+
+    @property
+    def approach_speed_rad_s(self) -> float: ...
+    @property
+    def approach_acceleration_rad_s2(self) -> float: ...
+    @property
+    def stop_acceleration_rad_s2(self) -> float: ...
+    @property
+    def rate_hz(self) -> float: ...
+
+
+class PlacementConfig(Protocol):
+    """The key of ``[placement]`` the program's first movej goes to."""
+
+    @property
+    def start_joints_deg(self) -> Sequence[float]: ...
+
+
+class RobotConfig(Protocol):
+    """A whole robot config as the checks read it: its arm and three sections."""
+
+    @property
+    def limits(self) -> LimitsConfig: ...
+    @property
+    def controller(self) -> ControllerConfig: ...
+    @property
+    def placement(self) -> PlacementConfig: ...
+    def arm(self) -> Arm: ...
+
 
 #: Rounding slack of a comparison (a limit typed as rad/s and converted back, 1e-9 relative).
 _SLACK = 1e-9

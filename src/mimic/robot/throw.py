@@ -82,6 +82,7 @@ from mimic.robot.timing import (
     dense_times,
     retime,
 )
+from mimic.robot.trajectory import JointTrajectory
 from mimic.robot.trigger import ReleaseTrigger, first_sample_within, tool_velocity
 
 #: Drag coefficient k (1/m) when neither the dataset nor the user gives one: an empty 0.5 l PET
@@ -951,15 +952,13 @@ def plan_throw(
     drag_k: float | None = None,
     object_offset: np.ndarray | None = None,
     dataset: str | os.PathLike[str] | None = None,
-) -> Any:
+) -> JointTrajectory:
     """``mimic plan --method throw``: a checked JointTrajectory whose bottle lands on the target.
 
     ``drag_k`` (1/m) overrides the drag coefficient, ``object_offset`` [3] (m, effector frame)
     the bottle's offset from the tracked tool; ``dataset`` (a dataset or run folder) supplies both
     from the demonstrations (see :func:`resolve_physics`).
     """
-    from mimic.robot.planner import JointTrajectory
-
     config = config or RobotConfig()
     physics = resolve_physics(config, drag_k, object_offset, dataset)
     tp, placed = plan_throw_motion(plan, config, physics)

@@ -35,6 +35,71 @@ TIMING_KEYS = (
 )
 
 
+#: Columns that are not training settings: identity, status, the results table's timings.
+NON_SETTINGS = {
+    "run_id",
+    "group",
+    "dataset_id",
+    "status",
+    "error",
+    "model",
+    "setting_id",
+    *TIMING_KEYS,
+}
+#: Settings shown in Figure 7 when they vary (in this order), then any other varying setting.
+FIG7_ORDER = ("dataset", "hidden", "epochs", "lr", "time_signal", "batch_size", "seed")
+
+
+def setting_columns(table: pd.DataFrame) -> list[str]:
+    """Training-setting columns (everything that is not identity, timing or a metric)."""
+    metric_prefixes = tuple(f"{s}_" for s in ("train", "val", "all"))
+    return [
+        c for c in table.columns if c not in NON_SETTINGS and not str(c).startswith(metric_prefixes)
+    ]
+
+
+def varying_settings(table: pd.DataFrame) -> list[str]:
+    """Settings with more than one value in the table, FIG7_ORDER first."""
+    cols = [c for c in setting_columns(table) if table[c].astype(str).nunique() > 1]
+    return [c for c in FIG7_ORDER if c in cols] + [c for c in cols if c not in FIG7_ORDER]
+
+
+#: The validation metrics ``seed_summary`` gives mean and sd of.
+SEED_METRICS = ("target_miss", "throw_error_robust", "throw_error", "release_rate")
+
+
+def seed_summary(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
+    """One row per setting (``setting_id``: dataset and settings except the seed) of the
+    finished runs: its model, group and varying settings, the number of seeds, the seeds, and
+    for each of SEED_METRICS on ``split`` the mean and sample standard deviation over the seeds
+    (``{metric}_mean``, ``{metric}_sd``; over the finite values, ``{metric}_inf`` counts the
+    seeds whose value is infinite: some rollout never released), and ``share_always_release``
+    (the share of seeds releasing on every rollout). Settings with one seed have sd NaN."""
+    if "setting_id" not in table.columns:  # a table from before seeds: every run its own
+        table = table.assign(setting_id=table["run_id"])
+    shown = [c for c in varying_settings(table) if c != "seed"]
+    rows = []
+    for _, sub in table.groupby("setting_id", sort=False):
+        first = sub.iloc[0]
+        row: dict[str, object] = {"model": first["model"], "group": first.get("group")}
+        row.update({c: first[c] for c in shown})
+        row["seeds"] = len(sub)
+        if "seed" in sub:
+            row["seed_values"] = " ".join(str(v) for v in sorted(sub["seed"].tolist()))
+        for key in SEED_METRICS:
+            col = f"{split}_{key}"
+            v = sub[col].to_numpy(dtype=np.float64) if col in sub else np.full(len(sub), np.nan)
+            fin = v[np.isfinite(v)]
+            row[f"{key}_mean"] = float(fin.mean()) if fin.size else float("nan")
+            row[f"{key}_sd"] = float(fin.std(ddof=1)) if fin.size > 1 else float("nan")
+            row[f"{key}_inf"] = int(np.isinf(v).sum())
+        rate = f"{split}_release_rate"
+        if rate in sub:
+            row["share_always_release"] = float((sub[rate].to_numpy(dtype=float) >= 1.0).mean())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def result_row(res: dict[str, Any], splits: Sequence[str]) -> dict[str, Any]:
     """One results-table row: identity, settings as columns, timings, ``SPLIT_METRIC`` columns."""
     row: dict[str, Any] = {
@@ -110,11 +175,9 @@ SETTING_TABLE = "results_by_setting.csv"
 
 
 def write_setting_table(table: pd.DataFrame, out: Path) -> Path | None:
-    """Write ``results_by_setting.csv`` (``mimic.evaluation.report.seed_summary`` of the
+    """Write ``results_by_setting.csv`` (``seed_summary`` of the
     finished runs: per setting the seeds and the mean and sd of the validation metrics) into
     ``out`` atomically; None when no run finished."""
-    from mimic.evaluation.report import seed_summary
-
     if table.empty or "status" not in table or not (table["status"] == "ok").any():
         return None
     path = out / SETTING_TABLE
