@@ -16,8 +16,8 @@ then extrapolates the wall time of the 84-run regimen for these schedules, using
   B  two workers, 1 thread each, every run trained on its own (the schedule before prefix sharing)
   C  B + epoch-prefix sharing: what `mimic sweep` does. The 20/50/100 and 300/600/1200 epoch runs
      of one setting are prefixes of the longest, so each of the 28 training tasks
-     (mimic.evaluation.sweep.plan.training_groups) trains its longest run once, writing the shorter
-     ones as snapshots; a task costs its longest run + per snapshot (writing + evaluation)
+     (mimic.evaluation.sweep.schedule.training_groups) trains its longest run once, writing the
+     shorter ones as snapshots; a task costs its longest run + per snapshot (writing + evaluation)
 
     .venv/bin/python benchmarks/bench_evaluation.py [--epochs-mlp 2] [--epochs-gru 4] [--quick]
 """
@@ -108,7 +108,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from mimic.evaluation.spec import expand, load_spec
-    from mimic.evaluation.sweep.plan import prepare_dataset, training_groups
+    from mimic.evaluation.sweep.schedule import prepare_dataset, training_groups
 
     spec_path = REPO / "sweeps" / "paper.toml"
     spec = load_spec(spec_path)

@@ -155,8 +155,8 @@ def main() -> None:
         rollouts = [plan_from_features(f) for f in feats]
         demos = [plan_from_features(ds.sequence(d.id)) for d in ds.kept()]
         from mimic.robot import RobotConfig
+        from mimic.robot.release_physics import resolve_physics
         from mimic.robot.siting import ReleaseReach, propose_placement, targets_in_base
-        from mimic.robot.throw import resolve_physics
 
         cfg = RobotConfig.model_validate({"robot": {"arm": args.arm}})
         links = abs(cfg.arm().dh_a[1]) + abs(cfg.arm().dh_a[2])

@@ -16,6 +16,9 @@ from mimic.evaluation.ballistics import (
 )
 from mimic.evaluation.metrics import (
     EPS,
+    METRIC_KEYS,
+    METRIC_UNITS,
+    STEPWISE_KEYS,
     global_metrics,
     rotation_angle,
     step_errors,
@@ -221,6 +224,16 @@ def test_stepwise_means_weigh_demos_by_their_steps():
     assert [e.n_steps for e in per] == [59, 10]
     assert per[1].means()["position_error"] == pytest.approx(0.5)
     assert m["position_error"] == pytest.approx(0.5 * 10 / 69)
+
+
+def test_one_metric_key_list():
+    """metrics.json's keys, their units and the stepwise keys are one declaration: the stepwise
+    means come out under their metrics.json names, in its order."""
+    demo = make_demo(20)
+    means = step_errors(demo, demo).means()
+    assert list(means) == list(STEPWISE_KEYS) == [k for k in METRIC_KEYS if k in means]
+    assert len(STEPWISE_KEYS) == 6 and tuple(METRIC_UNITS) == METRIC_KEYS
+    assert stepwise_metrics([demo], [demo])[0].keys() == means.keys()
 
 
 def test_shape_mismatch_is_an_error():

@@ -13,21 +13,23 @@ from scipy.optimize import linprog
 from typer.testing import CliRunner
 
 from mimic.cli import app
+from mimic.dataset import load_dataset
 from mimic.errors import PlanningError
 from mimic.mocap_sim.bottle import solve_release_velocity
 from mimic.physics import Bottle
 from mimic.robot import RobotConfig, plan_trajectory, ur5e, urscript
 from mimic.robot.ballistics import fly_to_plane, release_velocity, required_speed
 from mimic.robot.collision import capsule_segments, clearance_report, segment_distance
+from mimic.robot.release_physics import DEFAULT_DRAG_K, dataset_physics, resolve_physics
 from mimic.robot.throw import (
     max_speed_bound,
     max_speed_exact,
     max_speed_lp,
     min_ratio_velocity,
-    physics_from_dataset,
     runup_distance,
 )
 from mimic.robot_sim import GripperSpec, simulate_throw
+from mimic.throw_physics import throw_physics
 
 RNG = np.random.default_rng(3)
 
@@ -206,10 +208,27 @@ def demo_throw(session):
 
 
 def test_dataset_physics(session):
-    k, off = physics_from_dataset(session)
+    phys = dataset_physics(session)
+    k, off = phys.drag_k, phys.object_offset
     assert k == pytest.approx(Bottle().drag_k, rel=0.05)
     if off is not None:  # pre-processing records the tool-to-object offset
         assert off.shape == (3,) and np.linalg.norm(off) < 0.2
+
+
+def test_planner_flies_the_metrics_physics(session):
+    """One ThrowPhysics: the planner's k and offset are those the metrics fly (the training
+    demos' medians), each replaced by a given or configured value, gravity the robot's."""
+    metrics = throw_physics(load_dataset(session))
+    planner = resolve_physics(RobotConfig(), source=session)
+    assert planner.drag_k == metrics.drag_k and planner.drag_measured
+    assert "dataset median" in planner.drag_source
+    assert planner.gravity == RobotConfig().throw.gravity
+    given = resolve_physics(RobotConfig(), drag_k=0.3, object_offset=np.zeros(3), source=session)
+    assert (given.drag_k, given.drag_source, given.offset_source) == (0.3, "given", "given")
+    cfg = RobotConfig.model_validate({"throw": {"drag_k": 0.2}})
+    assert resolve_physics(cfg, source=session).drag_source == "robot config throw.drag_k"
+    bare = resolve_physics(RobotConfig())
+    assert (bare.drag_k, bare.object_offset) == (DEFAULT_DRAG_K, None)
 
 
 def check_every_limit_densely(traj) -> None:
@@ -324,7 +343,7 @@ def test_run_finds_its_dataset_from_any_folder(session, tiny_gru_run, tmp_path, 
 
     monkeypatch.chdir(tmp_path)
     assert run_dataset_path(tiny_gru_run).resolve() == session.resolve()
-    k, _ = physics_from_dataset(tiny_gru_run)
+    k = dataset_physics(tiny_gru_run).drag_k
     assert k == pytest.approx(Bottle().drag_k, rel=0.05)
     # a project folder moved elsewhere: old style, relative to the folder training ran in
     proj = tmp_path / "moved"

@@ -200,7 +200,7 @@ def test_traj_json_urscript_and_simulation_use_the_same_trigger(planned, tmp_pat
     assert k is not None and t[k - 1] < rel.time <= t[k] + 1e-9
     # MuJoCo: the measured joints come within 0.02 rad when the plan said (to the 1 ms step)
     tr = load_trajectory(path)
-    assert tr.tolerance == TOLERANCE
+    assert tr.release.tolerance == TOLERANCE
     res = simulate_throw(path, gripper=GripperSpec(delay_s=0.0, jitter_s=0.0))
     assert res.released and res.trigger_time is not None
     assert res.trigger_time == pytest.approx(rel.time, abs=2e-3)
@@ -294,7 +294,7 @@ def test_robot_config_names_drag_k_with_its_unit(tmp_path: Path):
 
 def test_old_datasets_read_drag_k_from_drag_coefficient(tmp_path: Path):
     """A dataset written before the rename still gives each demo's k (and the planner's)."""
-    from mimic.robot.throw import physics_from_dataset
+    from mimic.robot.release_physics import dataset_physics
 
     seq = throw_features()
     info = DemoInfo(id="d0", source="synthetic", split="train", extra={"drag_k": 0.14})
@@ -304,4 +304,4 @@ def test_old_datasets_read_drag_k_from_drag_coefficient(tmp_path: Path):
     data["demos"][0]["drag_coefficient"] = data["demos"][0].pop("drag_k")
     meta.write_text(json.dumps(data))
     assert load_dataset(tmp_path / "ds").demos[0].extra["drag_k"] == 0.14
-    assert physics_from_dataset(tmp_path / "ds")[0] == 0.14
+    assert dataset_physics(tmp_path / "ds").drag_k == 0.14

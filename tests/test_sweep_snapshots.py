@@ -15,7 +15,7 @@ from mimic.cli import app
 from mimic.evaluation import evaluate, write_result
 from mimic.evaluation.sweep import load_table, plan_sweep, run_sweep
 from mimic.evaluation.sweep.execute import task_failure
-from mimic.evaluation.sweep.plan import make_tasks, training_groups
+from mimic.evaluation.sweep.schedule import make_tasks, training_groups
 from mimic.policies import TrainConfig, load, train
 
 REPO = Path(__file__).resolve().parents[1]

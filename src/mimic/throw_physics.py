@@ -44,6 +44,11 @@ class ThrowPhysics:
     session's; rollouts fly with the session's: the median over the training demos (all kept demos
     when no training demo has one; k = 0 and the effector's point when none has). ``gravity`` is
     pre-processing's (``config.events.gravity``), so k means what it meant when it was fitted.
+
+    The robot's throw planner flies the same class (``mimic.robot.release_physics``), with a
+    given or configured k or offset in place of the dataset's where a user sets one: the sources
+    say where each value came from, and ``drag_measured`` whether any demo measured a k (else
+    ``drag_k`` is a fallback, which the planner replaces by its default bottle's).
     """
 
     gravity: float
@@ -51,7 +56,16 @@ class ThrowPhysics:
     object_offset: np.ndarray | None
     demo_k: dict[str, float]
     demo_offset: dict[str, np.ndarray | None]
-    source: str
+    drag_source: str
+    offset_source: str
+    drag_measured: bool = True
+
+    @property
+    def source(self) -> str:
+        """Where the session values came from (one text when k and offset share it)."""
+        if self.drag_source == self.offset_source:
+            return self.drag_source
+        return f"drag: {self.drag_source}; offset: {self.offset_source}"
 
     def to_dict(self) -> dict[str, Any]:
         """The session-level values, for reports and ``EvalResult.info``."""
@@ -95,6 +109,7 @@ def throw_physics(dataset: Dataset, gravity: float | None = None) -> ThrowPhysic
     off_s = session(offs)
     if k_s is None and off_s is None:
         source = "none in dataset.json: drag-free, effector point"
+    measured = k_s is not None
     k_s = 0.0 if k_s is None else float(k_s)
     if gravity is None:
         try:
@@ -103,4 +118,4 @@ def throw_physics(dataset: Dataset, gravity: float | None = None) -> ThrowPhysic
             gravity = GRAVITY
     demo_k = {d.id: (k if (k := k_of(d)) is not None else k_s) for d in kept}
     demo_off = {d.id: (o if (o := off_of(d)) is not None else off_s) for d in kept}
-    return ThrowPhysics(float(gravity), k_s, off_s, demo_k, demo_off, source)
+    return ThrowPhysics(float(gravity), k_s, off_s, demo_k, demo_off, source, source, measured)

@@ -4,6 +4,7 @@
 ``mimic.evaluation.sweep`` and the comparison figures in ``mimic.evaluation.report``.
 """
 
-from mimic.evaluation.evaluate import METRIC_KEYS, EvalResult, evaluate, write_result
+from mimic.evaluation.evaluate import EvalResult, evaluate, write_result
+from mimic.evaluation.metrics import METRIC_KEYS
 
 __all__ = ["METRIC_KEYS", "EvalResult", "evaluate", "write_result"]

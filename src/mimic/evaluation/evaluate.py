@@ -27,55 +27,16 @@ from mimic.evaluation.ballistics import (
     trajectory_landing,
 )
 from mimic.evaluation.dataset_check import check_run_dataset
-from mimic.evaluation.metrics import global_metrics, stepwise_metrics
+from mimic.evaluation.metrics import (
+    METRIC_KEYS,
+    METRIC_UNITS,
+    global_metrics,
+    stepwise_metrics,
+)
 from mimic.features import FEATURES, RELEASE_THRESHOLD, TARGET
 from mimic.io_utils import atomic_path, write_json_atomic
 from mimic.physics import GRAVITY
 from mimic.throw_physics import plane_height, throw_physics
-
-#: The keys of metrics.json, in this order (the order of its columns and report tables).
-METRIC_KEYS: tuple[str, ...] = (
-    "pearson",
-    "cosine",
-    "euclidean_global",
-    "manhattan_global",
-    "euclidean_mean",
-    "manhattan_mean",
-    "position_error",
-    "rotation_error",
-    "release_error",
-    "release_cross_entropy",
-    "release_rate",
-    "throw_error",
-    "throw_error_released",
-    "throw_error_robust",
-    "target_miss",
-    "target_miss_released",
-    "target_miss_demo",
-)
-#: The unit of each metric as printed ("1": a ratio or share; "mixed": a distance over the
-#: generated columns, metres and quaternion components together, as in the paper's Eq. 19-20).
-METRIC_UNITS: dict[str, str] = {
-    "pearson": "1",
-    "cosine": "1",
-    "euclidean_global": "mixed",
-    "manhattan_global": "mixed",
-    "euclidean_mean": "mixed",
-    "manhattan_mean": "mixed",
-    "position_error": "m",
-    "rotation_error": "rad",
-    "release_error": "share of steps",
-    "release_cross_entropy": "nats",
-    "release_rate": "share of rollouts",
-    "throw_error": "m",
-    "throw_error_released": "m",
-    "throw_error_robust": "m",
-    "target_miss": "m",
-    "target_miss_released": "m",
-    "target_miss_demo": "m",
-}
-#: Metrics that are infinite (null in JSON) when some rollout never releases or never lands.
-INFINITE_WHEN_UNRELEASED: tuple[str, ...] = ("throw_error", "throw_error_robust", "target_miss")
 
 
 class RolloutPolicy(Protocol):

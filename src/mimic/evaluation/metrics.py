@@ -23,6 +23,34 @@ OUTPUT_COLUMNS = np.array([FEATURES.index(name) for name in OUTPUTS])
 #: Probabilities are clipped to [EPS, 1 - EPS] before the logarithm of the cross-entropy.
 EPS = 1e-7
 
+#: Every metric of metrics.json, in its order (that of its columns and report tables), with its
+#: unit as printed ("1": a ratio or share; "mixed": a distance over the generated columns, metres
+#: and quaternion components together, as in the paper's Eq. 19-20). The one list of the keys:
+#: METRIC_KEYS and STEPWISE_KEYS are read from it.
+METRIC_UNITS: dict[str, str] = {
+    "pearson": "1",
+    "cosine": "1",
+    "euclidean_global": "mixed",
+    "manhattan_global": "mixed",
+    "euclidean_mean": "mixed",
+    "manhattan_mean": "mixed",
+    "position_error": "m",
+    "rotation_error": "rad",
+    "release_error": "share of steps",
+    "release_cross_entropy": "nats",
+    "release_rate": "share of rollouts",
+    "throw_error": "m",
+    "throw_error_released": "m",
+    "throw_error_robust": "m",
+    "target_miss": "m",
+    "target_miss_released": "m",
+    "target_miss_demo": "m",
+}
+#: The keys of metrics.json, in this order.
+METRIC_KEYS: tuple[str, ...] = tuple(METRIC_UNITS)
+#: Metrics that are infinite (null in JSON) when some rollout never releases or never lands.
+INFINITE_WHEN_UNRELEASED: tuple[str, ...] = ("throw_error", "throw_error_robust", "target_miss")
+
 
 def compared(seq: np.ndarray) -> np.ndarray:
     """The part of a trajectory ``[T, 12]`` that the metrics compare: steps 1.., output columns."""
@@ -118,15 +146,11 @@ class StepErrors:
         )
 
 
-#: Keys of the stepwise metrics, in StepErrors order.
-STEPWISE_KEYS: tuple[str, ...] = (
-    "euclidean_mean",
-    "manhattan_mean",
-    "position_error",
-    "rotation_error",
-    "release_error",
-    "release_cross_entropy",
-)
+#: Keys of the stepwise metrics (Eq. 20), in StepErrors order: the run of METRIC_KEYS from
+#: ``euclidean_mean`` to ``release_cross_entropy``.
+STEPWISE_KEYS: tuple[str, ...] = METRIC_KEYS[
+    METRIC_KEYS.index("euclidean_mean") : METRIC_KEYS.index("release_cross_entropy") + 1
+]
 
 
 def step_errors(

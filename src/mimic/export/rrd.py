@@ -191,7 +191,7 @@ def bottle_flight(
 def _log_traj(log: _Log, source: Path) -> None:
     from scipy.interpolate import CubicHermiteSpline
 
-    from mimic.robot.throw import DEFAULT_DRAG_K
+    from mimic.robot.release_physics import DEFAULT_DRAG_K
     from mimic.robot.traj_json import read_traj_json
 
     f = read_traj_json(source)

@@ -392,9 +392,9 @@ class ThrowConfig(StrictModel):
         le=100_000,
         description="Screened candidates built and checked densely before refusing.",
     )
-    #: Drag coefficient k (1/m) of a = -g e_z - k |v| v; None: the dataset's (median of the kept
-    #: demonstrations' fitted k), else :data:`mimic.robot.throw.DEFAULT_DRAG_K` (0.17, an empty
-    #: 0.5 l PET bottle).
+    #: Drag coefficient k (1/m) of a = -g e_z - k |v| v; None: the dataset's (median of the
+    #: training demonstrations' fitted k, as the metrics fly), else
+    #: :data:`mimic.robot.release_physics.DEFAULT_DRAG_K` (0.17, an empty 0.5 l PET bottle).
     drag_k: float | None = Field(
         None,
         ge=0,

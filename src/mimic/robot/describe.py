@@ -46,7 +46,7 @@ def predict_landing(
     point, the dataset's or the default drag): ``predicted_landing`` and ``predicted_miss`` in
     its summary and a note, so the paper's methods say how far they miss."""
     from mimic.robot.ballistics import fly_to_plane
-    from mimic.robot.throw import resolve_physics
+    from mimic.robot.release_physics import resolve_physics
 
     r = traj.release
     if r is None or traj.target is None:

@@ -181,7 +181,7 @@ def propose_placement(
 ) -> PlacementResult:
     """Search the base offset (x, y; mocap axes) and yaw that make the most of the session's
     training targets throwable (module docstring)."""
-    from mimic.robot.throw import resolve_physics
+    from mimic.robot.release_physics import resolve_physics
 
     config = config or RobotConfig()
     targets, plans, ds_path = session_targets(dataset)

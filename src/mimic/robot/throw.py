@@ -39,12 +39,10 @@ bound ranks candidates, the exact LP decides.
 
 from __future__ import annotations
 
-import json
 import os
 from collections import Counter
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -52,8 +50,7 @@ from scipy.interpolate import RegularGridInterpolator
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
-from mimic.dataset import demo_fields, run_dataset_path
-from mimic.errors import MimicError, PlanningError
+from mimic.errors import PlanningError
 from mimic.plan import CartesianPlan
 from mimic.robot import ur5e
 from mimic.robot.ballistics import fly_to_plane, launch_direction, release_velocity, required_speed
@@ -74,6 +71,7 @@ from mimic.robot.line_profile import (
     through,
 )
 from mimic.robot.placement import PlacedPlan, place_plan
+from mimic.robot.release_physics import resolve_physics
 from mimic.robot.timing import (
     LimitExceeded,
     LimitReport,
@@ -84,11 +82,8 @@ from mimic.robot.timing import (
 )
 from mimic.robot.trajectory import JointTrajectory
 from mimic.robot.trigger import ReleaseTrigger, first_sample_within, tool_velocity
+from mimic.throw_physics import ThrowPhysics
 
-#: Drag coefficient k (1/m) when neither the dataset nor the user gives one: an empty 0.5 l PET
-#: bottle (Cd 0.45 on the mean projected area of a tumbling cylinder; terminal speed 7.6 m/s), the
-#: bottle of the simulated sessions and of the MuJoCo scene.
-DEFAULT_DRAG_K = 0.17
 #: Cost of tilting the tool at release, in metres of release offset per radian of tilt.
 TILT_COST_M_PER_RAD = 0.1
 #: Cost of a release on another IK branch than the backswing's (m of release offset).
@@ -169,66 +164,6 @@ def min_ratio_velocity(
     if res2.success:
         return res2.x[:n] - res2.x[n:], r
     return res.x[:n], r
-
-
-# --- Dataset knowledge: drag and the bottle's offset --------------------------------------------
-
-
-@dataclass
-class ThrowPhysics:
-    """What the planner knows about the thrown object."""
-
-    drag_k: float  # 1/m
-    drag_source: str  # where k came from
-    object_offset: np.ndarray | None  # [3] m, object centre in the effector frame (demos)
-    offset_source: str
-
-
-def physics_from_dataset(path: str | os.PathLike[str]) -> tuple[float | None, np.ndarray | None]:
-    """Median drag coefficient and object offset over a dataset's kept demonstrations
-    (``dataset.json``: each kept demo's ``drag_k``, ``object_offset``); None when
-    absent. ``path`` is the dataset folder (or its dataset.json) or a run folder whose
-    ``run.json`` names its ``dataset_path``."""
-    p = Path(path)
-    if (p / "run.json").is_file():
-        p = run_dataset_path(p)
-    meta = p if p.name == "dataset.json" else p / "dataset.json"
-    if not meta.is_file():
-        raise MimicError(f"{meta}: no dataset.json (needed for the drag coefficient)")
-    data = json.loads(meta.read_text())
-    demos = [demo_fields(d) for d in data.get("demos", []) if d.get("status", "ok") == "ok"]
-    ks = [float(d["drag_k"]) for d in demos if d.get("drag_k") is not None]
-    offs = [d["object_offset"] for d in demos if d.get("object_offset") is not None]
-    k = float(np.median(ks)) if ks else None
-    off = np.median(np.asarray(offs, dtype=np.float64), axis=0) if offs else None
-    return k, off
-
-
-def resolve_physics(
-    config: RobotConfig,
-    drag_k: float | None = None,
-    object_offset: np.ndarray | None = None,
-    source: str | os.PathLike[str] | None = None,
-) -> ThrowPhysics:
-    """k: explicit > ``throw.drag_k`` > the dataset's (``source``) > 0.17 1/m."""
-    ds_k = ds_off = None
-    if source is not None:
-        ds_k, ds_off = physics_from_dataset(source)
-    if drag_k is not None:
-        k, ks = float(drag_k), "given"
-    elif config.throw.drag_k is not None:
-        k, ks = float(config.throw.drag_k), "robot config throw.drag_k"
-    elif ds_k is not None:
-        k, ks = ds_k, f"dataset median ({source})"
-    else:
-        k, ks = DEFAULT_DRAG_K, "default (empty 0.5 l PET bottle)"
-    if object_offset is not None:
-        off, os_ = np.asarray(object_offset, dtype=np.float64), "given"
-    elif ds_off is not None:
-        off, os_ = ds_off, f"dataset median ({source})"
-    else:
-        off, os_ = None, "none (bottle at the tracked tool point)"
-    return ThrowPhysics(k, ks, off, os_)
 
 
 # --- Trajectory pieces --------------------------------------------------------------------------
@@ -957,7 +892,7 @@ def plan_throw(
 
     ``drag_k`` (1/m) overrides the drag coefficient, ``object_offset`` [3] (m, effector frame)
     the bottle's offset from the tracked tool; ``dataset`` (a dataset or run folder) supplies both
-    from the demonstrations (see :func:`resolve_physics`).
+    from the demonstrations (see :func:`mimic.robot.release_physics.resolve_physics`).
     """
     config = config or RobotConfig()
     physics = resolve_physics(config, drag_k, object_offset, dataset)

@@ -38,11 +38,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+from scipy.spatial.transform import Rotation
 
 from mimic.errors import MimicError
 from mimic.io_utils import write_json_atomic
 from mimic.robot import ur5e
-from mimic.robot.config import TRIGGER_TOLERANCE_RAD
+from mimic.robot.config import TRIGGER_TOLERANCE_RAD, ToolConfig
 
 TRAJ_FORMAT = "mimic-joint-trajectory"
 TRAJ_VERSION = 1
@@ -152,7 +154,9 @@ class TrajRelease:
 
 @dataclass
 class TrajFile:
-    """A TRAJ.json read and checked by :func:`read_traj_json`."""
+    """A TRAJ.json read and checked by :func:`read_traj_json`: the one type of the file, for
+    the simulator (``mimic.robot_sim.load_trajectory`` adds the limit checks), the rerun view
+    and the tests."""
 
     source: str
     times: np.ndarray  # [N] s from start
@@ -164,6 +168,18 @@ class TrajFile:
     timing: str | None
     robot_config: dict[str, Any]
     raw: dict[str, Any]
+    tool: np.ndarray  # [4, 4] flange -> TCP (``robot_config.tool``; identity when absent)
+    arm: str = "ur5e"  # ``robot_config.robot.arm`` (mimic.robot.arms)
+
+    @property
+    def duration(self) -> float:
+        """The last point's time (s)."""
+        return float(self.times[-1])
+
+    def spline(self) -> CubicHermiteSpline:
+        """Cubic Hermite interpolation of the positions with the given velocities, as a
+        joint-streaming controller interpolates (C1; accelerations are its derivative)."""
+        return CubicHermiteSpline(self.times, self.positions, self.velocities, axis=0)
 
 
 def read_traj_json(
@@ -207,6 +223,41 @@ def _not_traj(path: Path, reason: str) -> str:
     if other is None:
         return reason
     return f"not a joint trajectory: {other}"
+
+
+def tool_from_config(robot_config: dict[str, Any] | None) -> np.ndarray:
+    """Flange -> TCP transform from a TRAJ.json ``robot_config`` (identity when absent).
+
+    The layout ``mimic plan`` writes is ``RobotConfig.model_dump()``: ``tool = {offset, rpy_deg}``,
+    read with :class:`mimic.robot.config.ToolConfig`. Also accepted: ``tool_offset`` / ``tool`` as
+    ``[x, y, z]``, UR's TCP convention ``[x, y, z, rx, ry, rz]`` (rotation vector) or a 4x4 matrix.
+    """
+    out = np.eye(4)
+    if not robot_config:
+        return out
+    value = None
+    for key in ("tool", "tool_offset"):
+        if robot_config.get(key) is not None:
+            value = robot_config[key]
+            break
+    if value is None:
+        return out
+    if isinstance(value, dict):
+        try:
+            return ToolConfig.model_validate(value).matrix()
+        except Exception as exc:  # pydantic ValidationError: report as a bad field
+            raise ValueError(f"robot_config.tool is invalid ({exc})") from None
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape == (4, 4):
+        return arr
+    if arr.shape == (3,):
+        out[:3, 3] = arr
+        return out
+    if arr.shape == (6,):
+        out[:3, 3] = arr[:3]
+        out[:3, :3] = Rotation.from_rotvec(arr[3:]).as_matrix()
+        return out
+    raise ValueError(f"tool offset must have 3 or 6 numbers or be 4x4, got shape {arr.shape}")
 
 
 def _vector(value: Any, n: int, what: str) -> np.ndarray | None:
@@ -283,4 +334,6 @@ def _parse(data: Any, source: str) -> TrajFile:
         timing=data.get("timing"),
         robot_config=robot_config,
         raw=data,
+        tool=tool_from_config(robot_config),
+        arm=str((robot_config.get("robot") or {}).get("arm", "ur5e")),
     )

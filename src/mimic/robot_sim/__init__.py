@@ -11,6 +11,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from mimic.robot.traj_json import TrajFile  # noqa: E402  (the one TRAJ.json type)
 from mimic.robot_sim.config import ControlSpec, GripperSpec, SceneConfig  # noqa: E402
 from mimic.robot_sim.execute import (  # noqa: E402
     ThrowResult,
@@ -20,7 +21,6 @@ from mimic.robot_sim.execute import (  # noqa: E402
 from mimic.robot_sim.scene import Scene, SceneSpec, build_mjcf, build_scene  # noqa: E402
 from mimic.robot_sim.trajectory import (  # noqa: E402
     SimulationError,
-    ThrowTrajectory,
     load_trajectory,
     trajectory_dict,
 )
@@ -33,7 +33,7 @@ __all__ = [
     "SceneSpec",
     "SimulationError",
     "ThrowResult",
-    "ThrowTrajectory",
+    "TrajFile",
     "build_mjcf",
     "build_scene",
     "load_trajectory",

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from mimic.robot.traj_json import TrajFile
+
 
 def _vec(v: list[float] | None, unit: str = "m") -> str:
     return "-" if v is None else "(" + ", ".join(f"{x:+.3f}" for x in v) + f") {unit}"
@@ -77,9 +79,9 @@ def check_throw_inputs(delay_s: float, jitter_s: float) -> None:
         raise MimicError("--gripper-delay and --gripper-jitter must lie in [0, 1] s")
 
 
-def check_throwable(trajectory: Any, source: object) -> None:
+def check_throwable(trajectory: TrajFile, source: object) -> None:
     """MimicError when a loaded trajectory has no release trigger: nothing to throw."""
     from mimic.errors import MimicError
 
-    if trajectory.release_positions is None:
+    if trajectory.release.positions is None:
         raise MimicError(f"{source}: has no release trigger (release is empty): nothing to throw")

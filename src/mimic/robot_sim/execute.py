@@ -39,10 +39,11 @@ from numpy.typing import ArrayLike
 from mimic.physics import Bottle
 from mimic.robot import ur5e
 from mimic.robot.arms import get_arm
+from mimic.robot.traj_json import TrajFile
 from mimic.robot.trigger import within
 from mimic.robot_sim.config import ControlSpec, GripperSpec, SceneConfig
 from mimic.robot_sim.scene import Scene, SceneSpec, build_scene
-from mimic.robot_sim.trajectory import SimulationError, ThrowTrajectory, load_trajectory
+from mimic.robot_sim.trajectory import SimulationError, load_trajectory
 
 
 @dataclass
@@ -113,7 +114,7 @@ class _Crossing:
 
 
 def simulate_throw(
-    traj: dict[str, Any] | str | os.PathLike[str] | ThrowTrajectory,
+    traj: dict[str, Any] | str | os.PathLike[str] | TrajFile,
     target: ArrayLike | None = None,
     video: str | os.PathLike[str] | None = None,
     *,
@@ -134,7 +135,7 @@ def simulate_throw(
     the opening delay and jitter (default :class:`GripperSpec`; ``GripperSpec(0, 0)`` opens at
     the trigger step).
     """
-    tr = traj if isinstance(traj, ThrowTrajectory) else load_trajectory(traj)
+    tr = traj if isinstance(traj, TrajFile) else load_trajectory(traj)
     tgt = tr.target if target is None else np.asarray(target, dtype=np.float64)
     if tgt is not None and (tgt.shape != (3,) or not np.isfinite(tgt).all()):
         raise SimulationError(f"{tr.source}: target must be three finite numbers")
@@ -168,7 +169,7 @@ def simulate_throw(
 
 def _run(
     scene: Scene,
-    tr: ThrowTrajectory,
+    tr: TrajFile,
     tgt: np.ndarray | None,
     control: ControlSpec,
     gripper: GripperSpec,
@@ -196,7 +197,7 @@ def _run(
     errors = np.zeros((n_traj + 1, 6))
     tcp = np.zeros((n_traj + 1, 3))
     crossing = _Crossing(scene.spec.target_z)
-    trigger = tr.release_positions
+    trigger = tr.release.positions
 
     released = False
     open_at: float | None = None  # when the gripper will be open (trigger + delay)
@@ -226,7 +227,7 @@ def _run(
             qr, vr, ar = q_ref[k], qd_ref[k], qdd_ref[k]
             errors[k] = q - qr
             tcp[k] = d.site_xpos[scene.tcp_site]
-            if open_at is None and trigger is not None and within(q, trigger, tr.tolerance):
+            if open_at is None and trigger is not None and within(q, trigger, tr.release.tolerance):
                 trigger_time = float(t)
                 open_at = t + delay
         else:
@@ -289,13 +290,13 @@ def _run(
         released=released,
         outcome=outcome,
         release_time=rel_t,
-        planned_release_time=tr.release_time,
+        planned_release_time=tr.release.open_time,
         release_joint_error=release.get("joint_error"),
         release_tool_position=release.get("tool_position"),
         release_tool_velocity=release.get("tool_velocity"),
         release_bottle_velocity=release.get("bottle_velocity"),
         planned_tool_velocity=(
-            None if tr.release_tool_velocity is None else tr.release_tool_velocity.tolist()
+            None if tr.release.tool_velocity is None else tr.release.tool_velocity.tolist()
         ),
         landing_point=None if landing_point is None else np.asarray(landing_point).tolist(),
         landing_time=None if landing_time is None else float(landing_time),

@@ -6,7 +6,6 @@ its derivative)."""
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -16,7 +15,7 @@ from scipy.spatial.transform import Rotation
 from mimic.errors import MimicError
 from mimic.robot import ur5e
 from mimic.robot.config import TRIGGER_TOLERANCE_RAD
-from mimic.robot.traj_json import TrajFileError, read_traj_json, traj_document
+from mimic.robot.traj_json import TrajFile, TrajFileError, read_traj_json, traj_document
 from mimic.robot.trigger import first_instant_within, tool_velocity
 
 #: Slack on the limit checks: the planner holds the limits on its dense grid, the Hermite
@@ -30,72 +29,7 @@ class SimulationError(MimicError):
     """A trajectory cannot be simulated (bad TRAJ.json, no renderer, ...): names file and reason."""
 
 
-@dataclass
-class ThrowTrajectory:
-    """The parts of a TRAJ.json the simulator uses (robot base frame)."""
-
-    source: str
-    times: np.ndarray  # [N] s from start
-    positions: np.ndarray  # [N, 6] rad
-    velocities: np.ndarray  # [N, 6] rad/s
-    release_positions: np.ndarray | None  # [6] trigger joint state, None: never opens
-    tolerance: float  # rad, every joint
-    release_time: float | None  # planned release time (s)
-    release_tool_position: np.ndarray | None  # planned [3]
-    release_tool_velocity: np.ndarray | None  # planned [3]
-    target: np.ndarray | None  # [3] robot frame
-    tool: np.ndarray  # [4, 4] flange -> TCP
-    timing: str | None
-    raw: dict[str, Any]
-    arm: str = "ur5e"  # robot_config.robot.arm (mimic.robot.arms)
-
-    @property
-    def duration(self) -> float:
-        return float(self.times[-1])
-
-    def spline(self) -> CubicHermiteSpline:
-        """Cubic Hermite interpolation of positions with the given velocities."""
-        return CubicHermiteSpline(self.times, self.positions, self.velocities, axis=0)
-
-
-def tool_from_config(robot_config: dict[str, Any] | None) -> np.ndarray:
-    """Flange -> TCP transform from a TRAJ.json ``robot_config`` (identity when absent).
-
-    The layout ``mimic plan`` writes is ``RobotConfig.model_dump()``: ``tool = {offset, rpy_deg}``,
-    read with :class:`mimic.robot.config.ToolConfig`. Also accepted: ``tool_offset`` / ``tool`` as
-    ``[x, y, z]``, UR's TCP convention ``[x, y, z, rx, ry, rz]`` (rotation vector) or a 4x4 matrix.
-    """
-    out = np.eye(4)
-    if not robot_config:
-        return out
-    value = None
-    for key in ("tool", "tool_offset"):
-        if robot_config.get(key) is not None:
-            value = robot_config[key]
-            break
-    if value is None:
-        return out
-    if isinstance(value, dict):
-        from mimic.robot.config import ToolConfig
-
-        try:
-            return ToolConfig.model_validate(value).matrix()
-        except Exception as exc:  # pydantic ValidationError: report as a bad field
-            raise ValueError(f"robot_config.tool is invalid ({exc})") from None
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape == (4, 4):
-        return arr
-    if arr.shape == (3,):
-        out[:3, 3] = arr
-        return out
-    if arr.shape == (6,):
-        out[:3, 3] = arr[:3]
-        out[:3, :3] = Rotation.from_rotvec(arr[3:]).as_matrix()
-        return out
-    raise ValueError(f"tool offset must have 3 or 6 numbers or be 4x4, got shape {arr.shape}")
-
-
-def load_trajectory(traj: dict[str, Any] | str | os.PathLike[str]) -> ThrowTrajectory:
+def load_trajectory(traj: dict[str, Any] | str | os.PathLike[str]) -> TrajFile:
     """Read a TRAJ.json (a path or the already-loaded dict) and check it can be simulated: its
     format (:func:`mimic.robot.traj_json.read_traj_json`), its stored limits and the UR5e's own
     (:func:`check_limits`). Raises :class:`SimulationError` naming the file and the reason."""
@@ -104,35 +38,14 @@ def load_trajectory(traj: dict[str, Any] | str | os.PathLike[str]) -> ThrowTraje
     except TrajFileError as exc:
         raise SimulationError(str(exc)) from None
     try:
-        arm = str((f.robot_config.get("robot") or {}).get("arm", "ur5e"))
-        check_limits(
-            f.times, f.positions, f.velocities, f.accelerations, f.robot_config.get("limits"), arm
-        )
-        tool = tool_from_config(f.robot_config)
+        limits = f.robot_config.get("limits")
+        check_limits(f.times, f.positions, f.velocities, f.accelerations, limits, f.arm)
     except (KeyError, TypeError, ValueError) as exc:
         reason = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
         raise SimulationError(
             f"{f.source}: not a usable mimic joint trajectory ({reason})"
         ) from None
-    rel = f.release
-    # the planned release is when the gripper is open: trigger time + the delay the plan
-    # compensated (0 for retime / exact)
-    return ThrowTrajectory(
-        source=f.source,
-        times=f.times,
-        positions=f.positions,
-        velocities=f.velocities,
-        release_positions=rel.positions,
-        tolerance=rel.tolerance,
-        release_time=rel.open_time,
-        release_tool_position=rel.tool_position,
-        release_tool_velocity=rel.tool_velocity,
-        target=f.target,
-        tool=tool,
-        timing=f.timing,
-        raw=f.raw,
-        arm=arm,
-    )
+    return f
 
 
 def check_limits(

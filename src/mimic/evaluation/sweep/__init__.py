@@ -38,8 +38,8 @@ run whose training produced it (null when it was trained as itself) and ``worker
 ran (host, process id, Ray node id on the Ray backend).
 """
 
-from mimic.evaluation.sweep.plan import SweepPlan, plan_sweep
 from mimic.evaluation.sweep.results import load_table
 from mimic.evaluation.sweep.run import SweepSummary, run_sweep
+from mimic.evaluation.sweep.schedule import SweepPlan, plan_sweep
 
 __all__ = ["SweepPlan", "SweepSummary", "load_table", "plan_sweep", "run_sweep"]

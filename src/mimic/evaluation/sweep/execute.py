@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from mimic.evaluation.sweep.plan import ERROR, RESULT, read_result
+from mimic.evaluation.sweep.schedule import ERROR, RESULT, read_result
 from mimic.io_utils import write_json_atomic
 
 

@@ -18,9 +18,9 @@ import numpy as np
 import pandas as pd
 
 from mimic.errors import DatasetError
-from mimic.evaluation.evaluate import INFINITE_WHEN_UNRELEASED, METRIC_KEYS
+from mimic.evaluation.metrics import INFINITE_WHEN_UNRELEASED, METRIC_KEYS
 from mimic.evaluation.spec import setting_id
-from mimic.evaluation.sweep.plan import ERROR, SweepPlan, read_result
+from mimic.evaluation.sweep.schedule import ERROR, SweepPlan, read_result
 from mimic.io_utils import atomic_path
 
 TIMING_KEYS = (

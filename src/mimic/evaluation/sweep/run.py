@@ -18,8 +18,8 @@ import pandas as pd
 from mimic.errors import ConfigError, DatasetError, MimicError
 from mimic.evaluation.sweep import backends
 from mimic.evaluation.sweep.execute import failure
-from mimic.evaluation.sweep.plan import make_tasks, plan_sweep, prepare_dataset
 from mimic.evaluation.sweep.results import results_table, write_setting_table, write_table
+from mimic.evaluation.sweep.schedule import make_tasks, plan_sweep, prepare_dataset
 
 
 @dataclass

@@ -1,5 +1,6 @@
-"""The plan of a sweep: the spec's runs, their folders, which are complete (resume), the training
-tasks the pending ones form (epoch-prefix sharing) and the datasets they need."""
+"""The schedule of a sweep (its ``SweepPlan``): the spec's runs, their folders, which are
+complete (resume), the training tasks the pending ones form (epoch-prefix sharing) and the
+datasets they need."""
 
 from __future__ import annotations
 
