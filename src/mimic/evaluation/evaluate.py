@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 
-from mimic.dataset import Dataset, load_dataset
+from mimic.dataset import Dataset, DemoInfo, load_dataset
 from mimic.errors import DatasetError, MimicError
 from mimic.evaluation.ballistics import (
     RELEASE_FIT_DEGREE,
@@ -26,17 +26,18 @@ from mimic.evaluation.ballistics import (
     robust_landing,
     trajectory_landing,
 )
-from mimic.evaluation.dataset_check import check_run_dataset
+from mimic.evaluation.dataset_check import DatasetCheck, check_run_dataset
 from mimic.evaluation.metrics import (
     METRIC_KEYS,
     METRIC_UNITS,
+    StepErrors,
     global_metrics,
     stepwise_metrics,
 )
 from mimic.features import FEATURES, RELEASE_THRESHOLD, TARGET
 from mimic.io_utils import atomic_path, write_json_atomic
 from mimic.physics import GRAVITY
-from mimic.throw_physics import plane_height, throw_physics
+from mimic.throw_physics import ThrowPhysics, plane_height, throw_physics
 
 
 class RolloutPolicy(Protocol):
@@ -178,6 +179,48 @@ def evaluate(
     ``progress(done, total, demo_id)`` is called after each throw.
     """
     started = time.perf_counter()
+    policy, dataset, demos, used = _inputs(policy, dataset, split)
+    seqs = [dataset.sequence(d.id) for d in demos]
+    planes = [plane_height(dataset, d) for d in demos]
+    physics = throw_physics(dataset)
+    rollouts = batched_rollout(policy, seqs)
+
+    metrics: dict[str, float] = {}
+    metrics.update(global_metrics(seqs, rollouts))
+    stepwise, per_demo_errors = stepwise_metrics(seqs, rollouts, threshold)
+    metrics.update(stepwise)
+    rows = [
+        _demo_row(demo, seq, roll, plane, errs, physics, gravity, threshold)
+        for demo, seq, roll, plane, errs in zip(
+            demos, seqs, rollouts, planes, per_demo_errors, strict=True
+        )
+    ]
+    per_demo = pd.DataFrame(rows)
+    metrics.update(_throw_summary(per_demo))
+    metrics = {k: float(metrics[k]) for k in METRIC_KEYS}
+    chain = None
+    if robot is not None and robot is not False:
+        chain = _robot_chain(policy, dataset, demos, rollouts, robot, physics, progress)
+        per_demo = per_demo.merge(chain.per_demo, on="demo", how="left", validate="one_to_one")
+    return EvalResult(
+        metrics=metrics,
+        per_demo=per_demo,
+        split=split,
+        n_demos=len(demos),
+        seconds=time.perf_counter() - started,
+        info=_info(dataset, used, physics),
+        robot=chain,
+        warnings=used.warnings,
+    )
+
+
+def _inputs(
+    policy: RolloutPolicy | str | os.PathLike[str],
+    dataset: Dataset | str | os.PathLike[str],
+    split: str,
+) -> tuple[RolloutPolicy, Dataset, list[DemoInfo], DatasetCheck]:
+    """The loaded policy and dataset, the split's kept demos and the dataset check against the
+    run's run.json (MimicError for an unknown split, DatasetError for an empty one)."""
     run = "the run"
     if isinstance(policy, (str, os.PathLike)):
         from mimic.policies import load
@@ -192,96 +235,96 @@ def evaluate(
     if not demos:
         raise DatasetError(f"{dataset.path}: no kept demonstrations in split {split!r}")
     used = check_run_dataset(getattr(policy, "info", None), dataset, split, run)
-    seqs = [dataset.sequence(d.id) for d in demos]
-    planes = [plane_height(dataset, d) for d in demos]
-    physics = throw_physics(dataset)
-    rollouts = batched_rollout(policy, seqs)
+    return policy, dataset, demos, used
 
-    metrics: dict[str, float] = {}
-    metrics.update(global_metrics(seqs, rollouts))
-    stepwise, per_demo_errors = stepwise_metrics(seqs, rollouts, threshold)
-    metrics.update(stepwise)
 
-    rows = []
+def _demo_row(
+    demo: DemoInfo,
+    seq: np.ndarray,
+    roll: np.ndarray,
+    plane: float,
+    errs: StepErrors,
+    physics: ThrowPhysics,
+    gravity: float,
+    threshold: float,
+) -> dict[str, Any]:
+    """One demo's row of ``per_demo``: its stepwise errors, release steps, the paper's landings
+    (``gravity``) and the robust ones (``physics``), and the distances the throw metrics mean."""
     g_r = physics.gravity
-    for demo, seq, roll, plane, errs in zip(
-        demos, seqs, rollouts, planes, per_demo_errors, strict=True
-    ):
-        r_demo, land_demo = trajectory_landing(seq, plane, gravity, threshold)
-        r_roll, land_roll = trajectory_landing(roll, plane, gravity, threshold)
-        k_demo, off_demo = physics.demo_k[demo.id], physics.demo_offset[demo.id]
-        st_demo, rob_demo = robust_landing(seq, plane, k_demo, off_demo, g_r, threshold=threshold)
-        st_roll, rob_roll = robust_landing(
-            roll, plane, physics.drag_k, physics.object_offset, g_r, threshold=threshold
-        )
-        target = np.asarray(seq[0, TARGET], dtype=np.float64)
-        rows.append(
-            {
-                "demo": demo.id,
-                "n_steps": len(seq),
-                **errs.means(),
-                "released": r_roll is not None,
-                "release_step_demo": -1 if r_demo is None else r_demo,
-                "release_step_rollout": -1 if r_roll is None else r_roll,
-                "plane_z": plane,
-                "landing_demo_x": land_demo[0],
-                "landing_demo_y": land_demo[1],
-                "landing_rollout_x": land_roll[0],
-                "landing_rollout_y": land_roll[1],
-                "throw_error": _landing_distance(land_demo, land_roll),
-                "target_x": target[0],
-                "target_y": target[1],
-                "drag_k_demo": k_demo,
-                "drag_k_rollout": physics.drag_k,
-                "release_speed_demo": _speed(st_demo),
-                "release_speed_rollout": _speed(st_roll),
-                "landing_demo_robust_x": rob_demo[0],
-                "landing_demo_robust_y": rob_demo[1],
-                "landing_rollout_robust_x": rob_roll[0],
-                "landing_rollout_robust_y": rob_roll[1],
-                "throw_error_robust": _landing_distance(rob_demo, rob_roll),
-                "target_miss": _landing_distance(target, rob_roll, horizontal=True),
-                "target_miss_demo": _landing_distance(target, rob_demo, horizontal=True),
-            }
-        )
-    per_demo = pd.DataFrame(rows)
-    metrics.update(_throw_summary(per_demo))
-    metrics = {k: float(metrics[k]) for k in METRIC_KEYS}
-    chain = None
-    if robot is not None and robot is not False:
-        from mimic.evaluation.robot_chain import RobotChainOptions, robot_chain
-
-        opts = robot if isinstance(robot, RobotChainOptions) else RobotChainOptions()
-        dt = float(getattr(policy, "dt", 1.0 / dataset.rate_hz))
-        chain = robot_chain(
-            rollouts,
-            [d.id for d in demos],
-            dataset.path,
-            dt,
-            opts,
-            progress=progress,
-            demo_k=physics.demo_k,
-        )
-        per_demo = per_demo.merge(chain.per_demo, on="demo", how="left", validate="one_to_one")
-    return EvalResult(
-        metrics=metrics,
-        per_demo=per_demo,
-        split=split,
-        n_demos=len(demos),
-        seconds=time.perf_counter() - started,
-        info={
-            "dataset": str(dataset.path),
-            "dataset_id": dataset.dataset_id,
-            "dataset_check": used.note,
-            "throw_physics": {
-                **physics.to_dict(),
-                "release_window": list(RELEASE_WINDOW),
-                "release_fit_degree": RELEASE_FIT_DEGREE,
-            },
-        },
-        robot=chain,
-        warnings=used.warnings,
+    r_demo, land_demo = trajectory_landing(seq, plane, gravity, threshold)
+    r_roll, land_roll = trajectory_landing(roll, plane, gravity, threshold)
+    k_demo, off_demo = physics.demo_k[demo.id], physics.demo_offset[demo.id]
+    st_demo, rob_demo = robust_landing(seq, plane, k_demo, off_demo, g_r, threshold=threshold)
+    st_roll, rob_roll = robust_landing(
+        roll, plane, physics.drag_k, physics.object_offset, g_r, threshold=threshold
     )
+    target = np.asarray(seq[0, TARGET], dtype=np.float64)
+    return {
+        "demo": demo.id,
+        "n_steps": len(seq),
+        **errs.means(),
+        "released": r_roll is not None,
+        "release_step_demo": -1 if r_demo is None else r_demo,
+        "release_step_rollout": -1 if r_roll is None else r_roll,
+        "plane_z": plane,
+        "landing_demo_x": land_demo[0],
+        "landing_demo_y": land_demo[1],
+        "landing_rollout_x": land_roll[0],
+        "landing_rollout_y": land_roll[1],
+        "throw_error": _landing_distance(land_demo, land_roll),
+        "target_x": target[0],
+        "target_y": target[1],
+        "drag_k_demo": k_demo,
+        "drag_k_rollout": physics.drag_k,
+        "release_speed_demo": _speed(st_demo),
+        "release_speed_rollout": _speed(st_roll),
+        "landing_demo_robust_x": rob_demo[0],
+        "landing_demo_robust_y": rob_demo[1],
+        "landing_rollout_robust_x": rob_roll[0],
+        "landing_rollout_robust_y": rob_roll[1],
+        "throw_error_robust": _landing_distance(rob_demo, rob_roll),
+        "target_miss": _landing_distance(target, rob_roll, horizontal=True),
+        "target_miss_demo": _landing_distance(target, rob_demo, horizontal=True),
+    }
+
+
+def _robot_chain(
+    policy: RolloutPolicy,
+    dataset: Dataset,
+    demos: list[DemoInfo],
+    rollouts: list[np.ndarray],
+    robot: Any,
+    physics: ThrowPhysics,
+    progress: Any,
+) -> Any:
+    """Every rollout planned with ``--method throw`` and thrown in MuJoCo (``robot_chain``)."""
+    from mimic.evaluation.robot_chain import RobotChainOptions, robot_chain
+
+    opts = robot if isinstance(robot, RobotChainOptions) else RobotChainOptions()
+    dt = float(getattr(policy, "dt", 1.0 / dataset.rate_hz))
+    return robot_chain(
+        rollouts,
+        [d.id for d in demos],
+        dataset.path,
+        dt,
+        opts,
+        progress=progress,
+        demo_k=physics.demo_k,
+    )
+
+
+def _info(dataset: Dataset, used: DatasetCheck, physics: ThrowPhysics) -> dict[str, Any]:
+    """``EvalResult.info``: which dataset, how it was checked, the throw physics flown."""
+    return {
+        "dataset": str(dataset.path),
+        "dataset_id": dataset.dataset_id,
+        "dataset_check": used.note,
+        "throw_physics": {
+            **physics.to_dict(),
+            "release_window": list(RELEASE_WINDOW),
+            "release_fit_degree": RELEASE_FIT_DEGREE,
+        },
+    }
 
 
 def _landing_distance(ref: np.ndarray, land: np.ndarray, horizontal: bool = False) -> float:

@@ -503,12 +503,96 @@ def _screen(samples: np.ndarray, config: RobotConfig) -> tuple[np.ndarray, list[
     return ~(lim_bad | t_bad | s_bad), why
 
 
-def plan_throw_motion(
-    plan: CartesianPlan, config: RobotConfig, physics: ThrowPhysics
-) -> tuple[ThrowPlan, PlacedPlan]:
-    """Search the release state and build approach + run-up + braking (module docstring)."""
-    tc = config.throw
-    placed = place_plan(plan, config)
+#: Release candidates screened together (one batch of clearance and throw-line checks).
+SEARCH_CHUNK = 48
+
+
+@dataclass
+class _Aim:
+    """Where the throw starts from in the plan: its release waypoint, the bottle's release point
+    (``centre``, with the demonstrations' object offset) and orientation, and the backswing."""
+
+    release_waypoint: int
+    target: np.ndarray  # [3] base frame
+    centre: np.ndarray  # [3] the plan's release point of the bottle
+    rotation: np.ndarray  # [3, 3] the plan's tool orientation at release
+    backswing: int  # the waypoint farthest back along the throw direction before release
+
+
+@dataclass
+class _Backswing:
+    """The motion before the wind-up: the plan's backswing when the arm can follow it, else the
+    start pose alone."""
+
+    path: JointPath
+    approach: TimedTrajectory | None
+    q_start: np.ndarray  # [6] where the trajectory starts
+    q_end: np.ndarray  # [6] where the wind-up starts from
+    demo_runup: float  # s, the plan's time from the backswing (or start) to its release
+    notes: list[str]
+
+
+@dataclass
+class _Candidates:
+    """Release joint states on every IK branch near and away from the plan's release, ranked by
+    ``cost``: ``q`` [M, 6], their TCP positions [M, 3], tool tilt, offset from the plan's release
+    point and IK branch."""
+
+    q: np.ndarray
+    pos: np.ndarray
+    tilt: np.ndarray
+    offset: np.ndarray
+    branch: np.ndarray
+    cost: np.ndarray
+
+
+@dataclass
+class _Speeds:
+    """Per candidate and launch elevation: the joint velocity that gives the landing speed and
+    its largest joint-speed ratio; per candidate the best elevation and whether it is fast
+    enough within ``allowed`` (1 - the speed margin)."""
+
+    elev: np.ndarray  # [E] rad
+    jv: np.ndarray  # [M, 3, 6] translational Jacobians
+    vmax: np.ndarray  # [6] rad/s
+    bound: np.ndarray  # [M, E] fastest tool speed along the launch direction (closed-form bound)
+    qd: np.ndarray  # [M, E, 6]
+    ratio: np.ndarray  # [M, E]
+    best: np.ndarray  # [M] elevation index
+    feasible: np.ndarray  # [M] bool
+    allowed: float
+
+
+@dataclass
+class _Lines:
+    """The throw lines (wind-up, release, braking) of a batch of candidates ``idx``, one per
+    release joint velocity (``per`` of them per candidate: the pseudo-inverse's and null-space
+    variants), with which pass the screen and why the others fail."""
+
+    idx: np.ndarray
+    qd: np.ndarray  # [len(idx) * per, 6]
+    per: int
+    ok: np.ndarray
+    why: list[str]
+
+
+@dataclass
+class _Release:
+    """A release that builds into a throw within every limit."""
+
+    index: int  # candidate
+    elevation: int  # index into _Speeds.elev
+    candidate: ReleaseCandidate
+    built: _Built
+    qd: np.ndarray  # [6] rad/s
+    v: np.ndarray  # [3] m/s tool velocity
+    ratio: float
+
+
+def _aim(
+    plan: CartesianPlan, placed: PlacedPlan, config: RobotConfig, physics: ThrowPhysics
+) -> _Aim:
+    """The plan's release waypoint, the bottle's release point, and the backswing waypoint."""
     if placed.target is None:
         raise PlanningError("--method throw needs the plan's target (the tx, ty, tz columns)")
     r = plan.release_index(config.release.threshold)
@@ -517,41 +601,47 @@ def plan_throw_motion(
             f"the release output never exceeds {config.release.threshold}: nothing to throw"
         )
     target = placed.target
-    c = config.placement.rotation()
     centre = placed.poses[r, :3, 3].copy()
     if physics.object_offset is not None:
         quat = np.asarray(plan.orientations[r], dtype=np.float64)
         world = Rotation.from_quat(quat / np.linalg.norm(quat)).apply(physics.object_offset)
-        centre = centre + c.apply(world)
-    rot = placed.poses[r, :3, :3]
+        centre = centre + config.placement.rotation().apply(world)
     d_h = target[:2] - centre[:2]
     if np.linalg.norm(d_h) < 1e-6:
         raise PlanningError("the target lies straight below the release point")
     d_h /= np.linalg.norm(d_h)
     along = (placed.poses[: r + 1, :2, 3] - centre[:2]) @ d_h
-    b = int(np.argmin(along))
+    return _Aim(r, target, centre, placed.poses[r, :3, :3], int(np.argmin(along)))
+
+
+def _backswing(placed: PlacedPlan, aim: _Aim, config: RobotConfig) -> _Backswing:
+    """The plan's backswing when the arm can follow it within every limit; else the throw starts
+    from the start pose and the wind-up replaces it."""
     notes: list[str] = []
-    # the plan's backswing when the arm can follow it within every limit; else the throw starts
-    # from the start pose and the wind-up replaces it
     try:
-        path, approach = _approach(placed, b, config)
+        path, approach = _approach(placed, aim.backswing, config)
         if approach is not None:
             t_a = np.union1d(dense_times(approach.duration, config.limits.check_rate_hz), [0.0])
             check_clearance(t_a, approach.evaluate(t_a, 0), approach.evaluate(t_a, 1), config)
     except PlanningError as exc:
         notes.append(f"the plan's backswing is not followed ({exc}); the wind-up replaces it")
         path, approach = _start_path(config, placed), None
-    q_start = path.q[0].copy()
-    q_b = path.q[-1] if approach is not None else path.q[0]
-    demo_runup = float(placed.times[r] - placed.times[b if approach is not None else 0])
+    q_end = path.q[-1] if approach is not None else path.q[0]
+    since = placed.times[aim.backswing if approach is not None else 0]
+    demo_runup = float(placed.times[aim.release_waypoint] - since)
+    return _Backswing(path, approach, path.q[0].copy(), q_end, demo_runup, notes)
 
-    # candidate release poses on every IK branch, continuous with the end of the backswing
-    poses, tilt_all = _sample_poses(centre, rot, config)
+
+def _release_candidates(aim: _Aim, swing: _Backswing, config: RobotConfig) -> _Candidates:
+    """Candidate release poses on every IK branch, continuous with the end of the backswing,
+    that keep the joint limits and singularity margins; nearest to the plan's release first, a
+    branch change or a long reposition costing a little."""
+    poses, tilt_all = _sample_poses(aim.centre, aim.rotation, config)
     flange = poses @ np.linalg.inv(config.tool.matrix())
     sols, valid = config.arm().ik_all(flange)
     pi, bi = np.nonzero(valid)
     q = sols[pi, bi]
-    q = q + 2 * np.pi * np.round((q_b - q) / (2 * np.pi))
+    q = q + 2 * np.pi * np.round((swing.q_end - q) / (2 * np.pi))
     keep = ~_state_problems(q, poses[pi], config, clearance=False)
     if not keep.any():
         raise PlanningError(
@@ -561,38 +651,42 @@ def plan_throw_motion(
     q, pi, bi = q[keep], pi[keep], bi[keep]
     pos = poses[pi, :3, 3]
     tilt = tilt_all[pi]
-    offset = np.linalg.norm(pos - centre, axis=1)
-    same_branch = bi == path.branch
-    # nearest to the plan's release first; a branch change or a long reposition costs a little
+    offset = np.linalg.norm(pos - aim.centre, axis=1)
     cost = (
         offset
         + TILT_COST_M_PER_RAD * tilt
-        + BRANCH_COST_M * ~same_branch
-        + MOVE_COST_M_PER_RAD * np.abs(q - q_b).max(axis=1)
+        + BRANCH_COST_M * ~(bi == swing.path.branch)
+        + MOVE_COST_M_PER_RAD * np.abs(q - swing.q_end).max(axis=1)
     )
+    return _Candidates(q, pos, tilt, offset, bi, cost)
 
-    # required speed for every candidate x elevation (interpolated table), the fastest the
-    # joints allow (LP bound) and a feasible joint velocity (weighted pseudo-inverse)
+
+def _release_speeds(
+    cands: _Candidates, target: np.ndarray, config: RobotConfig, physics: ThrowPhysics
+) -> _Speeds:
+    """The required speed for every candidate x elevation (interpolated table), the fastest the
+    joints allow (closed-form bound) and a feasible joint velocity (weighted pseudo-inverse);
+    where the bound allows what the pseudo-inverse does not, the exact min-max LP decides (the
+    fastest releases: far targets), for the candidates the bound ranks best."""
+    tc = config.throw
     lo, hi = np.radians(tc.elevation_deg)
     elev = np.arange(lo, hi + 1e-9, np.radians(tc.elevation_step_deg))
     if len(elev) == 0:
         elev = np.array([lo])
+    pos = cands.pos
     speed = _speeds(pos, target, elev, config, physics.drag_k)  # [m, ne]
     p_rep = np.repeat(pos, len(elev), axis=0)
     u = launch_direction(p_rep, target, np.tile(elev, len(pos))).reshape(len(pos), len(elev), 3)
-    jv = config.arm().jacobian(q, tool=config.tool.matrix())[:, :3, :]  # [m, 3, 6]
+    jv = config.arm().jacobian(cands.q, tool=config.tool.matrix())[:, :3, :]  # [m, 3, 6]
     vmax = config.limits.velocity
     bound = max_speed_bound(jv[:, None], u, vmax)  # [m, ne]
     allowed = 1.0 - tc.speed_margin
-    ratio_lb = np.where(np.isfinite(speed), speed / np.maximum(bound, 1e-12), np.inf)
-    v_all = np.where(np.isfinite(speed), speed, 0.0)[..., None] * u
+    finite = np.isfinite(speed)
+    v_all = np.where(finite, speed, 0.0)[..., None] * u
     qd_w = _weighted_velocity(jv[:, None], v_all, vmax)  # [m, ne, 6]
-    ratio_w = np.where(np.isfinite(speed), np.abs(qd_w / vmax).max(axis=2), np.inf)
-    tool_ok = np.where(np.isfinite(speed), speed, np.inf) <= config.limits.tool_speed
-    ratio_w = np.where(tool_ok, ratio_w, np.inf)
-    # where the bound allows what the pseudo-inverse does not, the exact min-max LP decides
-    # (the fastest releases: far targets), for the candidates the bound ranks best
-    ratio_lb = np.where(tool_ok, ratio_lb, np.inf)
+    tool_ok = np.where(finite, speed, np.inf) <= config.limits.tool_speed
+    ratio_w = np.where(finite & tool_ok, np.abs(qd_w / vmax).max(axis=2), np.inf)
+    ratio_lb = np.where(finite & tool_ok, speed / np.maximum(bound, 1e-12), np.inf)
     maybe = np.flatnonzero((ratio_lb.min(axis=1) <= allowed) & (ratio_w.min(axis=1) > allowed))
     if np.sum(ratio_w.min(axis=1) <= allowed) >= LP_CANDIDATES:
         maybe = maybe[:0]  # enough candidates without it
@@ -601,93 +695,144 @@ def plan_throw_motion(
             qd_lp, rr = min_ratio_velocity(jv[i], v_all[i, j], vmax, least_motion=False)
             if rr <= allowed and rr < ratio_w[i, j]:
                 qd_w[i, j], ratio_w[i, j] = qd_lp, rr
-    j_best = np.argmin(ratio_w, axis=1)
-    rows = np.arange(len(q))
-    feasible = ratio_w[rows, j_best] <= allowed
-    if not feasible.any():
-        raise PlanningError(_out_of_reach(pos, bound, elev, target, config, physics))
-    order = np.flatnonzero(feasible)[np.argsort(cost[feasible], kind="stable")]
+    best = np.argmin(ratio_w, axis=1)
+    feasible = ratio_w[np.arange(len(cands.q)), best] <= allowed
+    return _Speeds(elev, jv, vmax, bound, qd_w, ratio_w, best, feasible, allowed)
 
+
+def _clear_release_states(idx: np.ndarray, cands: _Candidates, config: RobotConfig) -> np.ndarray:
+    """The candidates of ``idx`` whose release state itself clears the table and the arm."""
+    table, self_d = clearances(cands.q[idx], config)
+    col = config.collision
+    return idx[(table >= col.table_clearance_m) & (self_d >= col.self_clearance_m)]
+
+
+def _throw_lines(
+    idx: np.ndarray,
+    cands: _Candidates,
+    speeds: _Speeds,
+    q_end: np.ndarray,
+    config: RobotConfig,
+    rng: np.random.Generator,
+) -> _Lines:
+    """The throw lines of candidates ``idx``, one per release joint velocity (the
+    pseudo-inverse's and its null-space variants), screened for joint limits and clearances."""
+    qd0 = speeds.qd[idx, speeds.best[idx]]
+    variants = _nullspace_variants(
+        speeds.jv[idx], qd0, speeds.vmax, speeds.allowed, rng, config.throw.braking_variants
+    )
+    qds = np.concatenate([qd0[:, None], variants], axis=1)  # [c, 1 + nv, 6]
+    per = qds.shape[1]
+    qd_flat = qds.reshape(-1, 6)
+    samples, _ = _line_samples(q_end, np.repeat(cands.q[idx], per, axis=0), qd_flat, config)
+    ok, why = _screen(samples, config)
+    return _Lines(idx, qd_flat, per, ok, why)
+
+
+def _try_release(
+    flat: int,
+    lines: _Lines,
+    aim: _Aim,
+    swing: _Backswing,
+    cands: _Candidates,
+    speeds: _Speeds,
+    config: RobotConfig,
+    physics: ThrowPhysics,
+) -> _Release | str:
+    """Line ``flat`` of ``lines`` built into a throw: the exact release velocity with the same
+    null-space choice, then wind-up, run-up and braking; the reason as text when it fails."""
+    tc = config.throw
+    i = int(lines.idx[flat // lines.per])
+    j = int(speeds.best[i])
+    pos = cands.pos[i]
+    v_rel = release_velocity(
+        pos, aim.target, float(speeds.elev[j]), physics.drag_k, tc.gravity, tc.flight_step_s
+    )
+    if v_rel is None:
+        return "no ballistic solution"
+    jv, vmax, qd = speeds.jv[i], speeds.vmax, lines.qd[flat]
+    qd_fix = qd + _weighted_velocity(jv, v_rel - jv @ qd, vmax)
+    rr = float(np.abs(qd_fix / vmax).max())
+    if rr > speeds.allowed + 1e-6:
+        return "joint speeds at release beyond the margin"
+    cand = ReleaseCandidate(
+        cands.q[i], pos, float(cands.offset[i]), float(cands.tilt[i]), float(cands.cost[i])
+    )
+    try:
+        built = _build(swing.q_end, swing.approach, cand, qd_fix, config)
+    except PlanningError as exc:
+        return str(exc)
+    return _Release(i, j, cand, built, qd_fix, v_rel, rr)
+
+
+def _throw_plan(
+    rel: _Release, aim: _Aim, swing: _Backswing, cands: _Candidates, speeds: _Speeds, tries: int
+) -> ThrowPlan:
+    """The ThrowPlan of the release that built, after ``tries`` candidates."""
+    return ThrowPlan(
+        evaluate=rel.built.evaluate,
+        approach=swing.approach,
+        approach_path=swing.path,
+        backswing=aim.backswing,
+        release_waypoint=aim.release_waypoint,
+        release_time=rel.built.release_time,
+        q_release=cands.q[rel.index],
+        qd_release=rel.qd,
+        v_release=rel.v,
+        elevation=float(speeds.elev[rel.elevation]),
+        candidate=rel.candidate,
+        ratio=rel.ratio,
+        runup_duration=rel.built.runup,
+        brake_duration=rel.built.brake,
+        demo_runup=swing.demo_runup,
+        attempts=tries,
+        notes=swing.notes,
+        target=aim.target,
+        start_q=swing.q_start,
+        limits=rel.built.limits,
+        branch=int(cands.branch[rel.index]),
+        clearance=rel.built.clearance,
+    )
+
+
+def _search(
+    aim: _Aim,
+    swing: _Backswing,
+    cands: _Candidates,
+    speeds: _Speeds,
+    config: RobotConfig,
+    physics: ThrowPhysics,
+) -> ThrowPlan:
+    """The cheapest fast-enough candidate whose throw builds within every limit, tried in cost
+    order in batches; PlanningError with the most common reason when none does."""
+    tc = config.throw
+    feasible = speeds.feasible
+    order = np.flatnonzero(feasible)[np.argsort(cands.cost[feasible], kind="stable")]
     rng = np.random.default_rng(tc.seed + 1)
     reasons: list[str] = []
     attempts = 0
-    chunk = 48
-    for start in range(0, min(len(order), tc.max_candidates), chunk):
-        idx = order[start : start + chunk]
-        table, self_d = clearances(q[idx], config)  # the release state itself first
-        idx = idx[
-            (table >= config.collision.table_clearance_m)
-            & (self_d >= config.collision.self_clearance_m)
-        ]
+    for start in range(0, min(len(order), tc.max_candidates), SEARCH_CHUNK):
+        idx = _clear_release_states(order[start : start + SEARCH_CHUNK], cands, config)
         if not len(idx):
             reasons.append("release state too close to the table or the arm")
             continue
-        jj = j_best[idx]
-        qd0 = qd_w[idx, jj]
-        variants = _nullspace_variants(jv[idx], qd0, vmax, allowed, rng, tc.braking_variants)
-        qds = np.concatenate([qd0[:, None], variants], axis=1)  # [c, 1 + nv, 6]
-        nv = qds.shape[1]
-        q_rep = np.repeat(q[idx], nv, axis=0)
-        qd_flat = qds.reshape(-1, 6)
-        samples, _ = _line_samples(q_b, q_rep, qd_flat, config)
-        ok, why = _screen(samples, config)
-        reasons += [w for w in why if w]
-        for flat in np.flatnonzero(ok):
+        lines = _throw_lines(idx, cands, speeds, swing.q_end, config, rng)
+        reasons += [w for w in lines.why if w]
+        for flat in np.flatnonzero(lines.ok):
             if attempts >= tc.max_attempts:
                 break
-            i = int(idx[flat // nv])
-            j = int(j_best[i])
             attempts += 1
-            v_rel = release_velocity(
-                pos[i], target, float(elev[j]), physics.drag_k, tc.gravity, tc.flight_step_s
-            )
-            if v_rel is None:
-                reasons.append("no ballistic solution")
-                continue
-            # the same null-space choice for the exact release velocity
-            qd_fix = qd_flat[flat] + _weighted_velocity(jv[i], v_rel - jv[i] @ qd_flat[flat], vmax)
-            rr = float(np.abs(qd_fix / vmax).max())
-            if rr > allowed + 1e-6:
-                reasons.append("joint speeds at release beyond the margin")
-                continue
-            cand = ReleaseCandidate(q[i], pos[i], float(offset[i]), float(tilt[i]), float(cost[i]))
-            try:
-                built = _build(q_b, approach, cand, qd_fix, config)
-            except PlanningError as exc:
-                reasons.append(str(exc))
+            got = _try_release(int(flat), lines, aim, swing, cands, speeds, config, physics)
+            if isinstance(got, str):
+                reasons.append(got)
                 continue
             if attempts > 1 or start > 0:
-                notes.append(
-                    f"release candidate {start + flat // nv + 1} by cost (offset, tilt, branch "
-                    f"change) was the first whose wind-up, run-up and braking keep every limit"
+                swing.notes.append(
+                    f"release candidate {start + flat // lines.per + 1} by cost (offset, tilt, "
+                    "branch change) was the first whose wind-up, run-up and braking keep every "
+                    "limit"
                 )
-            return (
-                ThrowPlan(
-                    evaluate=built.evaluate,
-                    approach=approach,
-                    approach_path=path,
-                    backswing=b,
-                    release_waypoint=r,
-                    release_time=built.release_time,
-                    q_release=q[i],
-                    qd_release=qd_fix,
-                    v_release=v_rel,
-                    elevation=float(elev[j]),
-                    candidate=cand,
-                    ratio=rr,
-                    runup_duration=built.runup,
-                    brake_duration=built.brake,
-                    demo_runup=demo_runup,
-                    attempts=attempts,
-                    notes=notes,
-                    target=target,
-                    start_q=q_start,
-                    limits=built.limits,
-                    branch=int(bi[i]),
-                    clearance=built.clearance,
-                ),
-                placed,
-            )
+            return _throw_plan(got, aim, swing, cands, speeds, attempts)
         if attempts >= tc.max_attempts:
             break
     common = Counter(reasons).most_common(1)[0][0] if reasons else "none tried"
@@ -697,6 +842,24 @@ def plan_throw_motion(
         f" poses x {tc.braking_variants + 1} braking directions) breaks a limit (most often: "
         f"{common})"
     )
+
+
+def plan_throw_motion(
+    plan: CartesianPlan, config: RobotConfig, physics: ThrowPhysics
+) -> tuple[ThrowPlan, PlacedPlan]:
+    """Search the release state and build approach + run-up + braking (module docstring): aim
+    from the plan, its backswing, release candidates across the reach, their release speeds,
+    then the cheapest one whose throw keeps every limit."""
+    placed = place_plan(plan, config)
+    aim = _aim(plan, placed, config, physics)
+    swing = _backswing(placed, aim, config)
+    cands = _release_candidates(aim, swing, config)
+    speeds = _release_speeds(cands, aim.target, config, physics)
+    if not speeds.feasible.any():
+        raise PlanningError(
+            _out_of_reach(cands.pos, speeds.bound, speeds.elev, aim.target, config, physics)
+        )
+    return _search(aim, swing, cands, speeds, config, physics), placed
 
 
 def _out_of_reach(
@@ -880,40 +1043,16 @@ def throw_trigger(
     )
 
 
-def plan_throw(
-    plan: CartesianPlan,
-    config: RobotConfig | None = None,
-    *,
-    drag_k: float | None = None,
-    object_offset: np.ndarray | None = None,
-    dataset: str | os.PathLike[str] | None = None,
-) -> JointTrajectory:
-    """``mimic plan --method throw``: a checked JointTrajectory whose bottle lands on the target.
-
-    ``drag_k`` (1/m) overrides the drag coefficient, ``object_offset`` [3] (m, effector frame)
-    the bottle's offset from the tracked tool; ``dataset`` (a dataset or run folder) supplies both
-    from the demonstrations (see :func:`mimic.robot.release_physics.resolve_physics`).
-    """
-    config = config or RobotConfig()
-    physics = resolve_physics(config, drag_k, object_offset, dataset)
-    tp, placed = plan_throw_motion(plan, config, physics)
-    ev = tp.evaluate
-    report = tp.limits
-    trigger = throw_trigger(ev, ev.duration, tp.release_time, tp.release_waypoint, config)
+def _point_times(ev: _Piecewise, trigger: ReleaseTrigger) -> np.ndarray:
+    """The exported points' times: POINT_RATE_HZ, every knot of the pieces and the trigger
+    instant (points closer than 1 us merged)."""
     n = max(int(np.ceil(ev.duration * POINT_RATE_HZ - 1e-9)), 1)
     times = np.union1d(np.linspace(0.0, ev.duration, n + 1), [*ev.knots, trigger.time])
-    times = times[np.concatenate([[True], np.diff(times) > 1e-6])]
-    clear = tp.clearance
-    # where the planned release lands (fine RK4 of the same drag model)
-    state = np.concatenate([trigger.tool_position, trigger.tool_velocity])[None]
-    landing, flight = fly_to_plane(
-        state,
-        physics.drag_k,
-        float(tp.target[2]),
-        config.throw.gravity,
-        0.5 * config.throw.flight_step_s,
-    )
-    cand = tp.candidate
+    return times[np.concatenate([[True], np.diff(times) > 1e-6])]
+
+
+def _throw_notes(tp: ThrowPlan) -> list[str]:
+    """The search's notes, the backswing's, and a run-up longer than the plan's."""
     notes = list(tp.notes)
     if tp.approach is not None:
         notes += [f"backswing: {n_}" for n_ in tp.approach.notes]
@@ -923,7 +1062,35 @@ def plan_throw(
             f"run-up {tp.runup_duration:.3f} s: {late:.3f} s longer than the plan's backswing -> "
             "release (the fastest the acceleration and jerk limits allow)"
         )
-    summary: dict[str, Any] = {
+    return notes
+
+
+def _predicted_landing(
+    trigger: ReleaseTrigger, tp: ThrowPlan, physics: ThrowPhysics, config: RobotConfig
+) -> tuple[np.ndarray, float]:
+    """Where the planned release lands (fine RK4 of the same drag model) and its flight time."""
+    state = np.concatenate([trigger.tool_position, trigger.tool_velocity])[None]
+    landing, flight = fly_to_plane(
+        state,
+        physics.drag_k,
+        float(tp.target[2]),
+        config.throw.gravity,
+        0.5 * config.throw.flight_step_s,
+    )
+    return landing[0], float(flight[0])
+
+
+def _throw_summary(
+    tp: ThrowPlan,
+    placed: PlacedPlan,
+    trigger: ReleaseTrigger,
+    physics: ThrowPhysics,
+    config: RobotConfig,
+) -> dict[str, Any]:
+    """The TRAJ.json ``summary`` of a throw: timing, limits, the release and its physics."""
+    ev, report, cand = tp.evaluate, tp.limits, tp.candidate
+    landing, flight = _predicted_landing(trigger, tp, physics, config)
+    return {
         "duration": ev.duration,
         "demonstrated_duration": float(placed.times[-1]),
         "time_optimal_duration": None,
@@ -954,20 +1121,44 @@ def plan_throw(
         "drag_source": physics.drag_source,
         "object_offset": None if physics.object_offset is None else physics.object_offset.tolist(),
         "object_offset_source": physics.offset_source,
-        "predicted_landing": landing[0].tolist(),
-        "predicted_flight_time": float(flight[0]),
+        "predicted_landing": landing.tolist(),
+        "predicted_flight_time": flight,
         "gripper_delay": trigger.gripper_delay,
-        **clear.to_json(),
+        **tp.clearance.to_json(),
     }
-    wp_t = np.concatenate(
-        [
-            tp.approach.waypoint_times if tp.approach is not None else [0.0],
-            [tp.release_time],
-        ]
+
+
+def _throw_waypoints(tp: ThrowPlan) -> tuple[np.ndarray, np.ndarray]:
+    """When each waypoint is reached and its joint state: the backswing's (or the start), then
+    the release."""
+    times = np.concatenate(
+        [tp.approach.waypoint_times if tp.approach is not None else [0.0], [tp.release_time]]
     )
-    wp_q = np.vstack(
-        [tp.approach_path.q if tp.approach is not None else tp.approach_path.q[:1], tp.q_release]
-    )
+    path_q = tp.approach_path.q if tp.approach is not None else tp.approach_path.q[:1]
+    return times, np.vstack([path_q, tp.q_release])
+
+
+def plan_throw(
+    plan: CartesianPlan,
+    config: RobotConfig | None = None,
+    *,
+    drag_k: float | None = None,
+    object_offset: np.ndarray | None = None,
+    dataset: str | os.PathLike[str] | None = None,
+) -> JointTrajectory:
+    """``mimic plan --method throw``: a checked JointTrajectory whose bottle lands on the target.
+
+    ``drag_k`` (1/m) overrides the drag coefficient, ``object_offset`` [3] (m, effector frame)
+    the bottle's offset from the tracked tool; ``dataset`` (a dataset or run folder) supplies both
+    from the demonstrations (see :func:`mimic.robot.release_physics.resolve_physics`).
+    """
+    config = config or RobotConfig()
+    physics = resolve_physics(config, drag_k, object_offset, dataset)
+    tp, placed = plan_throw_motion(plan, config, physics)
+    ev = tp.evaluate
+    trigger = throw_trigger(ev, ev.duration, tp.release_time, tp.release_waypoint, config)
+    times = _point_times(ev, trigger)
+    wp_t, wp_q = _throw_waypoints(tp)
     return JointTrajectory(
         joint_names=config.arm().joint_names,
         times=times,
@@ -981,8 +1172,8 @@ def plan_throw(
         config=config,
         waypoint_times=wp_t,
         waypoint_positions=wp_q,
-        report=report,
-        notes=notes,
-        summary=summary,
+        report=tp.limits,
+        notes=_throw_notes(tp),
+        summary=_throw_summary(tp, placed, trigger, physics, config),
         evaluate=ev,
     )

@@ -227,28 +227,9 @@ def ik_all(
     valid &= ok1[:, None, None, None]
     reason = np.where(valid, 0, 1).astype(np.int8)
 
-    s1, c1 = np.sin(q1), np.cos(q1)
-    # q5: cos q5 from the flange position along the shoulder normal, |sin q5| from the orientation.
-    # (num, den) = sin(q5) (sin q6, cos q6) up to signs, so hypot(num, den) = |sin q5|; atan2 of the
-    # two keeps q5 (and its sign, hence q6) accurate near the wrist singularity where arccos of
-    # cos q5 ~ +-1 would amplify round-off.
-    c5 = (p[:, None, 0] * s1 - p[:, None, 1] * c1 - d4) / d6
-    ok5 = np.abs(c5) <= 1.0 + tol
+    q5, q6, sing5, ok5 = _wrist(t, q1, q6_free, tol, dh)
     valid &= ok5[:, :, None, None]
     reason[(reason == 0) & ~valid] = 2
-    xx, xy = r[:, 0, 0], r[:, 0, 1]  # first row of R = x axis of base frame seen from the flange
-    yx, yy = r[:, 1, 0], r[:, 1, 1]
-    num = -xy[:, None] * s1 + yy[:, None] * c1
-    den = xx[:, None] * s1 - yx[:, None] * c1
-    s5mag = np.hypot(num, den)
-    q5a = np.arctan2(s5mag, np.clip(c5, -1.0, 1.0))
-    q5 = np.stack([q5a, -q5a], axis=2)  # [n, 2, 2]
-    # q6 from the orientation; free (q6_free) where sin q5 ~ 0 (axes 4 and 6 parallel).
-    sing5 = np.broadcast_to((s5mag < 1e-9)[:, :, None], q5.shape).copy()
-    sgn = np.array([1.0, -1.0])[None, None, :]
-    q6 = np.where(
-        sing5, q6_free[:, None, None], np.arctan2(num[:, :, None] * sgn, den[:, :, None] * sgn)
-    )
 
     # Planar 3R problem for q2, q3, q4 in frame 1.
     tb = np.broadcast_to(t[:, None, None], (n, 2, 2, 4, 4))
@@ -260,47 +241,10 @@ def ik_all(
     redo = sing5 & ~ok3
     if redo.any():
         idx = np.nonzero(redo)
-        steps = np.deg2rad(np.concatenate([[0.0], np.repeat(np.arange(1, 181), 2)]))
-        steps[2::2] *= -1
-        cand = q6[idx][:, None] + steps[None, :]  # [m, 361]
-        m = len(cand)
-        tc = np.broadcast_to(tb[idx][:, None], (m, len(steps), 4, 4))
-        c3c, phi2c, phi234c = _planar(
-            tc,
-            np.repeat(q1b[idx][:, None], len(steps), 1),
-            np.repeat(q5[idx][:, None], len(steps), 1),
-            cand,
-            dh,
-        )
-        feas = np.abs(c3c) <= 1.0 - 1e-12
-        has = feas.any(axis=1)
-        first = np.argmax(feas, axis=1)
-        rows = np.arange(m)
-        if not has.all():
-            # The feasible set may be one point (arm stretched at a wrist singularity): refine the
-            # best grid value by a ternary search of |cos q3| within one grid step.
-            best = np.argmin(np.abs(c3c), axis=1)
-            lo = cand[rows, best] - np.deg2rad(1.0)
-            hi = cand[rows, best] + np.deg2rad(1.0)
-            tr, q1r, q5r = tb[idx][:, None], q1b[idx][:, None], q5[idx][:, None]
-            for _ in range(60):
-                m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
-                f1 = np.abs(_planar(tr, q1r, q5r, m1[:, None], dh)[0][:, 0])
-                f2 = np.abs(_planar(tr, q1r, q5r, m2[:, None], dh)[0][:, 0])
-                lo, hi = np.where(f1 < f2, lo, m1), np.where(f1 < f2, m2, hi)
-            mid = 0.5 * (lo + hi)
-            c3m, phi2m, phi234m = (v[:, 0] for v in _planar(tr, q1r, q5r, mid[:, None], dh))
-            fill = ~has
-            cand[rows[fill], first[fill]] = mid[fill]
-            c3c[rows[fill], first[fill]] = c3m[fill]
-            phi2c[rows[fill], first[fill]] = phi2m[fill]
-            phi234c[rows[fill], first[fill]] = phi234m[fill]
-            has = np.ones(m, dtype=bool)
+        has, *found = _reachable_q6(tb[idx], q1b[idx], q5[idx], q6[idx], dh)
         sel = tuple(i[has] for i in idx)
-        q6[sel] = cand[rows, first][has]
-        c3[sel] = c3c[rows, first][has]
-        phi2[sel] = phi2c[rows, first][has]
-        phi234[sel] = phi234c[rows, first][has]
+        for arr, value in zip((q6, c3, phi2, phi234), found, strict=True):
+            arr[sel] = value[has]
         ok3 = np.abs(c3) <= 1.0 + tol
     q3a = np.arccos(np.clip(c3, -1.0, 1.0))
     q3 = np.stack([q3a, -q3a], axis=3)  # [n, 2, 2, 2]
@@ -328,6 +272,91 @@ def ik_all(
     if return_reasons:
         return (q[0], valid[0], reason[0]) if single else (q, valid, reason)
     return (q[0], valid[0]) if single else (q, valid)
+
+
+def _wrist(
+    t: np.ndarray, q1: np.ndarray, q6_free: np.ndarray, tol: float, dh: DH
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """q5 [n, 2, 2] and q6 of flange poses ``t`` [n, 4, 4] on both shoulders ``q1`` [n, 2]; q6 is
+    ``q6_free`` where sin q5 ~ 0 (axes 4 and 6 parallel: ``sing5``); ``ok5`` [n, 2] where
+    cos q5 is reachable."""
+    d4, d6 = dh.d[3], dh.d[5]
+    r, p = t[:, :3, :3], t[:, :3, 3]
+    s1, c1 = np.sin(q1), np.cos(q1)
+    # q5: cos q5 from the flange position along the shoulder normal, |sin q5| from the orientation.
+    # (num, den) = sin(q5) (sin q6, cos q6) up to signs, so hypot(num, den) = |sin q5|; atan2 of the
+    # two keeps q5 (and its sign, hence q6) accurate near the wrist singularity where arccos of
+    # cos q5 ~ +-1 would amplify round-off.
+    c5 = (p[:, None, 0] * s1 - p[:, None, 1] * c1 - d4) / d6
+    ok5 = np.abs(c5) <= 1.0 + tol
+    xx, xy = r[:, 0, 0], r[:, 0, 1]  # first row of R = x axis of base frame seen from the flange
+    yx, yy = r[:, 1, 0], r[:, 1, 1]
+    num = -xy[:, None] * s1 + yy[:, None] * c1
+    den = xx[:, None] * s1 - yx[:, None] * c1
+    s5mag = np.hypot(num, den)
+    q5a = np.arctan2(s5mag, np.clip(c5, -1.0, 1.0))
+    q5 = np.stack([q5a, -q5a], axis=2)  # [n, 2, 2]
+    # q6 from the orientation; free (q6_free) where sin q5 ~ 0 (axes 4 and 6 parallel).
+    sing5 = np.broadcast_to((s5mag < 1e-9)[:, :, None], q5.shape).copy()
+    sgn = np.array([1.0, -1.0])[None, None, :]
+    q6 = np.where(
+        sing5, q6_free[:, None, None], np.arctan2(num[:, :, None] * sgn, den[:, :, None] * sgn)
+    )
+    return q5, q6, sing5, ok5
+
+
+def _stretched_q6(
+    tb: np.ndarray, q1b: np.ndarray, q5: np.ndarray, near: np.ndarray, dh: DH
+) -> tuple[np.ndarray, ...]:
+    """The q6 within one degree of ``near`` [m] that brings |cos q3| lowest (ternary search:
+    the feasible set may be one point, the arm stretched at a wrist singularity), and the
+    planar solution there (q6, c3, phi2, phi234, each [m])."""
+    lo = near - np.deg2rad(1.0)
+    hi = near + np.deg2rad(1.0)
+    tr, q1r, q5r = tb[:, None], q1b[:, None], q5[:, None]
+    for _ in range(60):
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        f1 = np.abs(_planar(tr, q1r, q5r, m1[:, None], dh)[0][:, 0])
+        f2 = np.abs(_planar(tr, q1r, q5r, m2[:, None], dh)[0][:, 0])
+        lo, hi = np.where(f1 < f2, lo, m1), np.where(f1 < f2, m2, hi)
+    mid = 0.5 * (lo + hi)
+    c3m, phi2m, phi234m = (v[:, 0] for v in _planar(tr, q1r, q5r, mid[:, None], dh))
+    return mid, c3m, phi2m, phi234m
+
+
+def _reachable_q6(
+    tb: np.ndarray, q1b: np.ndarray, q5: np.ndarray, q6: np.ndarray, dh: DH
+) -> tuple[np.ndarray, ...]:
+    """At a wrist singularity not every q6 leaves the wrist centre within reach of the 2R chain:
+    the feasible q6 nearest to ``q6`` [m] (1 degree grid, then the planar solve is exact).
+    Returns ``has`` [m] (a q6 was found) and q6, c3, phi2, phi234 [m] there."""
+    steps = np.deg2rad(np.concatenate([[0.0], np.repeat(np.arange(1, 181), 2)]))
+    steps[2::2] *= -1
+    cand = q6[:, None] + steps[None, :]  # [m, 361]
+    m = len(cand)
+    tc = np.broadcast_to(tb[:, None], (m, len(steps), 4, 4))
+    c3c, phi2c, phi234c = _planar(
+        tc,
+        np.repeat(q1b[:, None], len(steps), 1),
+        np.repeat(q5[:, None], len(steps), 1),
+        cand,
+        dh,
+    )
+    feas = np.abs(c3c) <= 1.0 - 1e-12
+    has = feas.any(axis=1)
+    first = np.argmax(feas, axis=1)
+    rows = np.arange(m)
+    if not has.all():
+        best = np.argmin(np.abs(c3c), axis=1)
+        mid, c3m, phi2m, phi234m = _stretched_q6(tb, q1b, q5, cand[rows, best], dh)
+        fill = ~has
+        cand[rows[fill], first[fill]] = mid[fill]
+        c3c[rows[fill], first[fill]] = c3m[fill]
+        phi2c[rows[fill], first[fill]] = phi2m[fill]
+        phi234c[rows[fill], first[fill]] = phi234m[fill]
+        has = np.ones(m, dtype=bool)
+    pick = (rows, first)
+    return has, cand[pick], c3c[pick], phi2c[pick], phi234c[pick]
 
 
 def _planar(

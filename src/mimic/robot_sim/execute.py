@@ -167,6 +167,149 @@ def simulate_throw(
         raise
 
 
+#: The per-step arrays of ``simulate_throw(record=True)``.
+HISTORY_KEYS = ("t", "q", "q_ref", "tcp", "bottle", "held")
+
+
+@dataclass
+class _Reference:
+    """The reference the arm tracks on the physics step grid (the cubic Hermite interpolant of
+    the points): positions, velocities, accelerations [n + 1, 6], then the last point held."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    end: np.ndarray  # [6] held after the last point
+
+    @property
+    def steps(self) -> int:
+        """Physics steps until the last point."""
+        return len(self.q) - 1
+
+
+def _reference(tr: TrajFile, dt: float) -> _Reference:
+    """The reference of ``tr`` sampled every ``dt``."""
+    n_traj = int(np.ceil(tr.duration / dt - 1e-9))
+    t_grid = np.minimum(np.arange(n_traj + 1) * dt, tr.duration)
+    spline = tr.spline()
+    return _Reference(spline(t_grid), spline(t_grid, 1), spline(t_grid, 2), tr.positions[-1])
+
+
+@dataclass
+class _Episode:
+    """What has happened so far in one simulated throw."""
+
+    errors: np.ndarray  # [n + 1, 6] joint tracking error per reference step
+    tcp: np.ndarray  # [n + 1, 3] simulated TCP per reference step
+    delay: float  # the sampled gripper opening delay (s)
+    hist: dict[str, list[Any]]
+    k: int = 0  # physics steps done
+    released: bool = False
+    open_at: float | None = None  # when the gripper will be open (trigger + delay)
+    trigger_time: float | None = None
+    release: dict[str, Any] = field(default_factory=dict)
+    outcome: str = "timeout"
+    landing_point: np.ndarray | None = None
+    landing_time: float | None = None
+    saturated: int = 0  # steps with a torque beyond the rated one
+
+
+class _Servo:
+    """The computed-torque position loop (module docstring), clipped at the rated torques."""
+
+    def __init__(self, scene: Scene, control: ControlSpec) -> None:
+        self.scene = scene
+        self.kp, self.kd = control.kp, control.kd
+        self.limits = np.asarray(get_arm(scene.spec.arm).rated_torque)
+        self.acc = np.zeros(scene.model.nv)
+        self.m_acc = np.zeros(scene.model.nv)
+
+    def apply(self, q: np.ndarray, qd: np.ndarray, ref: tuple[Any, Any, Any]) -> bool:
+        """Set the joint torques toward ``ref`` (position, velocity, acceleration) on the
+        current state (mj_forward has run: qM, qfrc_bias are current); True when clipped."""
+        m, d, arm_v = self.scene.model, self.scene.data, self.scene.arm_dof
+        qr, vr, ar = ref
+        self.acc[arm_v] = ar + self.kp * (qr - q) + self.kd * (vr - qd)
+        mujoco.mj_mulM(m, d, self.m_acc, self.acc)  # block diagonal: arm rows = M_arm @ acc_arm
+        tau = self.m_acc[arm_v] + d.qfrc_bias[arm_v]
+        d.ctrl[:] = np.clip(tau, -self.limits, self.limits)
+        return bool(np.any(np.abs(tau) > self.limits))
+
+
+def _record(scene: Scene, ep: _Episode, ref: _Reference, q: np.ndarray, t: float) -> None:
+    """One step of ``result.history``."""
+    d = scene.data
+    ep.hist["t"].append(t)
+    ep.hist["q"].append(q)
+    ep.hist["q_ref"].append(ref.q[min(ep.k, ref.steps)])
+    ep.hist["tcp"].append(d.site_xpos[scene.tcp_site].copy())
+    ep.hist["bottle"].append(scene.bottle_position())
+    ep.hist["held"].append(bool(d.eq_active[scene.grip_eq]))
+
+
+def _track(
+    scene: Scene, ep: _Episode, ref: _Reference, tr: TrajFile, q: np.ndarray, t: float
+) -> tuple[Any, Any, Any]:
+    """The reference at this step, the tracking error, and the trigger watched while the
+    trajectory streams (the URScript's loop); after the last point the arm holds it."""
+    k = ep.k
+    if k > ref.steps:
+        return ref.end, 0.0, 0.0
+    ep.errors[k] = q - ref.q[k]
+    ep.tcp[k] = scene.data.site_xpos[scene.tcp_site]
+    trigger = tr.release.positions
+    if ep.open_at is None and trigger is not None and within(q, trigger, tr.release.tolerance):
+        ep.trigger_time = float(t)
+        ep.open_at = t + ep.delay
+    return ref.q[k], ref.qd[k], ref.qdd[k]
+
+
+def _open_gripper(
+    scene: Scene, ep: _Episode, q: np.ndarray, trigger: np.ndarray | None, t: float
+) -> None:
+    """Switch the weld off once the gripper is open, noting the state at release."""
+    if ep.released or ep.open_at is None or t < ep.open_at - 1e-9:
+        return
+    ep.released = True
+    ep.release = {
+        "time": float(t),
+        "joint_error": float(np.max(np.abs(q - trigger))),
+        "tool_position": scene.data.site_xpos[scene.tcp_site].tolist(),
+        "tool_velocity": scene.tcp_velocity().tolist(),
+    }
+    scene.release_bottle()
+
+
+def _watch_flight(
+    scene: Scene, ep: _Episode, crossing: _Crossing, p0: np.ndarray, t0: float
+) -> None:
+    """After release: the bottle's velocity right after it, then where it crosses the target
+    plane going down (or lies on the floor)."""
+    if not ep.released or ep.landing_point is not None:
+        return
+    if "bottle_velocity" not in ep.release:
+        ep.release["bottle_velocity"] = scene.bottle_velocity().tolist()
+    hit = crossing.check(p0, scene.bottle_position(), t0, scene.data.time)
+    if hit is not None:
+        ep.landing_point, ep.landing_time = hit[0], hit[1]
+        ep.outcome = "plane"
+    elif scene.bottle_on_floor():
+        ep.landing_point, ep.landing_time = scene.bottle_position(), float(scene.data.time)
+        ep.outcome = "floor"
+
+
+def _done(ep: _Episode, ref: _Reference, tr: TrajFile, max_flight: float, now: float) -> bool:
+    """Whether the throw is over: the trajectory finished (tracking stats complete) and the
+    bottle never released or landed, or the flight ran out of time."""
+    if ep.k > ref.steps:
+        if not ep.released and ep.open_at is None:
+            ep.outcome = "not-released"
+            return True
+        if ep.landing_point is not None:
+            return True
+    return bool(now > max(tr.duration, ep.release.get("time", 0.0)) + max_flight)
+
+
 def _run(
     scene: Scene,
     tr: TrajFile,
@@ -177,118 +320,70 @@ def _run(
     recorder: Any,
     record: bool,
 ) -> ThrowResult:
+    """Step the scene until the throw is over: track, trigger, release, watch the flight."""
     m, d = scene.model, scene.data
-    dt = m.opt.timestep
-    n_traj = int(np.ceil(tr.duration / dt - 1e-9))
-    t_grid = np.minimum(np.arange(n_traj + 1) * dt, tr.duration)
-    spline = tr.spline()
-    q_ref = spline(t_grid)
-    qd_ref = spline(t_grid, 1)
-    qdd_ref = spline(t_grid, 2)
-    q_end = tr.positions[-1]
-
+    ref = _reference(tr, m.opt.timestep)
     scene.set_arm(tr.positions[0], tr.velocities[0])
     scene.attach_bottle()
-    arm_q, arm_v = scene.arm_qpos, scene.arm_dof
-    limits = np.asarray(get_arm(scene.spec.arm).rated_torque)
-    kp, kd = control.kp, control.kd
-    acc = np.zeros(m.nv)
-    m_acc = np.zeros(m.nv)
-    errors = np.zeros((n_traj + 1, 6))
-    tcp = np.zeros((n_traj + 1, 3))
+    servo = _Servo(scene, control)
     crossing = _Crossing(scene.spec.target_z)
-    trigger = tr.release.positions
-
-    released = False
-    open_at: float | None = None  # when the gripper will be open (trigger + delay)
-    trigger_time: float | None = None
-    delay = gripper.sample()
-    release: dict[str, Any] = {}
-    outcome = "timeout"
-    landing_point = landing_time = None
-    saturated = 0
+    n = ref.steps + 1
+    hist: dict[str, list[Any]] = {key: [] for key in HISTORY_KEYS}
+    ep = _Episode(np.zeros((n, 6)), np.zeros((n, 3)), gripper.sample(), hist)
     if recorder is not None:
         recorder.capture(d)
-    hist: dict[str, list[Any]] = {key: [] for key in ("t", "q", "q_ref", "tcp", "bottle", "held")}
     wall0 = time.perf_counter()
-    k = 0
     while True:
         t = d.time
-        q = d.qpos[arm_q]
-        qd = d.qvel[arm_v]
+        q = d.qpos[scene.arm_qpos]
+        qd = d.qvel[scene.arm_dof]
         if record:
-            hist["t"].append(t)
-            hist["q"].append(q)
-            hist["q_ref"].append(q_ref[min(k, n_traj)])
-            hist["tcp"].append(d.site_xpos[scene.tcp_site].copy())
-            hist["bottle"].append(scene.bottle_position())
-            hist["held"].append(bool(d.eq_active[scene.grip_eq]))
-        if k <= n_traj:
-            qr, vr, ar = q_ref[k], qd_ref[k], qdd_ref[k]
-            errors[k] = q - qr
-            tcp[k] = d.site_xpos[scene.tcp_site]
-            if open_at is None and trigger is not None and within(q, trigger, tr.release.tolerance):
-                trigger_time = float(t)
-                open_at = t + delay
-        else:
-            qr, vr, ar = q_end, 0.0, 0.0
-        if not released and open_at is not None and t >= open_at - 1e-9:
-            released = True
-            release = {
-                "time": float(t),
-                "joint_error": float(np.max(np.abs(q - trigger))),
-                "tool_position": d.site_xpos[scene.tcp_site].tolist(),
-                "tool_velocity": scene.tcp_velocity().tolist(),
-            }
-            scene.release_bottle()
-        # Computed torque on the current state (mj_forward has run: qM, qfrc_bias are current).
-        acc[arm_v] = ar + kp * (qr - q) + kd * (vr - qd)
-        mujoco.mj_mulM(m, d, m_acc, acc)  # M is block diagonal: arm rows = M_arm @ acc_arm
-        tau = m_acc[arm_v] + d.qfrc_bias[arm_v]
-        if np.any(np.abs(tau) > limits):
-            saturated += 1
-        d.ctrl[:] = np.clip(tau, -limits, limits)
+            _record(scene, ep, ref, q, t)
+        target = _track(scene, ep, ref, tr, q, t)
+        _open_gripper(scene, ep, q, tr.release.positions, t)
+        ep.saturated += servo.apply(q, qd, target)
         scene.apply_drag()
         p0 = scene.bottle_position()
         mujoco.mj_step(m, d)
         mujoco.mj_forward(m, d)  # state-consistent derived quantities for the next control step
-        k += 1
-        if released and landing_point is None:
-            if "bottle_velocity" not in release:
-                release["bottle_velocity"] = scene.bottle_velocity().tolist()
-            hit = crossing.check(p0, scene.bottle_position(), t, d.time)
-            if hit is not None:
-                landing_point, landing_time = hit[0], hit[1]
-                outcome = "plane"
-            elif scene.bottle_on_floor():
-                landing_point, landing_time = scene.bottle_position(), float(d.time)
-                outcome = "floor"
+        ep.k += 1
+        _watch_flight(scene, ep, crossing, p0, t)
         if recorder is not None:
             recorder.maybe_capture(d)
-        if k > n_traj:  # the arm has finished the trajectory (tracking stats are complete)
-            if not released and open_at is None:
-                outcome = "not-released"
-                break
-            if landing_point is not None:
-                break
-        if d.time > max(tr.duration, release.get("time", 0.0)) + max_flight:
+        if _done(ep, ref, tr, max_flight, d.time):
             break
     wall = time.perf_counter() - wall0
     video_path = None
     if recorder is not None:
         recorder.capture(d)
         video_path = recorder.close()
+    return _result(scene, tr, tgt, ref, ep, control, gripper, wall, video_path, record)
 
-    q_des_tcp = get_arm(scene.spec.arm).fk(q_ref, scene.spec.tool)[:, :3, 3]
+
+def _result(
+    scene: Scene,
+    tr: TrajFile,
+    tgt: np.ndarray | None,
+    ref: _Reference,
+    ep: _Episode,
+    control: ControlSpec,
+    gripper: GripperSpec,
+    wall: float,
+    video_path: str | None,
+    record: bool,
+) -> ThrowResult:
+    """The ThrowResult of a finished episode."""
+    q_des_tcp = get_arm(scene.spec.arm).fk(ref.q, scene.spec.tool)[:, :3, 3]
     miss = miss_vec = None
-    if landing_point is not None and tgt is not None:
-        miss_vec = (landing_point[:2] - tgt[:2]).tolist()
+    if ep.landing_point is not None and tgt is not None:
+        miss_vec = (ep.landing_point[:2] - tgt[:2]).tolist()
         miss = float(np.hypot(*miss_vec))
+    release, landing_time = ep.release, ep.landing_time
     rel_t = release.get("time")
     return ThrowResult(
         source=tr.source,
-        released=released,
-        outcome=outcome,
+        released=ep.released,
+        outcome=ep.outcome,
         release_time=rel_t,
         planned_release_time=tr.release.open_time,
         release_joint_error=release.get("joint_error"),
@@ -298,7 +393,7 @@ def _run(
         planned_tool_velocity=(
             None if tr.release.tool_velocity is None else tr.release.tool_velocity.tolist()
         ),
-        landing_point=None if landing_point is None else np.asarray(landing_point).tolist(),
+        landing_point=None if ep.landing_point is None else np.asarray(ep.landing_point).tolist(),
         landing_time=None if landing_time is None else float(landing_time),
         flight_time=(
             None if landing_time is None or rel_t is None else float(landing_time - rel_t)
@@ -306,12 +401,12 @@ def _run(
         target=None if tgt is None else tgt.tolist(),
         miss_distance=miss,
         miss_vector=miss_vec,
-        tracking_rms=np.sqrt(np.mean(errors**2, axis=0)).tolist(),
-        tracking_max=np.max(np.abs(errors), axis=0).tolist(),
-        tcp_tracking_max=float(np.max(np.linalg.norm(tcp - q_des_tcp, axis=1))),
-        torque_saturated_steps=saturated,
+        tracking_rms=np.sqrt(np.mean(ep.errors**2, axis=0)).tolist(),
+        tracking_max=np.max(np.abs(ep.errors), axis=0).tolist(),
+        tcp_tracking_max=float(np.max(np.linalg.norm(ep.tcp - q_des_tcp, axis=1))),
+        torque_saturated_steps=ep.saturated,
         duration=tr.duration,
-        sim_seconds=float(d.time),
+        sim_seconds=float(scene.data.time),
         wall_seconds=wall,
         bottle={
             "mass": scene.spec.bottle.mass,
@@ -320,9 +415,13 @@ def _run(
         },
         control={"bandwidth_hz": control.bandwidth_hz, "damping_ratio": control.damping_ratio},
         video=video_path,
-        trigger_time=trigger_time,
-        gripper={"delay_s": gripper.delay_s, "jitter_s": gripper.jitter_s, "sampled_delay": delay},
-        history={key: np.asarray(v) for key, v in hist.items()} if record else None,
+        trigger_time=ep.trigger_time,
+        gripper={
+            "delay_s": gripper.delay_s,
+            "jitter_s": gripper.jitter_s,
+            "sampled_delay": ep.delay,
+        },
+        history={key: np.asarray(v) for key, v in ep.hist.items()} if record else None,
     )
 
 

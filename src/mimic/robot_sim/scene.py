@@ -111,21 +111,17 @@ def _link_constant(i: int, arm: Arm = UR5E) -> tuple[np.ndarray, np.ndarray]:
     return np.array([a, 0.0, d]), rot
 
 
-def build_mjcf(spec: SceneSpec) -> str:
-    """MJCF text of the scene described by ``spec``."""
-    bottle = spec.bottle
-    model = get_arm(spec.arm)
+def _link_bodies(model: Arm) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """The arm's nested bodies link1..link6 (opening tags and contents), each at the DH frame of
+    its joint; and the flange's position and rotation in link6."""
     # the UR5e's inertia cylinders, scaled by the arm's size for another arm (UR publishes no
     # inertia tensors for the e-Series; an approximation like the ur_description URDFs')
     k = 1.0 if model.name == "ur5e" else model.size
     cylinders = [(r * k, length * k, axis) for r, length, axis in LINK_CYLINDERS]
     lines: list[str] = []
-    # Arm: nested bodies link1..link6, each at the DH frame of its joint.
     pos, rot = np.zeros(3), np.eye(3)
-    depth = 0
     for i in range(6):
-        ind = "  " * (depth + 2)
-        name = model.joint_names[i]
+        ind = "  " * (i + 2)
         lines.append(
             f'{ind}<body name="link{i + 1}" pos="{_vec(pos)}" quat="{_vec(_quat_wxyz(rot))}">'
         )
@@ -137,7 +133,7 @@ def build_mjcf(spec: SceneSpec) -> str:
             f'{ind}  <inertial pos="{_vec(com)}" mass="{model.link_masses[i]}" '
             f'diaginertia="{_vec(inertia)}"/>'
         )
-        lines.append(f'{ind}  <joint name="{name}" type="hinge" axis="0 0 1"/>')
+        lines.append(f'{ind}  <joint name="{model.joint_names[i]}" type="hinge" axis="0 0 1"/>')
         lines.append(
             f'{ind}  <geom class="arm" type="cylinder" size="{r} {min(length, 0.15) / 2}"/>'
         )
@@ -147,44 +143,62 @@ def build_mjcf(spec: SceneSpec) -> str:
                 f'size="{0.8 * r}"/>'
             )
         pos, rot = cpos, crot
-        depth += 1
-    ind = "  " * (depth + 2)
+    return lines, pos, rot
+
+
+def _flange_and_gripper(spec: SceneSpec, pos: np.ndarray, rot: np.ndarray, ind: str) -> list[str]:
+    """The flange body (at ``pos``, ``rot`` in link6) with the gripper at the tool offset and
+    the TCP site."""
     tool = np.asarray(spec.tool, dtype=np.float64)
-    lines.append(f'{ind}<body name="flange" pos="{_vec(pos)}" quat="{_vec(_quat_wxyz(rot))}">')
-    lines.append(f'{ind}  <site name="flange" size="0.01" rgba="0 0 1 1"/>')
-    lines.append(
-        f'{ind}  <body name="gripper" pos="{_vec(tool[:3, 3])}" '
-        f'quat="{_vec(_quat_wxyz(tool[:3, :3]))}">'
-    )
     half = max(np.linalg.norm(tool[:3, 3]) / 2, 0.02)
-    lines.append(
+    inertia = _vec(_cylinder_inertia(spec.gripper_mass, *GRIPPER_CYLINDER, "z"))
+    return [
+        f'{ind}<body name="flange" pos="{_vec(pos)}" quat="{_vec(_quat_wxyz(rot))}">',
+        f'{ind}  <site name="flange" size="0.01" rgba="0 0 1 1"/>',
+        f'{ind}  <body name="gripper" pos="{_vec(tool[:3, 3])}" '
+        f'quat="{_vec(_quat_wxyz(tool[:3, :3]))}">',
         f'{ind}    <inertial pos="{_vec(-tool[:3, :3].T @ tool[:3, 3] / 2)}" '
         f'mass="{spec.gripper_mass}" '
-        f'diaginertia="{_vec(_cylinder_inertia(spec.gripper_mass, *GRIPPER_CYLINDER, "z"))}"/>'
-    )
-    lines.append(
+        f'diaginertia="{inertia}"/>',
         f'{ind}    <geom class="arm" type="capsule" fromto="0 0 0 '
         f'{_vec(-tool[:3, :3].T @ tool[:3, 3])}" size="0.03" rgba="0.2 0.2 0.2 1"/>'
         if half > 0.02
-        else f'{ind}    <geom class="arm" type="sphere" size="0.03" rgba="0.2 0.2 0.2 1"/>'
-    )
-    lines.append(f'{ind}    <site name="tcp" size="0.012" rgba="1 0 0 1"/>')
-    lines.append(f"{ind}  </body>")
-    lines.append(f"{ind}</body>")
-    for d in range(depth, 0, -1):
-        lines.append("  " * (d + 1) + "</body>")
-    arm = "\n".join(lines)
+        else f'{ind}    <geom class="arm" type="sphere" size="0.03" rgba="0.2 0.2 0.2 1"/>',
+        f'{ind}    <site name="tcp" size="0.012" rgba="1 0 0 1"/>',
+        f"{ind}  </body>",
+        f"{ind}</body>",
+    ]
 
+
+def _arm_xml(spec: SceneSpec, model: Arm) -> str:
+    """The arm's body tree, flange and gripper included, as worldbody MJCF."""
+    lines, pos, rot = _link_bodies(model)
+    lines += _flange_and_gripper(spec, pos, rot, "  " * (6 + 2))
+    lines += ["  " * (d + 1) + "</body>" for d in range(6, 0, -1)]
+    return "\n".join(lines)
+
+
+def _target_marker(spec: SceneSpec) -> str:
+    """A disc on the target plane at the target, or nothing without a target."""
+    if spec.target_xy is None:
+        return ""
+    return (
+        f'    <site name="target" type="cylinder" pos="{_vec(spec.target_xy)} '
+        f'{spec.target_z + 0.001:.6g}" size="0.1 0.001" rgba="1 0.1 0.1 0.6"/>'
+    )
+
+
+def build_mjcf(spec: SceneSpec) -> str:
+    """MJCF text of the scene described by ``spec``: floor, target plane and marker, the arm
+    with its gripper, the free bottle welded to it, one motor per joint."""
+    bottle = spec.bottle
+    model = get_arm(spec.arm)
+    arm = _arm_xml(spec, model)
     actuators = "\n".join(
         f'    <motor name="{n}" joint="{n}" ctrlrange="{-t} {t}" ctrllimited="true"/>'
         for n, t in zip(model.joint_names, model.rated_torque, strict=True)
     )
-    marker = ""
-    if spec.target_xy is not None:
-        marker = (
-            f'    <site name="target" type="cylinder" pos="{_vec(spec.target_xy)} '
-            f'{spec.target_z + 0.001:.6g}" size="0.1 0.001" rgba="1 0.1 0.1 0.6"/>'
-        )
+    marker = _target_marker(spec)
     return f"""<mujoco model="mimic-{model.name}-throw">
   <compiler angle="radian" inertiafromgeom="auto"/>
   <option timestep="{spec.timestep}" integrator="RK4" gravity="0 0 {-GRAVITY}"/>
