@@ -5,6 +5,7 @@ import circle, and the layers of docs/architecture.md point one way."""
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -196,6 +197,24 @@ def test_simulator_imports_only_lower_layers():
             if not _in(t, "mimic.mocap_sim") and not any(_in(t, p) for p in SIM_BELOW)
         ]
         assert not above, f"{module} imports {above}"
+
+
+def documented_layers() -> dict[str, int]:
+    """The layer of each module named in docs/architecture.md's Layers table."""
+    text = (SRC.parent / "docs" / "architecture.md").read_text(encoding="utf-8")
+    section = text.split("## Layers", 1)[1].split("\n\n")
+    table = next(block for block in section if block.startswith("| layer |"))
+    out: dict[str, int] = {}
+    for row in table.splitlines()[2:]:
+        layer, modules = row.strip("|").split("|")[:2]
+        for name in re.findall(r"`(\w+)`", re.sub(r"\([^)]*\)", "", modules)):
+            out[f"mimic.{name}"] = int(layer.split()[0])
+    return out
+
+
+def test_the_docs_show_these_layers():
+    """docs/architecture.md's Layers table and LAYERS agree (the package itself aside)."""
+    assert documented_layers() == {k: v for k, v in LAYERS.items() if k != "mimic"}
 
 
 def test_no_import_circle():
