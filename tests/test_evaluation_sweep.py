@@ -22,6 +22,7 @@ from mimic.evaluation.evaluate import METRIC_KEYS
 from mimic.evaluation.spec import expand, load_spec
 from mimic.evaluation.sweep import load_table, plan_sweep, run_sweep
 from mimic.evaluation.sweep.backends import plan_resources
+from mimic.evaluation.sweep.records import RunFailure, RunResult
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -179,6 +180,10 @@ def test_local_pool_sweep_then_resume_after_failure(sweep_folder):
     assert metrics["cosine"] == pytest.approx(ok["val_cosine"])
     assert (run_dir / "policy" / "weights.safetensors").is_file()
     result = json.loads((run_dir / "result.json").read_text())
+    assert set(result) == RunResult.__required_keys__  # the typed record is the file
+    failed = next(out.glob("runs/*/error.json"))
+    keys = set(json.loads(failed.read_text()))
+    assert RunFailure.__required_keys__ <= keys <= RunFailure.__required_keys__ | {"wall_seconds"}
     assert 2 * result["threads"] <= max(os.cpu_count() or 1, 2)  # workers x threads <= cores
     assert result["cpu_seconds"] > 0 and result["settings"]["hidden"] == ok["hidden"]
 

@@ -16,8 +16,9 @@ from typing import Any
 
 from mimic.errors import MimicError
 from mimic.evaluation.sweep.execute import execute_task, set_threads, task_failure
+from mimic.evaluation.sweep.records import RunRecord
 
-Done = Callable[[list[dict[str, Any]]], None]
+Done = Callable[[list[RunRecord]], None]
 Backend = Callable[[Sequence[dict[str, Any]], int, int, str | None, Done], None]
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from mimic.evaluation.sweep.records import RunFailure, RunRecord, RunResult
 from mimic.evaluation.sweep.schedule import ERROR, RESULT, read_result
 from mimic.io_utils import write_json_atomic
 
@@ -62,7 +63,7 @@ class _Clock:
         return out
 
 
-def execute_task(task: dict[str, Any]) -> list[dict[str, Any]]:
+def execute_task(task: dict[str, Any]) -> list[RunRecord]:
     """Train and evaluate the runs of one training task (``plan.make_tasks``); never raises.
 
     Returns one result per run of ``task["runs"]``, in that order. Runs whose result.json exists
@@ -74,12 +75,13 @@ def execute_task(task: dict[str, Any]) -> list[dict[str, Any]]:
     evaluation fails only its run, a failed training every run of the task not finished yet.
     """
     runs = list(task["runs"])
-    results: dict[str, dict[str, Any]] = {}
+    results: dict[str, RunRecord] = {}
     pending = []
     for r in runs:
         done = read_result(r["run_dir"])
         if done is not None:
-            results[r["run_id"]] = {**done, "skipped": True}
+            done["skipped"] = True
+            results[r["run_id"]] = done
         else:
             pending.append(r)
     if not pending:
@@ -149,7 +151,7 @@ def _evaluate_run(
     clock: _Clock,
     snapshot_of: str | None,
     where: dict[str, Any],
-) -> dict[str, Any]:
+) -> RunRecord:
     """Evaluate a trained run on every split; write its metrics and result.json (or error.json)."""
     try:
         from mimic.evaluation.evaluate import evaluate, write_result
@@ -168,7 +170,7 @@ def _evaluate_run(
                 robot[split] = robot_headline(res.robot.summary)
         eval_seconds = time.perf_counter() - t_eval
         wall, cpu = clock.lap()
-        result = {
+        result: RunResult = {
             "status": "ok",
             "run_id": run["run_id"],
             "group": run["group"],
@@ -214,9 +216,9 @@ def _float(v: Any) -> float | None:
 
 def failure(
     run: dict[str, Any], exc: BaseException, wall_seconds: float | None = None
-) -> dict[str, Any]:
+) -> RunFailure:
     """The failure record of one run (a task's run dict), also written to its error.json."""
-    record: dict[str, Any] = {
+    record: RunFailure = {
         "status": "failed",
         "run_id": run["run_id"],
         "group": run["group"],
@@ -233,9 +235,9 @@ def failure(
     return record
 
 
-def task_failure(task: dict[str, Any], exc: BaseException) -> list[dict[str, Any]]:
+def task_failure(task: dict[str, Any], exc: BaseException) -> list[RunRecord]:
     """Results of a task whose worker died: runs it finished before (result.json) stay ok."""
-    out = []
+    out: list[RunRecord] = []
     for r in task["runs"]:
         res = read_result(r["run_dir"])
         out.append(res if res is not None else failure(r, exc))

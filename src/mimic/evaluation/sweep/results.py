@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -100,7 +100,7 @@ def seed_summary(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def result_row(res: dict[str, Any], splits: Sequence[str]) -> dict[str, Any]:
+def result_row(res: Mapping[str, Any], splits: Sequence[str]) -> dict[str, Any]:
     """One results-table row: identity, settings as columns, timings, ``SPLIT_METRIC`` columns."""
     row: dict[str, Any] = {
         "run_id": res.get("run_id"),

@@ -18,6 +18,7 @@ import pandas as pd
 from mimic.errors import ConfigError, DatasetError, MimicError
 from mimic.evaluation.sweep import backends
 from mimic.evaluation.sweep.execute import failure
+from mimic.evaluation.sweep.records import RunRecord
 from mimic.evaluation.sweep.results import results_table, write_setting_table, write_table
 from mimic.evaluation.sweep.schedule import make_tasks, plan_sweep, prepare_dataset
 
@@ -31,7 +32,7 @@ class SweepSummary:
     n_skipped: int
     n_trained: int
     n_failed: int
-    failures: list[dict[str, Any]]
+    failures: list[RunRecord]
     table: pd.DataFrame
     parquet: Path
     csv: Path
@@ -65,7 +66,7 @@ def run_sweep(
     workers, threads = backends.plan_resources(workers, threads)
     tasks = make_tasks(plan, threads, pending)
     workers = min(workers, max(1, len(tasks)))
-    results: list[dict[str, Any]] = []
+    results: list[RunRecord] = []
     broken: dict[str, str] = {}  # dataset -> why it cannot be made (its runs fail, others go on)
     for name in sorted({r.dataset for r in pending}):
         try:
@@ -82,10 +83,10 @@ def run_sweep(
         n_runs = sum(len(t["runs"]) for t in todo)
         with _Progress(progress, n_runs, plan.spec.name) as advance:
 
-            def done(task_results: list[dict[str, Any]]) -> None:
+            def done(task_results: list[RunRecord]) -> None:
                 for res in task_results:
                     results.append(res)
-                    advance(res)
+                    advance(dict(res))
 
             try:
                 with _sigterm_as_interrupt():

@@ -10,10 +10,11 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from mimic.errors import ConfigError, DatasetError
 from mimic.evaluation.spec import RunSpec, SweepSpec, dataset_path, expand, load_spec
+from mimic.evaluation.sweep.records import RunResult
 from mimic.io_utils import write_json_atomic
 
 #: A run's folder holds RESULT once it is complete (written last, atomically) or ERROR when it
@@ -23,15 +24,16 @@ ERROR = "error.json"
 PLAN = "plan.json"
 
 
-def read_result(run_dir: str | os.PathLike[str]) -> dict[str, Any] | None:
+def read_result(run_dir: str | os.PathLike[str]) -> RunResult | None:
     """The run's result.json, or None when the run is not complete."""
     path = Path(run_dir) / RESULT
     if not path.is_file():
         return None
     try:
-        return json.loads(path.read_text())
+        data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError):
         return None
+    return cast(RunResult, data) if isinstance(data, dict) else None
 
 
 @dataclass
