@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 
 from mimic.errors import MimicError
+from mimic.robot.ballistics import fly_to_plane
+from mimic.robot.release_physics import resolve_physics
 from mimic.robot.ur5e import JOINT_NAMES
 
 #: ``mimic plan --method``: the timings a plan can be given.
@@ -45,9 +47,6 @@ def predict_landing(
     """Where the drag model lands a ``retime`` / ``exact`` trajectory's planned release (tool
     point, the dataset's or the default drag): ``predicted_landing`` and ``predicted_miss`` in
     its summary and a note, so the paper's methods say how far they miss."""
-    from mimic.robot.ballistics import fly_to_plane
-    from mimic.robot.release_physics import resolve_physics
-
     r = traj.release
     if r is None or traj.target is None:
         return

@@ -31,9 +31,14 @@ from typing import Any
 
 import numpy as np
 
+from mimic.dataset import load_dataset, run_dataset_path
 from mimic.errors import MimicError, PlanningError
+from mimic.features import TARGET
+from mimic.plan import plan_from_features
 from mimic.robot.ballistics import launch_direction
 from mimic.robot.config import RobotConfig
+from mimic.robot.release_physics import resolve_physics
+from mimic.robot.throw import _sample_poses, _speeds, _state_problems, plan_throw
 
 
 @dataclass
@@ -67,10 +72,6 @@ class PlacementResult:
 def session_targets(dataset: str | os.PathLike[str]) -> tuple[np.ndarray, list[Any], Path]:
     """Targets [N, 3] (relative to the motion start, mocap axes) and the plans of a dataset's
     kept demonstrations (``dataset``: a dataset folder or a run folder)."""
-    from mimic.dataset import load_dataset, run_dataset_path
-    from mimic.features import TARGET
-    from mimic.plan import plan_from_features
-
     p = Path(dataset)
     if (p / "run.json").is_file():
         p = run_dataset_path(p)
@@ -87,8 +88,6 @@ class ReleaseReach:
     """Release states across the reach and their velocity maps (independent of the target)."""
 
     def __init__(self, config: RobotConfig, n: int = 900) -> None:
-        from mimic.robot.throw import _sample_poses, _state_problems
-
         cfg = config.model_copy(deep=True)
         cfg.throw = cfg.throw.model_copy(update={"candidates": 1, "wide_candidates": n})
         poses, _ = _sample_poses(np.array([0.3, 0.0, 0.5]), np.eye(3), cfg)
@@ -111,8 +110,6 @@ class ReleaseReach:
     ) -> np.ndarray:
         """Smallest joint-speed ratio [T] over release states and elevations that throws to each
         target (base frame; inf: none within the tool-speed limit)."""
-        from mimic.robot.throw import _speeds
-
         tc = config.throw
         lo, hi = np.radians(tc.elevation_deg)
         elev = np.arange(lo, hi + 1e-9, np.radians(tc.elevation_step_deg))
@@ -152,8 +149,6 @@ def planned_share(
 ) -> tuple[float, dict[str, int]]:
     """Share of ``targets`` the full throw planner plans, each with the plan of the
     demonstration whose target is nearest, aimed at it; and the refusal reasons."""
-    from mimic.robot.throw import plan_throw
-
     own = np.array([p.target for p in plans], dtype=np.float64)
     ok = 0
     why: dict[str, int] = {}
@@ -181,8 +176,6 @@ def propose_placement(
 ) -> PlacementResult:
     """Search the base offset (x, y; mocap axes) and yaw that make the most of the session's
     training targets throwable (module docstring)."""
-    from mimic.robot.release_physics import resolve_physics
-
     config = config or RobotConfig()
     targets, plans, ds_path = session_targets(dataset)
     if len(targets) > n_targets:
