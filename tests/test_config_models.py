@@ -15,7 +15,8 @@ from typer.testing import CliRunner
 
 from mimic.cli import app
 from mimic.cli_options import model_option_list
-from mimic.config import StrictModel, config_models, load_toml_model
+from mimic.config import StrictModel, load_toml_model
+from mimic.config_reference import config_models
 from mimic.errors import ConfigError
 
 

@@ -52,7 +52,6 @@ def test_no_function_over_the_limit_in_the_split_modules(module: str) -> None:
     assert _long_functions(SRC / module) == []
 
 
-@pytest.mark.xfail(reason="issue 24: long functions left in other modules", strict=False)
 def test_no_function_over_the_limit_anywhere() -> None:
     long = [f for p in sorted(SRC.joinpath("mimic").rglob("*.py")) for f in _long_functions(p)]
     assert long == []
