@@ -1014,7 +1014,7 @@ def _motive_frame(w: World, d: Path, frame: int) -> Path:
 
 def _rotation_zero(w: World, d: Path, frac: float) -> Path:
     """The C3D take with ROTATION:DATA_START = 0, cut to ``frac`` of its length."""
-    from c3d_bytes import cut, set_int_parameter
+    from tests.helpers.c3d_bytes import cut, set_int_parameter
 
     return cut(set_int_parameter(w.c3d, d / "rot0.c3d", "ROTATION", "DATA_START", 0), frac)
 

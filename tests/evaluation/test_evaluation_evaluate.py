@@ -1,0 +1,84 @@
+"""evaluate(): one batched rollout per split, metrics.json keys, per-demo rows, throw handling."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mimic.errors import DatasetError
+from mimic.evaluation import METRIC_KEYS, evaluate, write_result
+from mimic.evaluation.ballistics import landing_point
+from tests.helpers.evaluation import PLANE_Z, ReplayPolicy, tiny_dataset
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    return tiny_dataset(tmp_path_factory.mktemp("eval") / "ds")
+
+
+def test_perfect_policy_batched_once(dataset):
+    policy = ReplayPolicy(dataset)
+    res = evaluate(policy, dataset, "all")
+    lengths = [len(s) for s in dataset.sequences("all")]
+    assert policy.calls == [(len(lengths), max(lengths) - 1)]  # one call, padded to the longest
+    m = res.metrics
+    assert list(m) == list(METRIC_KEYS)
+    assert m["pearson"] == pytest.approx(1.0) and m["cosine"] == pytest.approx(1.0)
+    assert m["position_error"] == 0.0 and m["euclidean_global"] == 0.0
+    assert m["release_error"] == 0.0 and m["release_rate"] == 1.0
+    assert m["throw_error"] == 0.0 and m["throw_error_released"] == 0.0
+    assert list(res.per_demo["n_steps"]) == lengths
+    assert (res.per_demo["release_step_rollout"] == res.per_demo["release_step_demo"]).all()
+
+
+def test_shifted_policy_and_plane_relative_to_origin(dataset):
+    res = evaluate(ReplayPolicy(dataset, offset=(0.05, 0.0, 0.0)), dataset, "val")
+    assert res.n_demos == 2
+    assert res.metrics["position_error"] == pytest.approx(0.05)
+    assert res.metrics["throw_error"] == pytest.approx(0.05)
+    demo = dataset.kept("val")[0]
+    row = res.per_demo.iloc[0]
+    assert row["plane_z"] == pytest.approx(PLANE_Z - demo.origin[2])
+    # the demo's landing point agrees with an independent extrapolation of its release state
+    seq = dataset.sequence(demo.id)
+    r = demo.extra["release_step"]
+    expect = landing_point(seq[r, 1:4], (seq[r, 1:4] - seq[r - 1, 1:4]) * 100, row["plane_z"])
+    assert [row["landing_demo_x"], row["landing_demo_y"]] == pytest.approx(expect[:2])
+
+
+def test_never_releasing_policy_has_infinite_throw_error(dataset, tmp_path):
+    res = evaluate(ReplayPolicy(dataset, release=False), dataset, "train")
+    assert res.metrics["release_rate"] == 0.0
+    assert res.metrics["throw_error"] == np.inf
+    assert np.isnan(res.metrics["throw_error_released"])
+    out, csv = write_result(res, tmp_path / "metrics.json")
+    data = json.loads(out.read_text())
+    assert list(data) == list(METRIC_KEYS)
+    assert data["throw_error"] is None and data["throw_error_released"] is None
+    rows = pd.read_csv(csv)
+    assert len(rows) == 4 and not rows["released"].any()
+    assert np.isinf(rows["throw_error"]).all()
+
+
+def test_partial_release_mean_over_released(dataset):
+    class HalfPolicy(ReplayPolicy):
+        def rollout(self, initial, steps):
+            out = super().rollout(initial, steps)
+            out[0, :, 8] = 0.0  # the first demo never releases
+            out[1:, 1:, 1] += 0.1
+            return out
+
+    res = evaluate(HalfPolicy(dataset), dataset, "train")
+    assert res.metrics["release_rate"] == pytest.approx(0.75)
+    assert res.metrics["throw_error"] == np.inf
+    assert res.metrics["throw_error_released"] == pytest.approx(0.1)
+
+
+def test_missing_plane_is_a_dataset_error(tmp_path):
+    ds = tiny_dataset(tmp_path / "ds")
+    ds.meta["config"] = {}
+    with pytest.raises(DatasetError, match="plane_z"):
+        evaluate(ReplayPolicy(ds), ds, "val")
