@@ -99,6 +99,19 @@ def broken_links(path: Path, root: Path = REPO) -> list[str]:
     return bad
 
 
+#: A path under tests/ as the docs and the tests' docstrings name it (a file, a folder, a glob).
+TEST_PATH = re.compile(r"\btests/[A-Za-z0-9_/*.-]*[A-Za-z0-9_/*]")
+TEST_PAGES = [*PAGES, *sorted((REPO / "tests").rglob("*.md"))]
+
+
+def missing_test_paths(path: Path, root: Path = REPO) -> list[str]:
+    """The ``tests/...`` paths ``path`` names that match nothing under ``root``: the test layout
+    mirrors the package, so a mention of an old flat path (``tests/test_x.py``) is stale."""
+    text = path.read_text(encoding="utf-8")
+    named = sorted(set(TEST_PATH.findall(text)))
+    return [name for name in named if not any(root.glob(name.rstrip("/")))]
+
+
 def test_readme_is_a_front_page() -> None:
     size = len(README.read_bytes())
     assert size <= README_MAX_BYTES, (
@@ -283,3 +296,29 @@ def test_the_command_checker_finds_unknown_options(tmp_path: Path) -> None:
         "mimic plan p.csv --out t.json --bad: `mimic plan` has no option --bad",
         "mimic fly away  # no such command: no command 'fly'",
     ]
+
+
+@pytest.mark.parametrize("page", TEST_PAGES, ids=lambda p: str(p.relative_to(REPO)))
+def test_named_test_paths_exist(page: Path) -> None:
+    missing = missing_test_paths(page)
+    assert not missing, f"{page.relative_to(REPO)} names test paths that do not exist: {missing}"
+
+
+def test_test_modules_name_existing_test_paths() -> None:
+    """The tests' own docstrings and messages (this file's checker examples aside)."""
+    modules = [p for p in sorted((REPO / "tests").rglob("*.py")) if p != Path(__file__).resolve()]
+    missing = {str(p.relative_to(REPO)): m for p in modules if (m := missing_test_paths(p))}
+    assert not missing, f"test modules name test paths that do not exist: {missing}"
+
+
+def test_the_test_path_checker_finds_stale_paths(tmp_path: Path) -> None:
+    """The checker itself: a moved test file and a missing folder are reported; an existing file,
+    folder, glob and ``file::test`` name are not."""
+    (tmp_path / "tests" / "robot").mkdir(parents=True)
+    (tmp_path / "tests" / "robot" / "test_arm.py").write_text("")
+    page = tmp_path / "page.md"
+    page.write_text(
+        "See `tests/robot/test_arm.py`, tests/robot/, `tests/robot/test_*.py` and\n"
+        "tests/robot/test_arm.py::test_fk. Stale: `tests/test_arm.py`, tests/sim/.\n"
+    )
+    assert missing_test_paths(page, root=tmp_path) == ["tests/sim/", "tests/test_arm.py"]

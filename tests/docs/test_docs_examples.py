@@ -193,23 +193,25 @@ def console_outputs(ex: Example) -> list[tuple[str, list[str]]]:
 #: test elsewhere that runs them). Each still parses.
 NOT_RUN = {
     "make demo": "creates .venv and runs the full demo (4 min); its --quick form runs in "
-    "tests/test_demo.py",
+    "tests/end_to_end/test_demo.py",
     "make test": "the whole suite: what CI (.ci/run) runs",
-    "make install && .venv/bin/mimic demo --quick --out /tmp/demo": "runs in tests/test_demo.py "
-    "(slow: 45 s), through the same CLI",
+    "make install && .venv/bin/mimic demo --quick --out /tmp/demo": "runs in "
+    "tests/end_to_end/test_demo.py (slow: 45 s), through the same CLI",
     "mimic demo --out demo-out": "the full demo, 4 minutes on 2 cores; the --quick form runs in "
-    "tests/test_demo.py",
-    "mimic demo --quick --out /tmp/demo": "runs in tests/test_demo.py (slow: 45 s)",
+    "tests/end_to_end/test_demo.py",
+    "mimic demo --quick --out /tmp/demo": "runs in tests/end_to_end/test_demo.py (slow: 45 s)",
     "make lint": "CI's own step (.ci/run runs make lint)",
     "make bench": "every benchmark, minutes; benchmarks print figures, they do not assert",
     """make test PYTEST_ARGS="-m 'not slow'\"""": "runs this suite itself",
-    ".venv/bin/python -m mimic.config_reference > docs/config.md": "tests/test_config_reference.py "
-    "checks docs/config.md is what it renders",
+    ".venv/bin/python -m mimic.config_reference > docs/config.md": (
+        "tests/foundation/test_config_reference.py checks docs/config.md is what it renders"
+    ),
     "mimic report paper-sweep": "needs the 84-run paper sweep (43 min on 2 cores)",
     "mimic sweep sweeps/paper.toml --out paper-sweep --workers 2": "the paper's 84 runs, 43 min; "
     "its run count is checked with --dry-run",
     "mimic sweep sweeps/paper.toml --out paper-sweep --backend ray --address ray://head:10001": (
-        "needs a Ray cluster at ray://head:10001 (tests/test_ray_cluster.py starts a local one)"
+        "needs a Ray cluster at ray://head:10001 (tests/evaluation/test_ray_cluster.py starts a "
+        "local one)"
     ),
     ".venv/bin/python -m pip install -e '.[lerobot]'": "installs an extra (~780 MB); .ci/run "
     "installs what the export tests need",
@@ -217,7 +219,7 @@ NOT_RUN = {
     "rerun throw.rrd": "opens the rerun viewer (a GUI)",
     "ros2 action send_goal /scaled_joint_trajectory_controller/follow_joint_trajectory "
     'control_msgs/action/FollowJointTrajectory "$(cat goal.yaml)"': "needs ROS 2 and the UR "
-    "driver; tests/test_ros2_export.py reads the goal back",
+    "driver; tests/robot/test_ros2_export.py reads the goal back",
     "mimic plan PLAN.csv --out TRAJ.json [--urscript throw.script] [--config robot.toml] "
     "[--method throw|retime|exact] [--scale-to-fit] [--dataset DATASET_OR_RUN] [--drag-k K]": (
         "a synopsis, not a command"
@@ -495,7 +497,7 @@ def test_sweeps_md_small_sweep_and_report_run(tmp_path, monkeypatch) -> None:
     assert index.is_file()
     from mimic.end_to_end.browser import find_chromium, measure_layout
 
-    if find_chromium() is not None:  # tests/test_report_layout.py fails in CI without it
+    if find_chromium() is not None:  # tests/evaluation/test_report_layout.py fails in CI without it
         layout = measure_layout(index)
         assert layout.overflowing_tables() == [] and layout.shrunk_images() == []
 

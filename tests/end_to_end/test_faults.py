@@ -520,7 +520,8 @@ def test_a_ray_token_file_that_cannot_be_read_is_one_line(
 ) -> None:
     """RAY_AUTH_TOKEN_PATH naming a missing or empty file: one line naming it, before Ray is
     called (Ray itself aborts the process on such a file). The two-node cluster in
-    tests/test_ray_cluster.py checks a cluster that refuses a client without the token."""
+    tests/evaluation/test_ray_cluster.py checks a cluster that refuses a client without the
+    token."""
     pytest.importorskip("ray")
     from tests.helpers.evaluation import tiny_dataset
 

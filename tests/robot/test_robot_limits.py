@@ -1,7 +1,7 @@
 """The arm's own limits bound every exported program (issue 21, item 3).
 
 A robot config may lower the limits the planner and the URScript work with, never raise them
-past the configured arm's (``mimic.robot.limits``); the catalogue (``tests/test_bad_inputs.py``,
+past the configured arm's (``mimic.robot.limits``); the catalogue (``tests/cli/bad_inputs/``,
 ``plan-*`` and ``sim-throw-stored-limits-raised``) checks the command line, these the library:
 the check at validation, again at export, and the movej arguments actually written.
 """
