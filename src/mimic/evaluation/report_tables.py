@@ -4,7 +4,8 @@ A table with more columns than the page holds is split into parts of fewer colum
 repeating the key columns (the row's name), the way :mod:`mimic.terminal` splits a table for the
 console; a header wraps at its words and underscores, a number is never wrapped or cut. The
 column budget is in characters of the page's table font (``PAGE_CHARS``), measured against a
-real browser by tests/evaluation/test_report_layout.py (no table's ``scrollWidth`` above its frame's).
+real browser by tests/evaluation/test_report_layout.py (no table's ``scrollWidth`` above its
+frame's).
 
 Used by ``mimic report`` (:mod:`mimic.evaluation.report`) and ``mimic demo``'s page
 (:mod:`mimic.end_to_end.html_report`).
