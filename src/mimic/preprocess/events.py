@@ -296,26 +296,7 @@ def _velocity_match(
     mag = np.where(times <= latest, mag, np.inf)
     if not np.isfinite(mag).any():
         return None
-    i0 = int(np.argmin(mag))
-    w = 0.0  # weight of the squared position gap against the squared velocity mismatch
-    half = max(
-        4, samples(cfg.flight_refine_half_s, dt)
-    )  # >= 4 samples a side: low rates (50-60 Hz) need them
-    if flight_position is not None:
-        gap = np.linalg.norm(attached - flight_position, axis=1)
-        inner = mag[1:-1]
-        minima = np.flatnonzero((inner <= mag[:-2]) & (inner <= mag[2:]) & np.isfinite(inner)) + 1
-        minima = minima[np.isfinite(gap[minima])]
-        if len(minima):
-            i0 = int(minima[np.argmin(gap[minima])])
-            if observed is not None:
-                beta = _gap_uncertainty(times, observed, attached, flight_position, i0, dt)
-                w = (cfg.release_velocity_scale_mps / beta) ** 2
-                # noisy samples (stamps with no camera lattice): a wider quadratic averages them
-                scatter = _sample_scatter(times, observed - flight_position, i0, dt)
-                widen = scatter / cfg.release_fit_noise_m
-                half = int(min(MAX_RELEASE_HALF, max(half, round(half * widen))))
-                i0 = int(minima[np.argmin(mag[minima] ** 2 + w * gap[minima] ** 2)])
+    i0, w, half = _pick_match(times, attached, flight_position, observed, mag, dt, cfg)
     sel = np.arange(max(0, i0 - half), min(len(times), i0 + half + 1))
     sel = sel[ok[sel]]
     if len(sel) < 4:
@@ -342,6 +323,39 @@ def _velocity_match(
         shift = 0.5 * (m0 - m2) / curv if curv > 0 else 0.0
         return float(times[i0] + np.clip(shift, -0.5, 0.5) * dt)
     return float(times[i0] + t_star)
+
+
+def _pick_match(
+    times: np.ndarray,
+    attached: np.ndarray,
+    flight_position: np.ndarray | None,
+    observed: np.ndarray | None,
+    mag: np.ndarray,
+    dt: float,
+    cfg: EventsConfig,
+) -> tuple[int, float, int]:
+    """The sample the velocity match is refined around, the weight of the squared position gap
+    against the squared velocity mismatch, and the half-width (samples) of the quadratic: see
+    :func:`_velocity_match`. Without ``flight_position``: the smallest ``|dv|``, no gap."""
+    half = max(4, samples(cfg.flight_refine_half_s, dt))  # >= 4 a side: 50-60 Hz need them
+    i0 = int(np.argmin(mag))
+    if flight_position is None:
+        return i0, 0.0, half
+    gap = np.linalg.norm(attached - flight_position, axis=1)
+    inner = mag[1:-1]
+    minima = np.flatnonzero((inner <= mag[:-2]) & (inner <= mag[2:]) & np.isfinite(inner)) + 1
+    minima = minima[np.isfinite(gap[minima])]
+    if not len(minima):
+        return i0, 0.0, half
+    i0 = int(minima[np.argmin(gap[minima])])
+    if observed is None:
+        return i0, 0.0, half
+    beta = _gap_uncertainty(times, observed, attached, flight_position, i0, dt)
+    w = (cfg.release_velocity_scale_mps / beta) ** 2
+    # noisy samples (stamps with no camera lattice): a wider quadratic averages them
+    widen = _sample_scatter(times, observed - flight_position, i0, dt) / cfg.release_fit_noise_m
+    half = int(min(MAX_RELEASE_HALF, max(half, round(half * widen))))
+    return int(minima[np.argmin(mag[minima] ** 2 + w * gap[minima] ** 2)]), w, half
 
 
 def _gap_uncertainty(
