@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
+from mimic.cli.present_recordings import describe_file_summary
 from mimic.errors import MimicError
 from mimic.mocap_sim import simulate_to_file
 from mimic.mocap_sim.families import FAMILIES, family_options
 from mimic.preprocess import preprocess
-from mimic.preprocess.pipeline import describe_file_summary
 
 
 def timing(n: int, seed: int, figures: bool) -> None:

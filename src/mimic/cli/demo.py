@@ -21,11 +21,12 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Seed of the simulated sessions and the training."),
 ) -> None:
     """Run the whole pipeline: simulate, pre-process, train, evaluate, plan, throw, report."""
+    from mimic.cli.present_policies import training_bar
     from mimic.end_to_end import DemoSettings, check_demo_folder, run_demo
 
     check_demo_folder(out)
     settings = DemoSettings.quick(seed) if quick else DemoSettings(seed=seed)
-    result = run_demo(out, settings, console)
+    result = run_demo(out, settings, console, train_progress=training_bar)
     console.print(f"[bold green]demo finished[/]: open {result.index}")
 
 

@@ -58,13 +58,16 @@ def _train(
 
     Writes RUN/weights.safetensors, RUN/run.json, RUN/loss.csv and RUN/loss.png. The options
     are TrainConfig's keys (docs/config.md)."""
+    from mimic.cli.present_policies import describe_training, training_bar
     from mimic.evaluation.scoring import scorer_for
     from mimic.policies import TrainConfig, train
 
     top, _ = given_settings(ctx, TrainConfig)
     cfg = TrainConfig(**top, arch=arch_settings(arch_options))
-    res = train(dataset, cfg, out, overwrite=overwrite, scorer=scorer_for(cfg.select))
-    console.print(res.describe(cfg.model))
+    with training_bar() as progress:
+        scorer = scorer_for(cfg.select)
+        res = train(dataset, cfg, out, progress, overwrite=overwrite, scorer=scorer)
+    console.print(describe_training(res, cfg.model))
 
 
 @friendly_errors
@@ -107,10 +110,11 @@ def rollout_cmd(
 
     A target outside the range of the training targets (run.json) by more than 5 cm is warned
     about; one more than 0.5 m outside it is refused unless --force."""
+    from mimic.cli.present_policies import describe_plan
     from mimic.io_utils import check_output_file
     from mimic.plan import write_plan_csv
     from mimic.policies import load
-    from mimic.policies.rollout import check_target, describe_plan
+    from mimic.policies.rollout import check_target
 
     check_output_file(out)
     policy = load(run, precision=precision)
@@ -214,7 +218,7 @@ def _chain_progress(opts: Any) -> contextlib.AbstractContextManager[Any]:
 
 def _show_evaluation(res: Any, split: str) -> None:
     """Warnings, the dataset check, the physics line, the metrics table and the chain's summary."""
-    from mimic.evaluation.robot_chain import format_summary
+    from mimic.cli.present_policies import robot_chain_lines
 
     for w in res.warnings:  # another dataset than the run's (mimic.evaluation.dataset_check)
         warning(w)
@@ -230,7 +234,7 @@ def _show_evaluation(res: Any, split: str) -> None:
         notes=res.infinite_reasons(),
     )
     if res.robot is not None:
-        say(*format_summary(res.robot.summary))
+        say(*robot_chain_lines(res.robot.summary))
 
 
 #: the commands of this group, each built on first use (mimic.cli.load_command)

@@ -101,13 +101,9 @@ def simulate_command(model: type[SimConfig] = SimConfig) -> Callable[..., None]:
 
         Settings: the defaults, then --family's, then the --config file's keys, then the options
         given here (every option is a key of the --config file: docs/config.md)."""
+        from mimic.cli.present_recordings import describe_truth
         from mimic.config import load_toml_model, override
-        from mimic.mocap_sim.files import (
-            check_output,
-            describe_truth,
-            session_format,
-            write_session,
-        )
+        from mimic.mocap_sim.files import check_output, session_format, write_session
 
         top, sections = given_settings(ctx, model)
         cfg = override(load_toml_model(config, model), top, sections)
@@ -167,7 +163,7 @@ def preprocess_cmd(
 
 def _show_preprocessed(result: Any, out: Path) -> None:
     """The warnings, the table of demonstrations and the summary lines of a preprocess run."""
-    from mimic.preprocess.summary import summary_lines, summary_rows, summary_warnings
+    from mimic.cli.present_recordings import summary_lines, summary_rows, summary_warnings
 
     s = result.summary
     for w in summary_warnings(s):

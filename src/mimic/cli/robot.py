@@ -75,8 +75,8 @@ def _plan_cmd(
     predicted miss is printed). Left out: the --config file's timing.method when it sets one,
     else 'throw' for a plan with a target and 'retime' for one without. --drag-k (throw.drag_k)
     comes before the config's and the --dataset's drag."""
+    from mimic.cli.present_robot import describe_trajectory
     from mimic.plan import read_plan_csv
-    from mimic.robot.describe import describe_trajectory
 
     cfg, drag_k = _plan_settings(ctx, config)
     _check_plan_outputs(out, urscript_path, ros2_bag, ros2_goal)
@@ -242,11 +242,12 @@ def _sim_throw(
     **settings: Any,
 ) -> None:
     """Throw the bottle in a MuJoCo simulation of the UR5e and report where it lands."""
+    from mimic.cli.present_robot import describe_throw
     from mimic.config import override
     from mimic.io_utils import check_output_file, write_json_atomic
     from mimic.robot_sim import load_trajectory, simulate_throw
     from mimic.robot_sim.config import SceneConfig
-    from mimic.robot_sim.describe import check_throw_inputs, check_throwable, describe_throw
+    from mimic.robot_sim.describe import check_throw_inputs, check_throwable
 
     top, sections = given_settings(ctx, SceneConfig)
     gripper = override(SceneConfig(), top, sections).gripper
@@ -269,9 +270,9 @@ def _sim_throw(
 def _refuse_failed(result: Any, traj: Path, out: Path | None) -> None:
     """MimicError when the throw is not a valid one (the result is still written: it is what
     happened, kept for inspection)."""
-    from mimic.robot_sim.describe import failures
+    from mimic.cli.present_robot import throw_failures
 
-    failed = failures(result)
+    failed = throw_failures(result)
     if failed:
         kept = f"; result written to {out} for inspection" if out is not None else ""
         raise MimicError(f"{traj}: " + " and ".join(failed) + kept)

@@ -33,13 +33,9 @@ def sweep_cmd(
 ) -> None:
     """Train and evaluate every run of a spec (train and val split); resumes: complete runs
     (those with a result.json) are skipped. Writes OUT/results.parquet and OUT/results.csv."""
+    from mimic.cli.present_sweeps import describe_summary, dry_run_line, dry_run_rows
     from mimic.evaluation.sweep import plan_sweep, run_sweep
-    from mimic.evaluation.sweep.describe import (
-        check_settings,
-        describe_summary,
-        dry_run_line,
-        dry_run_rows,
-    )
+    from mimic.evaluation.sweep.describe import check_settings
 
     if dry_run:
         plan = plan_sweep(spec, out)

@@ -13,6 +13,7 @@ Steps (each prints what it wrote where; a failure names the step and the reason)
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections.abc import Callable
@@ -30,6 +31,11 @@ from mimic.io_utils import write_json_atomic
 
 if TYPE_CHECKING:
     from mimic.dataset import Dataset
+    from mimic.policies.progress import TrainProgress
+
+#: ``run_demo(..., train_progress=)``: makes, per training run, a context yielding the callback
+#: that training reports its epochs to (``mimic demo``: the CLI's training bar)
+ProgressFactory = Callable[[], contextlib.AbstractContextManager["TrainProgress | None"]]
 
 
 class DemoStepFailed(MimicError):
@@ -171,11 +177,16 @@ def check_demo_settings(out: Path, settings: DemoSettings) -> None:
 
 
 def run_demo(
-    out: str | Path, settings: DemoSettings | None = None, console: Console | None = None
+    out: str | Path,
+    settings: DemoSettings | None = None,
+    console: Console | None = None,
+    train_progress: ProgressFactory | None = None,
 ) -> DemoResult:
     """Run the whole pipeline into ``out`` and return what it made. A folder made by an earlier
     demo is resumed (its sessions, datasets and runs reused) only when its settings
-    (``demo-settings.json``) are these (:func:`check_demo_settings`)."""
+    (``demo-settings.json``) are these (:func:`check_demo_settings`). ``train_progress``: what
+    presents each training run's epochs (None: nothing)."""
+    bars = train_progress or (lambda: contextlib.nullcontext(None))
     settings = settings or DemoSettings()
     console = console or Console()
     out = Path(out)
@@ -185,7 +196,7 @@ def run_demo(
     res = DemoResult(out=out)
     _step(console, res, "1 simulate sessions", lambda: _simulate(out, settings, console))
     _step(console, res, "2 pre-process", lambda: _preprocess(out, settings, res, console))
-    _step(console, res, "3 train policies", lambda: _train(out, settings, res, console))
+    _step(console, res, "3 train policies", lambda: _train(out, settings, res, console, bars))
     _step(console, res, "4 evaluate", lambda: _evaluate(res, console))
     _step(console, res, "5 plan and throw", lambda: _throw(out, settings, res, console))
     _step(console, res, "6 write report", lambda: _report(out, settings, res, console))
@@ -275,7 +286,9 @@ def _preprocess(out: Path, s: DemoSettings, res: DemoResult, console: Console) -
         console.print(f"dataset in {ds_dir} ({len(figs)} figures in {ds_dir / 'figures'})")
 
 
-def _train(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> None:
+def _train(
+    out: Path, s: DemoSettings, res: DemoResult, console: Console, bars: ProgressFactory
+) -> None:
     from mimic.evaluation.report_training import run_loss_notes
     from mimic.policies import TrainConfig, train
 
@@ -297,7 +310,8 @@ def _train(out: Path, s: DemoSettings, res: DemoResult, console: Console) -> Non
                 seed=s.seed,
                 input_noise=s.input_noise,
             )
-            r = train(ds_dir, cfg, run_dir, progress=True)  # ships the best validation epoch
+            with bars() as progress:  # ships the best validation epoch
+                r = train(ds_dir, cfg, run_dir, progress=progress)
             console.print(
                 f"trained {model}-{hidden} in {r.train_seconds:.1f} s, shipping epoch "
                 f"{r.best_epoch} of {r.epochs} (lowest validation loss) -> {run_dir}"

@@ -184,29 +184,3 @@ def simulate_to_file(
         demos=n_demos, seed=seed, style=style, format=fmt, msgtype=msgtype, **settings
     )
     return write_session(config, out, topics=topics, bottle=bottle, progress=progress)
-
-
-def describe_truth(truth: dict[str, Any], out: str | os.PathLike[str], config: SimConfig) -> str:
-    """The one-line summary ``mimic simulate`` prints of what it wrote."""
-    rows = truth["demos"]
-    n_ab = sum(d["kind"] == "aborted" for d in rows)
-    n_oc = sum(d["kind"] == "flight_occluded" for d in rows)
-    rec = truth["recording"]
-    fam = f"family {config.family}, " if config.family else ""
-    extra = ""
-    delivery = truth.get("delivery") or {}
-    stamps = "grid" if delivery.get("forward_fill_hz") else truth["stamp_clock"]
-    if delivery.get("forward_fill_hz"):
-        bursts = " of bursts" if delivery.get("burst_interval_s") else ""
-        extra += f", forward-filled {delivery['forward_fill_hz']:g} Hz grid{bursts}"
-    if delivery.get("window_s"):
-        extra += f", {len(rows)} windows of {delivery['window_s']:g} s"
-    if truth.get("tumble"):
-        extra += ", tumbling bottle"
-    return (
-        f"wrote {rec['format']} recording {out} and truth {truth_path(out)}: {len(rows)} demos "
-        f"({n_ab} aborted, {n_oc} flight occluded), {fam}style {truth['style']}, seed "
-        f"{truth['seed']}, {truth['duration_s']:.1f} s at {truth['camera_rate_hz']:g} Hz, "
-        f"{truth['net']['kind']} net, {stamps} stamps, throws along "
-        f"{truth['throw_axis']}{extra}"
-    )

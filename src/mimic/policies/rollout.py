@@ -27,7 +27,7 @@ import torch
 from numpy.typing import ArrayLike
 
 from mimic.errors import InputError, MimicError
-from mimic.features import FEATURES, QUAT, RATE_HZ, RELEASE_THRESHOLD, TARGET
+from mimic.features import FEATURES, QUAT, RATE_HZ, TARGET
 from mimic.plan import CartesianPlan, plan_from_features
 from mimic.policies.checkpoint import load_checkpoint
 from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_device
@@ -377,18 +377,6 @@ def check_target(
     if excess > TARGET_REFUSE_M and not force:
         raise MimicError(f"{what} (pass --force to roll out anyway)")
     return what
-
-
-def describe_plan(plan: CartesianPlan, out: object) -> str:
-    """The line ``mimic rollout`` prints: waypoints, the release and where the plan went."""
-    k = plan.release_index()
-    above = f"release output above {RELEASE_THRESHOLD:g}"
-    rel = (
-        f"never released (no {above})"
-        if k is None
-        else f"release at {plan.times[k]:.2f} s (step {k}, first {above})"
-    )
-    return f"{len(plan)} waypoints, {rel} -> {out}"
 
 
 def load(run_dir: str | os.PathLike[str], device: str = "cpu", precision: str = "auto") -> Policy:

@@ -62,6 +62,7 @@ from mimic.policies.data import Batchable, padded_sequences, perturb_pose, trans
 from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_device
 from mimic.policies.normalization import Normalization
 from mimic.policies.physics_loss import release_miss, throw_targets
+from mimic.policies.progress import EpochProgress, TrainProgress
 from mimic.policies.registry import PolicyNet, StepContext, get_architecture
 from mimic.policies.rollout import Policy
 from mimic.throw_physics import plane_height, throw_physics
@@ -171,16 +172,6 @@ class TrainResult:
     #: the epoch whose weights the run ships and its score (``TrainConfig.select``)
     best_epoch: int = 0
     best_score: float | None = None
-
-    def describe(self, model: str) -> str:
-        """The line ``mimic train`` prints: time, final losses and where the run went."""
-        val = "-" if self.final_val_loss is None else f"{self.final_val_loss:.4g}"
-        best = "" if self.best_score is None else f" (score {self.best_score:.4g})"
-        return (
-            f"trained {model} in {self.train_seconds:.1f} s ({self.epochs} epochs): train loss "
-            f"{self.final_train_loss:.4g}, val loss {val}; ships epoch {self.best_epoch}{best} "
-            f"-> {self.run_dir}"
-        )
 
 
 def resolve_config(config: TrainConfig) -> TrainConfig:
@@ -313,7 +304,7 @@ def train(
     dataset: str | os.PathLike[str] | Dataset,
     config: TrainConfig,
     out: str | os.PathLike[str],
-    progress: bool = True,
+    progress: TrainProgress | bool | None = None,
     snapshots: Mapping[int, str | os.PathLike[str]] | None = None,
     on_snapshot: Callable[[TrainResult], None] | None = None,
     overwrite: bool | None = None,
@@ -325,6 +316,11 @@ def train(
     what ``select="target_miss"`` selects by and it is required then (it comes from above this
     package: ``mimic.evaluation.scoring.scorer_for(select)``; ``mimic train`` and ``mimic sweep``
     pass it).
+
+    ``progress(EpochProgress)`` is called before the first epoch and after each one (epoch,
+    losses), so that the caller presents the run (``mimic train``: the bar of
+    ``mimic.cli.present_policies.training_bar``); training itself prints nothing. A bool (the
+    earlier ``progress=False``) means no callback.
 
     ``out`` receives ``weights.safetensors``, ``run.json``, ``loss.csv`` and ``loss.png``. It is
     built under a temporary name and renamed into place when training finished, so an interrupted
@@ -377,7 +373,7 @@ def train(
             data.norm,
             cfg,
             data.device,
-            progress,
+            progress if callable(progress) else None,
             set(shots),
             at_snapshot,
             bf16=data.precision == "bf16",
@@ -649,7 +645,7 @@ def _fit(
     norm: Normalization,
     cfg: TrainConfig,
     device: torch.device,
-    progress: bool,
+    progress: TrainProgress | None,
     snapshot_epochs: set[int] | None = None,
     at_snapshot: Callable[[int, list[dict[str, float]]], None] | None = None,
     bf16: bool = False,
@@ -671,14 +667,6 @@ def _fit(
     epoch) and ``at_snapshot(epoch, history)`` is called; its time is left out of the seconds.
     """
     snapshot_epochs = snapshot_epochs or set()
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
 
     assert cfg.lr is not None and cfg.batch_size is not None
     # fused Adam: one kernel over all parameters (the optimizer is a sizeable share of an MLP
@@ -689,48 +677,34 @@ def _fit(
         torch.Generator(device=device).manual_seed(cfg.seed + 1),
     )
     history: list[dict[str, float]] = []
-    bar = Progress(
-        TextColumn("[bold]training {task.fields[model]}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("loss {task.fields[loss]}  val {task.fields[val]}"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        disable=not progress,
-        transient=False,
-    )
     val_loss = float("nan")
     start = time.perf_counter()
     paused = 0.0  # seconds spent in at_snapshot (not training)
-    with bar:
-        task = bar.add_task("train", total=cfg.epochs, model=cfg.model, loss="-", val="-")
-        for epoch in range(1, cfg.epochs + 1):
-            losses = _train_epoch(net, train_data, opt, gens, norm, cfg, bf16, ctx)
-            _check_finite(losses[0], epoch, cfg)
-            row = _epoch_row(epoch, losses, cfg, score_fn is not None)
-            last = epoch == cfg.epochs or epoch in snapshot_epochs
-            regular = epoch % cfg.val_every == 0
-            stop = False
-            if val_data is not None and (regular or last):
-                val_loss, scoring = _validate(net, val_data, cfg, ctx, row, score_fn)
-                paused += scoring  # scoring is not training
-                if selection is not None and regular:
-                    selection.offer(epoch, row[selection.column], net)
-                    stop = bool(cfg.patience) and epoch - selection.epoch >= (cfg.patience or 0)
-            row["seconds"] = time.perf_counter() - start - paused
-            history.append(row)
-            if at_snapshot is not None and epoch in snapshot_epochs:
-                t_pause = time.perf_counter()
-                at_snapshot(epoch, history)
-                paused += time.perf_counter() - t_pause
-            bar.update(
-                task,
-                advance=1,
-                loss=f"{losses[0]:.4g}",
-                val="-" if math.isnan(val_loss) else f"{val_loss:.4g}",
-            )
-            if stop:
-                break
+    if progress:
+        progress(EpochProgress(0, cfg.epochs, cfg.model, math.nan, math.nan))
+    for epoch in range(1, cfg.epochs + 1):
+        losses = _train_epoch(net, train_data, opt, gens, norm, cfg, bf16, ctx)
+        _check_finite(losses[0], epoch, cfg)
+        row = _epoch_row(epoch, losses, cfg, score_fn is not None)
+        last = epoch == cfg.epochs or epoch in snapshot_epochs
+        regular = epoch % cfg.val_every == 0
+        stop = False
+        if val_data is not None and (regular or last):
+            val_loss, scoring = _validate(net, val_data, cfg, ctx, row, score_fn)
+            paused += scoring  # scoring is not training
+            if selection is not None and regular:
+                selection.offer(epoch, row[selection.column], net)
+                stop = bool(cfg.patience) and epoch - selection.epoch >= (cfg.patience or 0)
+        row["seconds"] = time.perf_counter() - start - paused
+        history.append(row)
+        if at_snapshot is not None and epoch in snapshot_epochs:
+            t_pause = time.perf_counter()
+            at_snapshot(epoch, history)
+            paused += time.perf_counter() - t_pause
+        if progress:
+            progress(EpochProgress(epoch, cfg.epochs, cfg.model, losses[0], val_loss))
+        if stop:
+            break
     return history, time.perf_counter() - start - paused
 
 

@@ -48,7 +48,6 @@ from mimic.preprocess.stages import (
     split_recording,
 )
 from mimic.preprocess.summary import (
-    describe_file_summary,
     jsonable,
     no_demo_reason,
     trust_figures,
@@ -60,7 +59,6 @@ __all__ = [
     "PreprocessResult",
     "RecordingAnalysis",
     "analyse_recording",
-    "describe_file_summary",
     "infer_roles",
     "preprocess",
     "read_bodies",

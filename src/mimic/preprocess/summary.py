@@ -1,5 +1,6 @@
-"""What the summary says about a recording: one line per file (datum, clock, drag), and why a
-recording gave no demonstration (what it holds, which key to set)."""
+"""Figures of the preprocess summary (the trust of the kept throws), why a recording gave no
+demonstration (what it holds, which key to set), and the summary as JSON. The summary's text
+(one line per file, the demonstrations table) is rendered by ``mimic.cli.present_recordings``."""
 
 from __future__ import annotations
 
@@ -12,50 +13,6 @@ from mimic.preprocess.analysis import RecordingAnalysis
 from mimic.preprocess.config import SessionConfig
 
 
-def describe_file_summary(f: dict[str, Any]) -> str:
-    """One line on what pre-processing found in a file: datum, clock, drag."""
-    parts = []
-    if f.get("split") == "windows":
-        parts.append("split by windows (already cut: each tracked stretch is one demonstration)")
-    if f.get("datum_xy") is not None:
-        parts.append(f"datum ({f['datum_xy'][0]:.2f}, {f['datum_xy'][1]:.2f}) m")
-    if f.get("clock"):
-        c = f["clock"]
-        rate = f", {c['rate_hz']:.3f} Hz" if c.get("rate_hz") else ""
-        parts.append(f"{c['kind']} stamps{rate} ({c['action']})")
-    if f.get("drag_k") is not None:
-        parts.append(f"drag k {f['drag_k']:.3f} 1/m, between throws +-{f['drag_spread']:.3f}")
-    return "; ".join(parts)
-
-
-def summary_warnings(summary: dict[str, Any]) -> list[str]:
-    """The warnings of a ``preprocess`` summary, then one per file that could not be used."""
-    skipped = [f"file skipped: {f['reason']}" for f in summary["files"] if f["status"] != "ok"]
-    return [*summary["warnings"], *skipped]
-
-
-def summary_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
-    """(what, count) rows of the demonstrations table ``mimic preprocess`` prints."""
-    s = summary
-    rows = [
-        ("found", str(s["found"])),
-        ("kept", f"{s['kept']} (train {s['train']}, val {s['val']})"),
-    ]
-    rows += [(f"rejected: {reason}", str(n)) for reason, n in s["rejected"].items()]
-    if s.get("flagged"):
-        rows.append(("kept but flagged (see warnings)", str(s["flagged"])))
-    for key, what in (
-        ("target_sigma_m", "target standard error, cm (median / worst)"),
-        ("flight_tail_error_m", "flight tail error, cm (median / worst)"),
-    ):
-        q = s.get("trust", {}).get(key)
-        if q:
-            rows.append((what, f"{100 * q['median']:.1f} / {100 * q['worst']:.1f}"))
-    bad = sum(f["status"] != "ok" for f in s["files"])
-    rows.append(("files read", f"{len(s['files']) - bad} of {len(s['files'])}"))
-    return rows
-
-
 def trust_figures(extras: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     """Median and worst of each kept throw's ``target_sigma_m`` and ``flight_tail_error_m``."""
     out = {}
@@ -64,17 +21,6 @@ def trust_figures(extras: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
         if v:
             out[key] = {"median": float(np.median(v)), "worst": float(np.max(v))}
     return out
-
-
-def summary_lines(summary: dict[str, Any], dataset_id: str | None, out: object) -> list[str]:
-    """One line per file read (what was found in it), then where the dataset went (if any)."""
-    files = summary["files"]
-    lines = [f"{f['path']}: {describe_file_summary(f)}" for f in files if f["status"] == "ok"]
-    if dataset_id is not None:
-        bad = sum(f["status"] != "ok" for f in files)
-        skipped = f" ({bad} of {len(files)} files skipped)" if bad else ""
-        lines.append(f"dataset {dataset_id} written to {out}{skipped}")
-    return lines
 
 
 def no_demo_reason(rec: RecordingAnalysis, config: SessionConfig) -> str:

@@ -1,6 +1,7 @@
-"""What ``mimic plan`` reports about a planned trajectory, as plain lines (the CLI prints them):
-duration and timing, peak joint speed and acceleration against the limits, the release, the drag
-model's predicted landing, the planner's notes."""
+"""What ``mimic plan`` decides before and after planning: the timing method (``--method``, the
+config's, or the plan's), the drag model's predicted landing of a copied-timing release (in the
+trajectory's summary and notes), and the checks of its outputs. The report text is rendered by
+``mimic.cli.present_robot``."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ import numpy as np
 from mimic.errors import MimicError
 from mimic.robot.ballistics import fly_to_plane
 from mimic.robot.release_physics import resolve_physics
-from mimic.robot.ur5e import JOINT_NAMES
 
 #: ``mimic plan --method``: the timings a plan can be given.
 METHODS = ("retime", "exact", "throw")
@@ -78,54 +78,3 @@ def check_outputs(out: str | os.PathLike[str], urscript: str | os.PathLike[str] 
             check_output_file(path)
     if urscript is not None and Path(urscript).resolve() == Path(out).resolve():
         raise MimicError(f"{out}: --out and --urscript are the same file")
-
-
-def describe_trajectory(traj: Any, source: object, n_waypoints: int, limits: Any) -> list[str]:
-    """The report of trajectory ``traj`` planned from ``n_waypoints`` of plan ``source`` under
-    joint ``limits`` (a LimitsConfig)."""
-    s, rep = traj.summary, traj.report
-    lines = []
-    opt = s["time_optimal_duration"]
-    lines.append(
-        f"{source}: {n_waypoints} waypoints -> {traj.timing} trajectory of "
-        f"{traj.duration:.3f} s (demonstrated {s['demonstrated_duration']:.3f} s"
-        + (f", time-optimal {opt:.3f} s" if opt is not None else "")
-        + (f", time scale x{s['time_scale']:.3f}" if s["time_scale"] != 1.0 else "")
-        + ")"
-    )
-    jv, ja = rep.velocity_joint, rep.acceleration_joint
-    lines.append(
-        f"peak joint speed {rep.peak_velocity[jv]:.2f} rad/s on {JOINT_NAMES[jv]} "
-        f"(limit {limits.velocity[jv]:.2f}, {100 * rep.velocity_ratio:.0f}%); peak "
-        f"acceleration {rep.peak_acceleration[ja]:.1f} rad/s^2 on {JOINT_NAMES[ja]} "
-        f"(limit {limits.acceleration[ja]:.1f}, {100 * rep.acceleration_ratio:.0f}%)"
-    )
-    r = traj.release
-    if r is not None and traj.timing == "throw":
-        v = r.tool_velocity
-        lines.append(
-            f"release: trigger fires at t = {r.time:.3f} s (every joint within "
-            f"{r.tolerance:.4f} rad of its trigger state), gripper open at {r.open_time:.3f} s "
-            f"(compensated delay {r.gripper_delay * 1000:.0f} ms); bottle at "
-            f"({r.tool_position[0]:+.3f}, {r.tool_position[1]:+.3f}, {r.tool_position[2]:+.3f}) "
-            f"m, {float(np.linalg.norm(v)):.2f} m/s at {s['release_elevation_deg']:.0f} deg "
-            f"elevation; {s['release_offset_m']:.3f} m from the plan's release point, tool "
-            f"tilted {s['release_tilt_deg']:.0f} deg, joints at "
-            f"{100 * s['release_joint_speed_ratio']:.0f}% of their speed limit"
-        )
-        land = np.asarray(s["predicted_landing"])
-        lines.append(
-            f"drag model (k = {s['drag_k']:.4f} 1/m, {s['drag_source']}): lands at "
-            f"({land[0]:+.3f}, {land[1]:+.3f}, {land[2]:+.3f}) m, "
-            f"{1000 * float(np.hypot(*(land[:2] - traj.target[:2]))):.1f} mm from the target"
-        )
-    elif r is not None:
-        v = r.tool_velocity
-        lines.append(
-            f"release: gripper opens at t = {r.time:.3f} s (waypoint {r.waypoint} reached at "
-            f"{r.waypoint_time:.3f} s), tool speed {float(np.linalg.norm(v)):.2f} m/s, velocity "
-            f"({v[0]:+.2f}, {v[1]:+.2f}, {v[2]:+.2f}) m/s at ({r.tool_position[0]:+.3f}, "
-            f"{r.tool_position[1]:+.3f}, {r.tool_position[2]:+.3f}) m"
-        )
-    lines += [f"note: {note}" for note in traj.notes]
-    return lines

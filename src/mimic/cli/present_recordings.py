@@ -1,0 +1,94 @@
+"""What ``mimic simulate`` and ``mimic preprocess`` print, rendered from what the libraries
+return: the simulated session's one-line summary (from its truth file), and the preprocess
+summary's warnings, demonstrations table and one line per file (datum, clock, drag)."""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from mimic.mocap_sim.config import SimConfig
+
+
+def describe_truth(truth: dict[str, Any], out: str | os.PathLike[str], config: SimConfig) -> str:
+    """The one-line summary ``mimic simulate`` prints of what it wrote."""
+    from mimic.mocap_sim.files import truth_path
+
+    rows = truth["demos"]
+    n_ab = sum(d["kind"] == "aborted" for d in rows)
+    n_oc = sum(d["kind"] == "flight_occluded" for d in rows)
+    rec = truth["recording"]
+    fam = f"family {config.family}, " if config.family else ""
+    extra = ""
+    delivery = truth.get("delivery") or {}
+    stamps = "grid" if delivery.get("forward_fill_hz") else truth["stamp_clock"]
+    if delivery.get("forward_fill_hz"):
+        bursts = " of bursts" if delivery.get("burst_interval_s") else ""
+        extra += f", forward-filled {delivery['forward_fill_hz']:g} Hz grid{bursts}"
+    if delivery.get("window_s"):
+        extra += f", {len(rows)} windows of {delivery['window_s']:g} s"
+    if truth.get("tumble"):
+        extra += ", tumbling bottle"
+    return (
+        f"wrote {rec['format']} recording {out} and truth {truth_path(out)}: {len(rows)} demos "
+        f"({n_ab} aborted, {n_oc} flight occluded), {fam}style {truth['style']}, seed "
+        f"{truth['seed']}, {truth['duration_s']:.1f} s at {truth['camera_rate_hz']:g} Hz, "
+        f"{truth['net']['kind']} net, {stamps} stamps, throws along "
+        f"{truth['throw_axis']}{extra}"
+    )
+
+
+def describe_file_summary(f: dict[str, Any]) -> str:
+    """One line on what pre-processing found in a file: datum, clock, drag."""
+    parts = []
+    if f.get("split") == "windows":
+        parts.append("split by windows (already cut: each tracked stretch is one demonstration)")
+    if f.get("datum_xy") is not None:
+        parts.append(f"datum ({f['datum_xy'][0]:.2f}, {f['datum_xy'][1]:.2f}) m")
+    if f.get("clock"):
+        c = f["clock"]
+        rate = f", {c['rate_hz']:.3f} Hz" if c.get("rate_hz") else ""
+        parts.append(f"{c['kind']} stamps{rate} ({c['action']})")
+    if f.get("drag_k") is not None:
+        parts.append(f"drag k {f['drag_k']:.3f} 1/m, between throws +-{f['drag_spread']:.3f}")
+    return "; ".join(parts)
+
+
+def summary_warnings(summary: dict[str, Any]) -> list[str]:
+    """The warnings of a ``preprocess`` summary, then one per file that could not be used."""
+    skipped = [f"file skipped: {f['reason']}" for f in summary["files"] if f["status"] != "ok"]
+    return [*summary["warnings"], *skipped]
+
+
+def summary_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
+    """(what, count) rows of the demonstrations table ``mimic preprocess`` prints."""
+    s = summary
+    rows = [
+        ("found", str(s["found"])),
+        ("kept", f"{s['kept']} (train {s['train']}, val {s['val']})"),
+    ]
+    rows += [(f"rejected: {reason}", str(n)) for reason, n in s["rejected"].items()]
+    if s.get("flagged"):
+        rows.append(("kept but flagged (see warnings)", str(s["flagged"])))
+    for key, what in (
+        ("target_sigma_m", "target standard error, cm (median / worst)"),
+        ("flight_tail_error_m", "flight tail error, cm (median / worst)"),
+    ):
+        q = s.get("trust", {}).get(key)
+        if q:
+            rows.append((what, f"{100 * q['median']:.1f} / {100 * q['worst']:.1f}"))
+    bad = sum(f["status"] != "ok" for f in s["files"])
+    rows.append(("files read", f"{len(s['files']) - bad} of {len(s['files'])}"))
+    return rows
+
+
+def summary_lines(summary: dict[str, Any], dataset_id: str | None, out: object) -> list[str]:
+    """One line per file read (what was found in it), then where the dataset went (if any)."""
+    files = summary["files"]
+    lines = [f"{f['path']}: {describe_file_summary(f)}" for f in files if f["status"] == "ok"]
+    if dataset_id is not None:
+        bad = sum(f["status"] != "ok" for f in files)
+        skipped = f" ({bad} of {len(files)} files skipped)" if bad else ""
+        lines.append(f"dataset {dataset_id} written to {out}{skipped}")
+    return lines
