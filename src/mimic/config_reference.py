@@ -34,7 +34,7 @@ from pydantic_core import PydanticUndefined
 from mimic.config import StrictModel
 from mimic.evaluation.config import EvalConfig
 from mimic.mocap_sim.config import SimConfig
-from mimic.policies.training import TrainConfig
+from mimic.policies.config import TrainConfig
 from mimic.preprocess.config import SessionConfig
 from mimic.robot.config import RobotConfig
 from mimic.robot_sim.config import SceneConfig

@@ -33,8 +33,8 @@ TRAIN_FLAGS = {"residual": "--absolute"}
 
 @functools.cache
 def train_command() -> Callable[..., None]:
-    """``mimic train``: its options are TrainConfig's fields (imported here, with torch)."""
-    from mimic.policies.training import TrainConfig
+    """``mimic train``: its options are TrainConfig's fields (its module imports no torch)."""
+    from mimic.policies.config import TrainConfig
 
     return friendly_errors(model_options(TrainConfig, flags=TRAIN_FLAGS)(_train))
 

@@ -2,9 +2,43 @@
 
 ``evaluate(policy, dataset, split)`` is the entry point; sweeps live in the package
 ``mimic.evaluation.sweep`` and the comparison figures in ``mimic.evaluation.report``.
+
+The names below load their module on first use (PEP 562), so that importing the settings
+(:mod:`mimic.evaluation.config`, which ``mimic evaluate --help`` does to build its options) does
+not load torch.
 """
 
-from mimic.evaluation.evaluate import EvalResult, evaluate, write_result
-from mimic.evaluation.metrics import METRIC_KEYS
+from __future__ import annotations
 
-__all__ = ["METRIC_KEYS", "EvalResult", "evaluate", "write_result"]
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: public name -> the module that defines it
+_EXPORTS = {
+    "EvalResult": "mimic.evaluation.evaluate",
+    "evaluate": "mimic.evaluation.evaluate",
+    "write_result": "mimic.evaluation.evaluate",
+    "METRIC_KEYS": "mimic.evaluation.metrics",
+}
+
+if TYPE_CHECKING:
+    from mimic.evaluation.evaluate import EvalResult, evaluate, write_result
+    from mimic.evaluation.metrics import METRIC_KEYS
+
+
+def __getattr__(name: str) -> Any:
+    """Load a public name's module on first use."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+__all__ = [
+    "EvalResult",
+    "METRIC_KEYS",
+    "evaluate",
+    "write_result",
+]

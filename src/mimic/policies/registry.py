@@ -191,6 +191,8 @@ def register(
 _INFRASTRUCTURE = frozenset(
     {
         "registry",
+        "config",
+        "progress",
         "normalization",
         "data",
         "training",

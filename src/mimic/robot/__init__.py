@@ -4,16 +4,54 @@
 :class:`JointTrajectory` (``retime`` / ``exact``: the human's path and timing; ``throw``:
 :func:`mimic.robot.throw.plan_throw`, the bottle lands on the target); ``write_trajectory_json`` /
 ``write_urscript`` export it.
+
+The names below load their module on first use (PEP 562), so that importing the settings
+(:mod:`mimic.robot.config`, which ``mimic plan --help`` does to build its options) does not load
+the planner and SciPy.
 """
 
-from mimic.robot.config import RobotConfig, load_robot_config
-from mimic.robot.export import urscript, verify, write_trajectory_json, write_urscript
-from mimic.robot.planner import plan_trajectory
-from mimic.robot.reference import reference_throw
-from mimic.robot.throw import plan_throw
-from mimic.robot.timing import LimitExceeded, LimitReport
-from mimic.robot.trajectory import JointTrajectory
-from mimic.robot.trigger import ReleaseTrigger
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: public name -> the module that defines it
+_EXPORTS = {
+    "RobotConfig": "mimic.robot.config",
+    "load_robot_config": "mimic.robot.config",
+    "urscript": "mimic.robot.export",
+    "verify": "mimic.robot.export",
+    "write_trajectory_json": "mimic.robot.export",
+    "write_urscript": "mimic.robot.export",
+    "plan_trajectory": "mimic.robot.planner",
+    "reference_throw": "mimic.robot.reference",
+    "plan_throw": "mimic.robot.throw",
+    "LimitExceeded": "mimic.robot.timing",
+    "LimitReport": "mimic.robot.timing",
+    "JointTrajectory": "mimic.robot.trajectory",
+    "ReleaseTrigger": "mimic.robot.trigger",
+}
+
+if TYPE_CHECKING:
+    from mimic.robot.config import RobotConfig, load_robot_config
+    from mimic.robot.export import urscript, verify, write_trajectory_json, write_urscript
+    from mimic.robot.planner import plan_trajectory
+    from mimic.robot.reference import reference_throw
+    from mimic.robot.throw import plan_throw
+    from mimic.robot.timing import LimitExceeded, LimitReport
+    from mimic.robot.trajectory import JointTrajectory
+    from mimic.robot.trigger import ReleaseTrigger
+
+
+def __getattr__(name: str) -> Any:
+    """Load a public name's module on first use."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "JointTrajectory",

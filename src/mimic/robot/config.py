@@ -11,17 +11,19 @@ flange by ``tool``.
 from __future__ import annotations
 
 import os
-from typing import ClassVar, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
-from scipy.spatial.transform import Rotation
 
 from mimic.config import StrictModel, load_toml_model
 from mimic.features import RELEASE_THRESHOLD
 from mimic.physics import GRAVITY
 from mimic.robot.arms import ARMS, Arm
 from mimic.robot.limits import check_config_within_arm
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 Vec3 = tuple[float, float, float]
 Vec6 = tuple[float, float, float, float, float, float]
@@ -57,6 +59,8 @@ class ToolConfig(StrictModel):
     def matrix(self) -> np.ndarray:
         """Flange -> TCP homogeneous transform [4, 4]."""
         t = np.eye(4)
+        from scipy.spatial.transform import Rotation  # here: the settings load no SciPy
+
         t[:3, :3] = Rotation.from_euler("xyz", self.rpy_deg, degrees=True).as_matrix()
         t[:3, 3] = self.offset
         return t
@@ -113,6 +117,8 @@ class PlacementConfig(StrictModel):
 
     def rotation(self) -> Rotation:
         """Mocap-world -> robot-base rotation."""
+        from scipy.spatial.transform import Rotation  # here: the settings load no SciPy
+
         return Rotation.from_euler("xyz", self.mocap_to_robot_rpy_deg, degrees=True)
 
 
@@ -548,6 +554,8 @@ class RobotConfig(StrictModel):
         if p.start_position is not None:
             t[:3, 3] = p.start_position
         if p.start_rpy_deg is not None:
+            from scipy.spatial.transform import Rotation  # here: the settings load no SciPy
+
             t[:3, :3] = Rotation.from_euler("xyz", p.start_rpy_deg, degrees=True).as_matrix()
         return t
 

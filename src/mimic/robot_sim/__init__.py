@@ -2,28 +2,54 @@
 gripper, and the bottle's flight (gravity + quadratic air drag) gives the landing point and miss.
 
 ``MUJOCO_GL`` is set to ``egl`` (headless offscreen rendering) unless already chosen; it must be
-set before mujoco is first imported, hence here.
+set before mujoco is first imported, hence here. The names below load their module on first use
+(PEP 562), so that importing the settings (:mod:`mimic.robot_sim.config`, which ``mimic
+sim-throw --help`` does to build its options) does not load MuJoCo and the planner.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
+from typing import TYPE_CHECKING, Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from mimic.robot.traj_json import TrajFile  # noqa: E402  (the one TRAJ.json type)
-from mimic.robot_sim.config import ControlSpec, GripperSpec, SceneConfig  # noqa: E402
-from mimic.robot_sim.execute import (  # noqa: E402
-    ThrowResult,
-    simulate_release,
-    simulate_throw,
-)
-from mimic.robot_sim.scene import Scene, SceneSpec, build_mjcf, build_scene  # noqa: E402
-from mimic.robot_sim.trajectory import (  # noqa: E402
-    SimulationError,
-    load_trajectory,
-    trajectory_dict,
-)
+#: public name -> the module that defines it
+_EXPORTS = {
+    "TrajFile": "mimic.robot.traj_json",
+    "ControlSpec": "mimic.robot_sim.config",
+    "GripperSpec": "mimic.robot_sim.config",
+    "SceneConfig": "mimic.robot_sim.config",
+    "ThrowResult": "mimic.robot_sim.execute",
+    "simulate_release": "mimic.robot_sim.execute",
+    "simulate_throw": "mimic.robot_sim.execute",
+    "Scene": "mimic.robot_sim.scene",
+    "SceneSpec": "mimic.robot_sim.scene",
+    "build_mjcf": "mimic.robot_sim.scene",
+    "build_scene": "mimic.robot_sim.scene",
+    "SimulationError": "mimic.robot_sim.trajectory",
+    "load_trajectory": "mimic.robot_sim.trajectory",
+    "trajectory_dict": "mimic.robot_sim.trajectory",
+}
+
+if TYPE_CHECKING:
+    from mimic.robot.traj_json import TrajFile
+    from mimic.robot_sim.config import ControlSpec, GripperSpec, SceneConfig
+    from mimic.robot_sim.execute import ThrowResult, simulate_release, simulate_throw
+    from mimic.robot_sim.scene import Scene, SceneSpec, build_mjcf, build_scene
+    from mimic.robot_sim.trajectory import SimulationError, load_trajectory, trajectory_dict
+
+
+def __getattr__(name: str) -> Any:
+    """Load a public name's module on first use."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "ControlSpec",
