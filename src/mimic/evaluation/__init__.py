@@ -11,6 +11,8 @@ not load torch.
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import TYPE_CHECKING, Any
 
 #: public name -> the module that defines it
@@ -35,6 +37,19 @@ def __getattr__(name: str) -> Any:
     globals()[name] = value
     return value
 
+
+class _Package(types.ModuleType):
+    """This package, keeping the function ``evaluate`` as its attribute: importing the submodule
+    of the same name would set the attribute to the module (the eager ``__init__`` rebound it to
+    the function, and ``from mimic.evaluation import evaluate`` must keep giving the function)."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "evaluate" and isinstance(value, types.ModuleType):
+            value = value.evaluate
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "EvalResult",
