@@ -1,12 +1,49 @@
-"""What ``mimic sweep`` prints: the dry run (each run, the settings that vary, its state, how many
-training tasks the runs form) and the closing summary line, rendered from the sweep plan and the
-sweep summary the libraries return."""
+"""What ``mimic sweep`` prints: the bar of finished runs, the dry run (each run, the settings that
+vary, its state, how many training tasks the runs form) and the closing summary line, rendered
+from the sweep plan and the sweep summary the libraries return."""
 
 from __future__ import annotations
 
-from typing import Any
+import contextlib
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 from mimic.evaluation.sweep.describe import varying_settings
+
+if TYPE_CHECKING:
+    from mimic.evaluation.sweep.records import RunRecord
+    from mimic.evaluation.sweep.run import SweepProgress
+
+
+@contextlib.contextmanager
+def sweep_bar(name: str) -> Iterator[SweepProgress]:
+    """A rich bar of sweep ``name``'s finished runs (the last one's id and state beside it),
+    kept on the terminal at the end; started by the first call of the callback it yields
+    (``run_sweep`` calls it before the first run, only when there are runs to run)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    bar = Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        "{task.fields[last]}",
+    )
+    task: list[Any] = []
+
+    def on_run(done: int, total: int, record: RunRecord | None) -> None:
+        if not task:
+            bar.start()
+            task.append(bar.add_task(f"sweep {name}", total=total, last=""))
+        if record is not None:
+            state = "ok" if record.get("status") == "ok" else "FAILED"
+            bar.update(task[0], completed=done, last=f"{record.get('run_id')} {state}")
+
+    try:
+        yield on_run
+    finally:
+        if task:
+            bar.stop()
 
 
 def dry_run_rows(plan: Any) -> list[tuple[str, str, str]]:

@@ -33,12 +33,12 @@ def sweep_cmd(
 ) -> None:
     """Train and evaluate every run of a spec (train and val split); resumes: complete runs
     (those with a result.json) are skipped. Writes OUT/results.parquet and OUT/results.csv."""
-    from mimic.cli.present_sweeps import describe_summary, dry_run_line, dry_run_rows
+    from mimic.cli.present_sweeps import describe_summary, dry_run_line, dry_run_rows, sweep_bar
     from mimic.evaluation.sweep import plan_sweep, run_sweep
     from mimic.evaluation.sweep.describe import check_settings
 
+    plan = plan_sweep(spec, out)
     if dry_run:
-        plan = plan_sweep(spec, out)
         columns: list[tuple[str, dict[str, Any]]] = [
             ("run", {"no_wrap": True}),
             ("settings that vary", {"overflow": "fold"}),
@@ -47,10 +47,17 @@ def sweep_cmd(
         rich_table(f"sweep {plan.spec.name}", columns, dry_run_rows(plan))
         console.print(dry_run_line(plan))
         return
-    check_settings(spec, plan_sweep(spec, out))  # every run's settings before any work
-    summary = run_sweep(
-        spec, out, backend=backend, workers=workers, threads=threads, address=address
-    )
+    check_settings(spec, plan)  # every run's settings before any work
+    with sweep_bar(plan.spec.name) as progress:
+        summary = run_sweep(
+            spec,
+            out,
+            backend=backend,
+            workers=workers,
+            threads=threads,
+            address=address,
+            progress=progress,
+        )
     for f in summary.failures:
         err_console.print(f"[red]failed[/] {f.get('run_id')}: {f.get('error')}", highlight=False)
     console.print(describe_summary(summary))

@@ -206,8 +206,14 @@ _INFRASTRUCTURE = frozenset(
 )
 
 
+#: whether :func:`discover_builtin` ran (an architecture module imported on its own, e.g. the
+#: velocity GRU importing the GRU, registers only itself and its imports)
+_DISCOVERED: list[bool] = []
+
+
 def discover_builtin() -> None:
     """Import every architecture module of ``mimic.policies`` so that it registers itself."""
+    _DISCOVERED.append(True)
     package = __name__.rpartition(".")[0]  # by name: importing the package here is a circle
     for mod in pkgutil.iter_modules([str(Path(__file__).parent)]):
         if mod.name not in _INFRASTRUCTURE and not mod.name.startswith("_"):
@@ -216,7 +222,7 @@ def discover_builtin() -> None:
 
 def get_architecture(name: str) -> Architecture:
     """The registered architecture ``name``; ConfigError listing the known ones otherwise."""
-    if not ARCHITECTURES:
+    if not _DISCOVERED:
         discover_builtin()
     try:
         return ARCHITECTURES[name]

@@ -22,6 +22,10 @@ from mimic.evaluation.sweep.records import RunRecord
 from mimic.evaluation.sweep.results import results_table, write_setting_table, write_table
 from mimic.evaluation.sweep.schedule import make_tasks, plan_sweep, prepare_dataset
 
+#: ``run_sweep(..., progress=)``: (runs finished, runs to run, the record of the one just
+#: finished; None before the first).
+SweepProgress = Callable[[int, int, RunRecord | None], None]
+
 
 @dataclass
 class SweepSummary:
@@ -47,7 +51,7 @@ def run_sweep(
     workers: int | None = None,
     threads: int | None = None,
     address: str | None = None,
-    progress: bool = True,
+    progress: SweepProgress | bool | None = None,
 ) -> SweepSummary:
     """Train and evaluate every incomplete run of the spec, then write the results table.
 
@@ -56,7 +60,12 @@ def run_sweep(
     ``workers`` processes (in this process when 1); "ray" submits the same tasks to
     ``ray.init(address=address)`` (a local Ray instance when no address is given and RAY_ADDRESS
     is unset). Failed runs are reported and the rest go on.
+
+    ``progress(done, total, record)`` is told of each finished run (and ``(0, total, None)``
+    before the first), for the caller to present (``mimic sweep``: the CLI's bar); a bool (the
+    earlier ``progress=False``) means no callback.
     """
+    tell = progress if callable(progress) else None
     if backend not in backends.BACKENDS:
         raise ConfigError(f"backend must be one of {', '.join(backends.BACKENDS)}, not {backend!r}")
     started = time.perf_counter()
@@ -81,18 +90,21 @@ def run_sweep(
     if todo:
         runner = backends.BACKENDS[backend]
         n_runs = sum(len(t["runs"]) for t in todo)
-        with _Progress(progress, n_runs, plan.spec.name) as advance:
+        n_before = len(results)  # the failed runs of broken datasets are not the runner's
+        if tell is not None:
+            tell(0, n_runs, None)
 
-            def done(task_results: list[RunRecord]) -> None:
-                for res in task_results:
-                    results.append(res)
-                    advance(dict(res))
+        def done(task_results: list[RunRecord]) -> None:
+            for res in task_results:
+                results.append(res)
+                if tell is not None:
+                    tell(len(results) - n_before, n_runs, res)
 
-            try:
-                with _sigterm_as_interrupt():
-                    runner(todo, workers, threads, address, done)
-            except KeyboardInterrupt:  # Ctrl-C, SIGTERM: queued runs dropped, finished tabled
-                interrupted = True
+        try:
+            with _sigterm_as_interrupt():
+                runner(todo, workers, threads, address, done)
+        except KeyboardInterrupt:  # Ctrl-C, SIGTERM: queued runs dropped, finished tabled
+            interrupted = True
     failures = [r for r in results if r.get("status") != "ok"]
     table = results_table(plan)
     parquet, csv = write_table(table, plan.out)
@@ -133,35 +145,3 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
-
-
-class _Progress:
-    """A rich progress bar over finished runs (or nothing), as a context manager."""
-
-    def __init__(self, enabled: bool, total: int, name: str) -> None:
-        self.enabled, self.total, self.name = enabled, total, name
-        self.bar: Any = None
-
-    def __enter__(self) -> Callable[[dict[str, Any]], None]:
-        if self.enabled:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-            self.bar = Progress(
-                "[progress.description]{task.description}",
-                BarColumn(),
-                MofNCompleteColumn(),
-                TimeElapsedColumn(),
-                "{task.fields[last]}",
-            )
-            self.bar.start()
-            self.task = self.bar.add_task(f"sweep {self.name}", total=self.total, last="")
-        return self.advance
-
-    def advance(self, res: dict[str, Any]) -> None:
-        if self.bar is not None:
-            state = "ok" if res.get("status") == "ok" else "FAILED"
-            self.bar.update(self.task, advance=1, last=f"{res.get('run_id')} {state}")
-
-    def __exit__(self, *exc: object) -> None:
-        if self.bar is not None:
-            self.bar.stop()
