@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from mimic.mocap_sim.config import SimConfig
+    from mimic.preprocess.records import FileRow, PreprocessSummary
 
 
 def describe_truth(truth: dict[str, Any], out: str | os.PathLike[str], config: SimConfig) -> str:
@@ -39,15 +40,15 @@ def describe_truth(truth: dict[str, Any], out: str | os.PathLike[str], config: S
     )
 
 
-def describe_file_summary(f: dict[str, Any]) -> str:
+def describe_file_summary(f: FileRow) -> str:
     """One line on what pre-processing found in a file: datum, clock, drag."""
     parts = []
     if f.get("split") == "windows":
         parts.append("split by windows (already cut: each tracked stretch is one demonstration)")
-    if f.get("datum_xy") is not None:
-        parts.append(f"datum ({f['datum_xy'][0]:.2f}, {f['datum_xy'][1]:.2f}) m")
-    if f.get("clock"):
-        c = f["clock"]
+    datum, c = f.get("datum_xy"), f.get("clock")
+    if datum is not None:
+        parts.append(f"datum ({datum[0]:.2f}, {datum[1]:.2f}) m")
+    if c:
         rate = f", {c['rate_hz']:.3f} Hz" if c.get("rate_hz") else ""
         parts.append(f"{c['kind']} stamps{rate} ({c['action']})")
     if f.get("drag_k") is not None:
@@ -55,13 +56,13 @@ def describe_file_summary(f: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
-def summary_warnings(summary: dict[str, Any]) -> list[str]:
+def summary_warnings(summary: PreprocessSummary) -> list[str]:
     """The warnings of a ``preprocess`` summary, then one per file that could not be used."""
     skipped = [f"file skipped: {f['reason']}" for f in summary["files"] if f["status"] != "ok"]
     return [*summary["warnings"], *skipped]
 
 
-def summary_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
+def summary_rows(summary: PreprocessSummary) -> list[tuple[str, str]]:
     """(what, count) rows of the demonstrations table ``mimic preprocess`` prints."""
     s = summary
     rows = [
@@ -83,7 +84,7 @@ def summary_rows(summary: dict[str, Any]) -> list[tuple[str, str]]:
     return rows
 
 
-def summary_lines(summary: dict[str, Any], dataset_id: str | None, out: object) -> list[str]:
+def summary_lines(summary: PreprocessSummary, dataset_id: str | None, out: object) -> list[str]:
     """One line per file read (what was found in it), then where the dataset went (if any)."""
     files = summary["files"]
     lines = [f"{f['path']}: {describe_file_summary(f)}" for f in files if f["status"] == "ok"]

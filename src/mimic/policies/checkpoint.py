@@ -12,7 +12,7 @@ import json
 import os
 import struct
 from pathlib import Path
-from typing import Any
+from typing import cast
 
 import torch
 from safetensors import SafetensorError, safe_open
@@ -22,6 +22,7 @@ from mimic.errors import CheckpointError, ConfigError
 from mimic.features import FEATURES
 from mimic.io_utils import atomic_path, write_json_atomic
 from mimic.policies.normalization import Normalization
+from mimic.policies.records import RunInfo
 from mimic.policies.registry import PolicyNet, get_architecture
 
 FORMAT = "mimic-policy"
@@ -30,7 +31,7 @@ WEIGHTS = "weights.safetensors"
 RUN_JSON = "run.json"
 
 
-def save_checkpoint(run_dir: str | os.PathLike[str], net: PolicyNet, info: dict[str, Any]) -> None:
+def save_checkpoint(run_dir: str | os.PathLike[str], net: PolicyNet, info: RunInfo) -> None:
     """Write ``net``'s weights and ``info`` (the run.json content) into ``run_dir``, atomically."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -54,7 +55,7 @@ def _reproducible(blob: bytes) -> bytes:
     return struct.pack("<Q", len(text)) + text + blob[8 + n :]
 
 
-def read_run_info(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
+def read_run_info(run_dir: str | os.PathLike[str]) -> RunInfo:
     """The validated run.json of a run folder (CheckpointError if missing, corrupt or foreign)."""
     run_dir = Path(run_dir)
     if not run_dir.exists():
@@ -81,12 +82,12 @@ def read_run_info(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
             raise CheckpointError(f"{path}: run.json lacks {key!r}")
     if list(info["inputs"]) != list(FEATURES):
         raise CheckpointError(f"{path}: feature columns {info['inputs']} differ from {FEATURES}")
-    return info
+    return cast(RunInfo, info)  # the keys every reader needs are checked above
 
 
 def load_checkpoint(
     run_dir: str | os.PathLike[str], device: torch.device | str = "cpu"
-) -> tuple[PolicyNet, dict[str, Any], Normalization]:
+) -> tuple[PolicyNet, RunInfo, Normalization]:
     """Rebuild the network of a run folder: ``(net in eval mode, run.json, normalization)``."""
     run_dir = Path(run_dir)
     info = read_run_info(run_dir)

@@ -32,6 +32,7 @@ from mimic.plan import CartesianPlan, plan_from_features
 from mimic.policies.checkpoint import load_checkpoint
 from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_device
 from mimic.policies.normalization import Normalization
+from mimic.policies.records import RunInfo
 from mimic.policies.registry import PolicyNet, State, StepContext
 
 N_FEATURES = len(FEATURES)
@@ -47,7 +48,7 @@ class Policy:
     def __init__(
         self,
         net: PolicyNet,
-        info: dict[str, Any],
+        info: RunInfo,
         normalization: Normalization,
         device: torch.device | str = "cpu",
     ) -> None:
@@ -338,7 +339,7 @@ def _check_steps(steps: int, batch: int = 1) -> int:
     return int(steps)
 
 
-def target_excess(info: dict, target: np.ndarray) -> float:
+def target_excess(info: RunInfo, target: np.ndarray) -> float:
     """How far (m) ``target`` lies outside the box of the training targets (run.json
     ``rollout_defaults.target_min/max``); 0 inside, NaN when the run does not record it."""
     rd = info.get("rollout_defaults", {})

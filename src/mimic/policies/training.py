@@ -62,6 +62,7 @@ from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_de
 from mimic.policies.normalization import Normalization
 from mimic.policies.physics_loss import release_miss, throw_targets
 from mimic.policies.progress import EpochProgress, TrainProgress
+from mimic.policies.records import RunInfo
 from mimic.policies.registry import PolicyNet, StepContext, get_architecture
 from mimic.policies.rollout import Policy
 from mimic.throw_physics import plane_height, throw_physics
@@ -432,7 +433,7 @@ class _RunWriter:
             best_score=best_score,
         )
 
-    def _info(self, run_out: Path, epochs: int) -> dict[str, Any]:
+    def _info(self, run_out: Path, epochs: int) -> RunInfo:
         """run.json without the training figures, for a run of ``epochs`` epochs at ``run_out``."""
         d = self.data
         run_cfg = self.cfg.model_copy(update={"epochs": epochs})
@@ -537,7 +538,7 @@ def _weights_of(net: PolicyNet, state: dict[str, torch.Tensor] | None) -> Iterat
 
 def _net_scorer(
     ds: Dataset,
-    info: dict[str, Any],
+    info: RunInfo,
     norm: Normalization,
     device: torch.device,
     scorer: PolicyScorer,
@@ -757,7 +758,7 @@ def _run_info(
     val_demos: list[Any],
     train_seqs: list[np.ndarray],
     device: torch.device,
-) -> dict[str, Any]:
+) -> RunInfo:
     """The run.json content except the training figures."""
     starts = np.array([s[0, QUAT] for s in train_seqs])
     targets = np.array([s[0, TARGET] for s in train_seqs])
@@ -847,7 +848,7 @@ def _check_out(out: Path, inputs: tuple[Path, ...] = (), overwrite: bool | None 
     )
 
 
-def _write_run(out: Path, net: PolicyNet, info: dict[str, Any], history: list[dict]) -> None:
+def _write_run(out: Path, net: PolicyNet, info: RunInfo, history: list[dict]) -> None:
     """Write the run folder under a temporary name, then rename it into place."""
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_dir(out) as tmp:
@@ -866,7 +867,7 @@ def _write_loss_csv(path: Path, history: list[dict]) -> None:
             )
 
 
-def _plot_loss(path: Path, history: list[dict], info: dict[str, Any]) -> None:
+def _plot_loss(path: Path, history: list[dict], info: RunInfo) -> None:
     """Training and validation loss curves (log scale), without touching pyplot's global state."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure

@@ -5,12 +5,12 @@ figures and the summary), and what ``preprocess`` returns. Plain dataclasses wit
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from mimic.dataset import Dataset, DemoInfo
 from mimic.preprocess.events import Events
+from mimic.preprocess.records import PreprocessSummary
 from mimic.preprocess.resample import Grid
 from mimic.preprocess.split import DwellSpot, Segment
 from mimic.preprocess.target import FlightFit
@@ -59,5 +59,5 @@ class PreprocessResult:
 
     dataset: Dataset | None
     demos: list[DemoInfo]
-    summary: dict[str, Any]
+    summary: PreprocessSummary
     analyses: list[RecordingAnalysis] = field(default_factory=list, repr=False)

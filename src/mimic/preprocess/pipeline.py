@@ -22,7 +22,6 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from mimic.dataset import FORMAT, Dataset, is_dataset_dir, write_dataset
 from mimic.errors import ConfigError, DatasetError, MimicError, RecordingError
@@ -41,6 +40,7 @@ from mimic.preprocess.bodies import infer_roles, read_bodies
 from mimic.preprocess.config import SessionConfig
 from mimic.preprocess.demo_events import find_demos
 from mimic.preprocess.demo_targets import fit_flights
+from mimic.preprocess.records import FileRow, PreprocessSummary
 from mimic.preprocess.resample import resample_bodies
 from mimic.preprocess.stages import (
     assemble_demos,
@@ -171,7 +171,7 @@ class _Read:
     """What reading and analysing the recordings gave: a summary row per file (``files``,
     summary.json's), the analyses of those read, the warnings and each step's seconds."""
 
-    files: list[dict[str, Any]] = field(default_factory=list)
+    files: list[FileRow] = field(default_factory=list)
     analyses: list[RecordingAnalysis] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STEPS, 0.0))
@@ -245,7 +245,7 @@ def _read_recordings(
     return read
 
 
-def _file_row(src: str, rec: RecordingAnalysis) -> dict[str, Any]:
+def _file_row(src: str, rec: RecordingAnalysis) -> FileRow:
     """summary.json's row of a recording that was read."""
     return {
         "path": src,
@@ -294,7 +294,7 @@ def _split_kept(
     return kept
 
 
-def _summary(read: _Read, kept: list[DemoAnalysis]) -> dict[str, Any]:
+def _summary(read: _Read, kept: list[DemoAnalysis]) -> PreprocessSummary:
     """summary.json: counts, rejection reasons, trust figures, files, warnings and timings (the
     same ``timings`` dict, so the figures and write steps still to come are in it)."""
     demos = [d for rec in read.analyses for d in rec.demos]
@@ -317,7 +317,7 @@ def _write(
     out_path: Path,
     read: _Read,
     kept: list[DemoAnalysis],
-    summary: dict[str, Any],
+    summary: PreprocessSummary,
     config: SessionConfig,
     fig_dir: Path | None,
     overwrite: bool,

@@ -11,11 +11,12 @@ import numpy as np
 
 from mimic.preprocess.analysis import RecordingAnalysis
 from mimic.preprocess.config import SessionConfig
+from mimic.preprocess.records import TrustFigure
 
 
-def trust_figures(extras: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+def trust_figures(extras: list[dict[str, Any]]) -> dict[str, TrustFigure]:
     """Median and worst of each kept throw's ``target_sigma_m`` and ``flight_tail_error_m``."""
-    out = {}
+    out: dict[str, TrustFigure] = {}
     for key in ("target_sigma_m", "flight_tail_error_m"):
         v = [float(e[key]) for e in extras if e.get(key) is not None]
         if v:

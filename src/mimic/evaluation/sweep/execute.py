@@ -21,6 +21,7 @@ import numpy as np
 from mimic.evaluation.sweep.records import RunFailure, RunRecord, RunResult
 from mimic.evaluation.sweep.schedule import ERROR, RESULT, read_result
 from mimic.io_utils import write_json_atomic
+from mimic.policies.records import RunInfo
 
 
 def set_threads(threads: int) -> None:
@@ -199,10 +200,10 @@ def _evaluate_run(
         return failure(run, exc, wall_seconds=clock.lap()[0])
 
 
-def _resolved(settings: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
+def _resolved(settings: dict[str, Any], info: RunInfo) -> dict[str, Any]:
     """The settings as training used them: defaults left open in the spec (e.g. ``lr = None``:
     the architecture's default) are taken from the run's run.json hyperparameters."""
-    used = info.get("hyperparameters", {}) if isinstance(info, dict) else {}
+    used = info.get("hyperparameters", {})
     out = {k: used.get(k, v) if v is None else v for k, v in settings.items()}
     if isinstance(used.get("arch"), dict):  # the architecture's settings with their defaults
         out = {k: v for k, v in out.items() if not k.startswith("arch.")}
