@@ -5,14 +5,15 @@ summary's warnings, demonstrations table and one line per file (datum, clock, dr
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from mimic.mocap_sim.config import SimConfig
+    from mimic.mocap_sim.truth import TruthFile
     from mimic.preprocess.records import FileRow, PreprocessSummary
 
 
-def describe_truth(truth: dict[str, Any], out: str | os.PathLike[str], config: SimConfig) -> str:
+def describe_truth(truth: TruthFile, out: str | os.PathLike[str], config: SimConfig) -> str:
     """The one-line summary ``mimic simulate`` prints of what it wrote."""
     from mimic.mocap_sim.files import truth_path
 
@@ -22,13 +23,15 @@ def describe_truth(truth: dict[str, Any], out: str | os.PathLike[str], config: S
     rec = truth["recording"]
     fam = f"family {config.family}, " if config.family else ""
     extra = ""
-    delivery = truth.get("delivery") or {}
-    stamps = "grid" if delivery.get("forward_fill_hz") else truth["stamp_clock"]
-    if delivery.get("forward_fill_hz"):
-        bursts = " of bursts" if delivery.get("burst_interval_s") else ""
-        extra += f", forward-filled {delivery['forward_fill_hz']:g} Hz grid{bursts}"
-    if delivery.get("window_s"):
-        extra += f", {len(rows)} windows of {delivery['window_s']:g} s"
+    delivery = truth.get("delivery")
+    fill = None if delivery is None else delivery["forward_fill_hz"]
+    window = None if delivery is None else delivery["window_s"]
+    stamps = "grid" if fill else truth["stamp_clock"]
+    if fill:
+        bursts = " of bursts" if delivery and delivery["burst_interval_s"] else ""
+        extra += f", forward-filled {fill:g} Hz grid{bursts}"
+    if window:
+        extra += f", {len(rows)} windows of {window:g} s"
     if truth.get("tumble"):
         extra += ", tumbling bottle"
     return (

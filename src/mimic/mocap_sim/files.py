@@ -22,6 +22,7 @@ from mimic.mocap_sim.session import (
     SimulatedSession,
     simulate_session,
 )
+from mimic.mocap_sim.truth import TruthFile
 from mimic.physics import Bottle
 from mimic.recording.c3d import write_c3d_bodies
 from mimic.recording.model import BodyTrack
@@ -90,7 +91,7 @@ def _check_format(fmt: str, config: SimConfig) -> None:
         raise ConfigError(f"forward_fill_hz applies to bags, not to {fmt} (a camera frame grid)")
 
 
-def _recording_truth(truth: dict[str, Any], out: Path, fmt: str, config: SimConfig) -> None:
+def _recording_truth(truth: TruthFile, out: Path, fmt: str, config: SimConfig) -> None:
     """The truth's ``recording`` keys: the file, its format and what its stamps are."""
     truth["recording"] = {"path": out.name, "format": fmt}
     if fmt in GRID_FORMATS:
@@ -132,7 +133,7 @@ def write_session(
     topics: Mapping[str, str] | None = None,
     bottle: Bottle | None = None,
     progress: Callable[[int, int], None] | None = None,
-) -> dict[str, Any]:
+) -> TruthFile:
     """Simulate ``config``'s session and write it to ``out`` in its format (``config.format``,
     else from ``out``'s suffix, else the family's), plus ``<out>.truth.json``; return the truth.
 
@@ -175,7 +176,7 @@ def simulate_to_file(
     bottle: Bottle | None = None,
     progress: Callable[[int, int], None] | None = None,
     **settings: Any,
-) -> dict[str, Any]:
+) -> TruthFile:
     """:func:`write_session` from keywords: ``n_demos``, ``seed``, ``style``, ``fmt`` (the
     format, whatever ``out``'s suffix), ``msgtype`` and any other :class:`SimConfig` key
     (``drag_k=0.2``, ``geometry=SessionGeometry(...)``); a wrong key, type or bound is a

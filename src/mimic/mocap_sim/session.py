@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -66,6 +66,7 @@ from mimic.mocap_sim.transport import (
     record_times,
     serialize_arrivals,
 )
+from mimic.mocap_sim.truth import TruthFile
 from mimic.mocap_sim.tumble import (
     Tumble,
     TumbleRanges,
@@ -118,7 +119,7 @@ class SimulatedSession:
 
     tracks: dict[str, BodyTrack]
     record_times: dict[str, np.ndarray]
-    truth: dict[str, Any]
+    truth: TruthFile
     frame_times: np.ndarray
     frame_index: dict[str, np.ndarray]
     true_tracks: dict[str, BodyTrack] = field(default_factory=dict)
@@ -705,7 +706,7 @@ def _session_truth(
     com_offset: np.ndarray | None,
     true_rate: float,
     offsets: Mapping[str, np.ndarray],
-) -> dict[str, Any]:
+) -> TruthFile:
     """The truth file's dict in the throw frame (the delivery's keys come later)."""
     cfg = setup.cfg
     truth = _truth(
@@ -779,7 +780,7 @@ def _deliver(
     demos: list[_Demo],
     frames: np.ndarray,
     true: dict[str, tuple[np.ndarray, np.ndarray]],
-    truth: dict[str, Any],
+    truth: TruthFile,
 ) -> SimulatedSession:
     """The mocap transport and the recording regime applied to the true poses: what the
     recorder gets, as a :class:`SimulatedSession` (``truth`` completed)."""
@@ -827,7 +828,7 @@ def _deliver(
 
 
 def _delivery_truth(
-    truth: dict[str, Any],
+    truth: TruthFile,
     cfg: SimConfig,
     out: _Delivered,
     bursts: np.ndarray | None,
@@ -851,7 +852,7 @@ def _delivery_truth(
 def _session(
     setup: _Setup,
     out: _Delivered,
-    truth: dict[str, Any],
+    truth: TruthFile,
     frames: np.ndarray,
     grid: np.ndarray | None,
     cam_stamps: np.ndarray,
@@ -1030,7 +1031,12 @@ def _slerp_towards(r_from: Rotation, r_to: Rotation, s: np.ndarray) -> Rotation:
     return r_from * Rotation.from_rotvec(rel * np.asarray(s)[:, None])
 
 
+@overload
+def _vec(a: np.ndarray) -> list[float]: ...
+@overload
+def _vec(a: None) -> None: ...
 def _vec(a: np.ndarray | None) -> list[float] | None:
+    """A vector as a JSON list of floats (None stays None)."""
     return None if a is None else [float(x) for x in np.asarray(a).reshape(-1)]
 
 
@@ -1089,7 +1095,7 @@ def _truth(
     bottle: Bottle,
     rate: float,
     demos: list[_Demo],
-) -> dict[str, Any]:
+) -> TruthFile:
     """The truth-file dict written beside the recording (``<recording>.truth.json``): the
     ground truth of every demonstration and the settings of the session."""
     rows = [_demo_truth(d) for d in demos]
@@ -1130,7 +1136,7 @@ def _tumble_truth(th: _Throw, k0: float) -> dict[str, Any]:
 
 
 def _variation_truth(
-    truth: dict[str, Any],
+    truth: TruthFile,
     geo: SessionGeometry,
     net: str,
     drag_k: float | tuple[float, float] | None,
@@ -1168,7 +1174,7 @@ _POINTS = (
 _VECTORS = ("release_velocity", "effector_release_velocity")
 
 
-def _truth_to_world(truth: dict[str, Any], yaw: float, m: np.ndarray, o: np.ndarray) -> None:
+def _truth_to_world(truth: TruthFile, yaw: float, m: np.ndarray, o: np.ndarray) -> None:
     """Map the truth's positions, velocities, yaws and axes from the throw frame to the world."""
 
     def point(v: list[float]) -> list[float]:
