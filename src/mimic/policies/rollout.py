@@ -27,11 +27,12 @@ import torch
 from numpy.typing import ArrayLike
 
 from mimic.errors import InputError, MimicError
-from mimic.features import FEATURES, QUAT, RATE_HZ, RELEASE_THRESHOLD, TARGET
+from mimic.features import FEATURES, QUAT, RATE_HZ, TARGET
 from mimic.plan import CartesianPlan, plan_from_features
 from mimic.policies.checkpoint import load_checkpoint
 from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_device
 from mimic.policies.normalization import Normalization
+from mimic.policies.records import RunInfo
 from mimic.policies.registry import PolicyNet, State, StepContext
 
 N_FEATURES = len(FEATURES)
@@ -47,7 +48,7 @@ class Policy:
     def __init__(
         self,
         net: PolicyNet,
-        info: dict[str, Any],
+        info: RunInfo,
         normalization: Normalization,
         device: torch.device | str = "cpu",
     ) -> None:
@@ -338,7 +339,7 @@ def _check_steps(steps: int, batch: int = 1) -> int:
     return int(steps)
 
 
-def target_excess(info: dict, target: np.ndarray) -> float:
+def target_excess(info: RunInfo, target: np.ndarray) -> float:
     """How far (m) ``target`` lies outside the box of the training targets (run.json
     ``rollout_defaults.target_min/max``); 0 inside, NaN when the run does not record it."""
     rd = info.get("rollout_defaults", {})
@@ -377,18 +378,6 @@ def check_target(
     if excess > TARGET_REFUSE_M and not force:
         raise MimicError(f"{what} (pass --force to roll out anyway)")
     return what
-
-
-def describe_plan(plan: CartesianPlan, out: object) -> str:
-    """The line ``mimic rollout`` prints: waypoints, the release and where the plan went."""
-    k = plan.release_index()
-    above = f"release output above {RELEASE_THRESHOLD:g}"
-    rel = (
-        f"never released (no {above})"
-        if k is None
-        else f"release at {plan.times[k]:.2f} s (step {k}, first {above})"
-    )
-    return f"{len(plan)} waypoints, {rel} -> {out}"
 
 
 def load(run_dir: str | os.PathLike[str], device: str = "cpu", precision: str = "auto") -> Policy:

@@ -48,112 +48,28 @@ from typing import Any
 
 import numpy as np
 import torch
-from pydantic import Field, ValidationError
 from scipy.spatial.transform import Rotation
 
 from mimic import __version__
-from mimic.config import StrictModel, describe_errors
 from mimic.dataset import Dataset, load_dataset
 from mimic.errors import ConfigError, DatasetError
 from mimic.features import FEATURES, OUTPUTS, QUAT, TARGET
 from mimic.io_utils import atomic_dir, check_output_dir
 from mimic.policies.checkpoint import FORMAT, FORMAT_VERSION, RUN_JSON, save_checkpoint
+from mimic.policies.config import MAX_BATCH, MAX_EPOCHS, MAX_HIDDEN, SELECTS, TrainConfig
 from mimic.policies.data import Batchable, padded_sequences, perturb_pose, transitions
 from mimic.policies.device import BF16_MIN_BATCH, bf16_matmul_available, pick_device
 from mimic.policies.normalization import Normalization
 from mimic.policies.physics_loss import release_miss, throw_targets
+from mimic.policies.progress import EpochProgress, TrainProgress
+from mimic.policies.records import RunInfo
 from mimic.policies.registry import PolicyNet, StepContext, get_architecture
 from mimic.policies.rollout import Policy
 from mimic.throw_physics import plane_height, throw_physics
 
-#: Bounds checked before anything is allocated: a GRU of hidden width 8192 already has 400 M
-#: weights (the paper's widths are 128-1024); 200000 would need hundreds of GB.
-MAX_HIDDEN = 8192
-MAX_EPOCHS = 1_000_000
-MAX_BATCH = 1_000_000
-#: ``TrainConfig.select``: which epoch a run ships.
-SELECTS = ("val_loss", "target_miss", "last")
 #: A validation score of a policy on a dataset (lower is better), e.g. its val target_miss:
 #: given to ``train`` by the layer above (``mimic.evaluation.scoring``).
 PolicyScorer = Callable[[Policy, Dataset], float]
-
-
-class TrainConfig(StrictModel):
-    """Hyperparameters of one training run (``None`` -> the architecture's paper default).
-
-    A pydantic model like every stage's config: ``TrainConfig(model="mlp", hidden=64)`` and
-    attribute access work as before; unknown keys and wrong types are refused at construction,
-    value ranges by :func:`resolve_config` (one ConfigError naming every bad value)."""
-
-    model: str = Field("gru", description="Architecture: mlp, gru or lstm.")
-    hidden: int = Field(256, description="Hidden width (units; paper: 128-1024 MLP, 128-512 GRU).")
-    epochs: int = Field(200, description="Training epochs (passes over the train split).")
-    lr: float | None = Field(
-        None, description="Adam learning rate (None: the architecture's, mlp 1e-4, gru 1e-3)."
-    )
-    batch_size: int | None = Field(
-        None,
-        description="Batch size (None: the architecture's, mlp 64 transitions, gru 32 demos).",
-    )
-    seed: int = Field(0, description="Seed of the initial weights and the shuffling.")
-    time_signal: bool = Field(True, description="Feed the time-signal input (column t).")
-    device: str = Field("auto", description="auto (CUDA when available), cpu or cuda.")
-    val_every: int = Field(
-        5, description="Epochs between validation losses (the last epoch always has one)."
-    )
-    residual: bool = Field(
-        True, description="Predict the pose change (true) or the next pose itself (false)."
-    )
-    release_weight: float = Field(1.0, description="Weight of the release BCE term in the loss.")
-    physics_weight: float = Field(
-        0.0,
-        description="Weight of the physics term (1/m: the loss gains physics_weight x the mean "
-        "horizontal distance, m, from where each demo's predicted release state lands, flown "
-        "with the dataset's drag, to its target; 0 = off). See docs/training.md.",
-    )
-    huber_delta: float = Field(
-        1.0, description="Huber loss delta of the pose terms (standardized units)."
-    )
-    grad_clip: float | None = Field(1.0, description="Max gradient norm (None: no clipping).")
-    # why 0.02 is the default: docs/training.md (Training details)
-    input_noise: float = Field(
-        0.02,
-        description="Gaussian pose input noise during training (input std units; 0 = off, as in "
-        "the paper).",
-    )
-    # why 1 is the default: docs/training.md (Speed), measured by benchmarks/bench_policies.py
-    threads: int | None = Field(
-        1, description="Torch CPU threads while training (None: keep torch's setting)."
-    )
-    arch: dict[str, bool | int | float | str] = Field(
-        default_factory=dict,
-        description="The architecture's own settings (its Config model, e.g. transformer "
-        "layers and heads; stored with their defaults in run.json hyperparameters.arch). In a "
-        "sweep spec: settings named arch.KEY.",
-    )
-    select: str = Field(
-        "val_loss",
-        description="Which epoch's weights the run ships: the lowest validation loss "
-        "(val_loss), the lowest validation target miss (target_miss, m; a rollout of the val "
-        "split at every validation) or the last epoch (last). Candidates are the validation "
-        "epochs (every val_every epochs, and the last); without a val split, the last epoch.",
-    )
-    patience: int | None = Field(
-        None,
-        description="Early stopping: stop when the selected score has not improved for this "
-        "many epochs (checked at validation epochs; None: train every epoch).",
-    )
-    precision: str = Field(
-        "fp32",
-        description="fp32, bf16 (forward pass in bfloat16; weights, optimizer and loss fp32) or "
-        "auto (bf16 with bf16 matrix units and batches of 256+; see training_precision).",
-    )
-
-    def __init__(self, **data: Any) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:  # a user's value (an option, a sweep setting): one line
-            raise ConfigError(f"invalid training settings: {describe_errors(exc)}") from None
 
 
 @dataclass
@@ -171,16 +87,6 @@ class TrainResult:
     #: the epoch whose weights the run ships and its score (``TrainConfig.select``)
     best_epoch: int = 0
     best_score: float | None = None
-
-    def describe(self, model: str) -> str:
-        """The line ``mimic train`` prints: time, final losses and where the run went."""
-        val = "-" if self.final_val_loss is None else f"{self.final_val_loss:.4g}"
-        best = "" if self.best_score is None else f" (score {self.best_score:.4g})"
-        return (
-            f"trained {model} in {self.train_seconds:.1f} s ({self.epochs} epochs): train loss "
-            f"{self.final_train_loss:.4g}, val loss {val}; ships epoch {self.best_epoch}{best} "
-            f"-> {self.run_dir}"
-        )
 
 
 def resolve_config(config: TrainConfig) -> TrainConfig:
@@ -313,7 +219,7 @@ def train(
     dataset: str | os.PathLike[str] | Dataset,
     config: TrainConfig,
     out: str | os.PathLike[str],
-    progress: bool = True,
+    progress: TrainProgress | bool | None = None,
     snapshots: Mapping[int, str | os.PathLike[str]] | None = None,
     on_snapshot: Callable[[TrainResult], None] | None = None,
     overwrite: bool | None = None,
@@ -325,6 +231,11 @@ def train(
     what ``select="target_miss"`` selects by and it is required then (it comes from above this
     package: ``mimic.evaluation.scoring.scorer_for(select)``; ``mimic train`` and ``mimic sweep``
     pass it).
+
+    ``progress(EpochProgress)`` is called before the first epoch and after each one (epoch,
+    losses), so that the caller presents the run (``mimic train``: the bar of
+    ``mimic.cli.present_policies.training_bar``); training itself prints nothing. A bool (the
+    earlier ``progress=False``) means no callback.
 
     ``out`` receives ``weights.safetensors``, ``run.json``, ``loss.csv`` and ``loss.png``. It is
     built under a temporary name and renamed into place when training finished, so an interrupted
@@ -377,7 +288,7 @@ def train(
             data.norm,
             cfg,
             data.device,
-            progress,
+            progress if callable(progress) else None,
             set(shots),
             at_snapshot,
             bf16=data.precision == "bf16",
@@ -522,7 +433,7 @@ class _RunWriter:
             best_score=best_score,
         )
 
-    def _info(self, run_out: Path, epochs: int) -> dict[str, Any]:
+    def _info(self, run_out: Path, epochs: int) -> RunInfo:
         """run.json without the training figures, for a run of ``epochs`` epochs at ``run_out``."""
         d = self.data
         run_cfg = self.cfg.model_copy(update={"epochs": epochs})
@@ -627,7 +538,7 @@ def _weights_of(net: PolicyNet, state: dict[str, torch.Tensor] | None) -> Iterat
 
 def _net_scorer(
     ds: Dataset,
-    info: dict[str, Any],
+    info: RunInfo,
     norm: Normalization,
     device: torch.device,
     scorer: PolicyScorer,
@@ -649,7 +560,7 @@ def _fit(
     norm: Normalization,
     cfg: TrainConfig,
     device: torch.device,
-    progress: bool,
+    progress: TrainProgress | None,
     snapshot_epochs: set[int] | None = None,
     at_snapshot: Callable[[int, list[dict[str, float]]], None] | None = None,
     bf16: bool = False,
@@ -671,14 +582,6 @@ def _fit(
     epoch) and ``at_snapshot(epoch, history)`` is called; its time is left out of the seconds.
     """
     snapshot_epochs = snapshot_epochs or set()
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
 
     assert cfg.lr is not None and cfg.batch_size is not None
     # fused Adam: one kernel over all parameters (the optimizer is a sizeable share of an MLP
@@ -689,48 +592,34 @@ def _fit(
         torch.Generator(device=device).manual_seed(cfg.seed + 1),
     )
     history: list[dict[str, float]] = []
-    bar = Progress(
-        TextColumn("[bold]training {task.fields[model]}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("loss {task.fields[loss]}  val {task.fields[val]}"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        disable=not progress,
-        transient=False,
-    )
     val_loss = float("nan")
     start = time.perf_counter()
     paused = 0.0  # seconds spent in at_snapshot (not training)
-    with bar:
-        task = bar.add_task("train", total=cfg.epochs, model=cfg.model, loss="-", val="-")
-        for epoch in range(1, cfg.epochs + 1):
-            losses = _train_epoch(net, train_data, opt, gens, norm, cfg, bf16, ctx)
-            _check_finite(losses[0], epoch, cfg)
-            row = _epoch_row(epoch, losses, cfg, score_fn is not None)
-            last = epoch == cfg.epochs or epoch in snapshot_epochs
-            regular = epoch % cfg.val_every == 0
-            stop = False
-            if val_data is not None and (regular or last):
-                val_loss, scoring = _validate(net, val_data, cfg, ctx, row, score_fn)
-                paused += scoring  # scoring is not training
-                if selection is not None and regular:
-                    selection.offer(epoch, row[selection.column], net)
-                    stop = bool(cfg.patience) and epoch - selection.epoch >= (cfg.patience or 0)
-            row["seconds"] = time.perf_counter() - start - paused
-            history.append(row)
-            if at_snapshot is not None and epoch in snapshot_epochs:
-                t_pause = time.perf_counter()
-                at_snapshot(epoch, history)
-                paused += time.perf_counter() - t_pause
-            bar.update(
-                task,
-                advance=1,
-                loss=f"{losses[0]:.4g}",
-                val="-" if math.isnan(val_loss) else f"{val_loss:.4g}",
-            )
-            if stop:
-                break
+    if progress:
+        progress(EpochProgress(0, cfg.epochs, cfg.model, math.nan, math.nan))
+    for epoch in range(1, cfg.epochs + 1):
+        losses = _train_epoch(net, train_data, opt, gens, norm, cfg, bf16, ctx)
+        _check_finite(losses[0], epoch, cfg)
+        row = _epoch_row(epoch, losses, cfg, score_fn is not None)
+        last = epoch == cfg.epochs or epoch in snapshot_epochs
+        regular = epoch % cfg.val_every == 0
+        stop = False
+        if val_data is not None and (regular or last):
+            val_loss, scoring = _validate(net, val_data, cfg, ctx, row, score_fn)
+            paused += scoring  # scoring is not training
+            if selection is not None and regular:
+                selection.offer(epoch, row[selection.column], net)
+                stop = bool(cfg.patience) and epoch - selection.epoch >= (cfg.patience or 0)
+        row["seconds"] = time.perf_counter() - start - paused
+        history.append(row)
+        if at_snapshot is not None and epoch in snapshot_epochs:
+            t_pause = time.perf_counter()
+            at_snapshot(epoch, history)
+            paused += time.perf_counter() - t_pause
+        if progress:
+            progress(EpochProgress(epoch, cfg.epochs, cfg.model, losses[0], val_loss))
+        if stop:
+            break
     return history, time.perf_counter() - start - paused
 
 
@@ -869,7 +758,7 @@ def _run_info(
     val_demos: list[Any],
     train_seqs: list[np.ndarray],
     device: torch.device,
-) -> dict[str, Any]:
+) -> RunInfo:
     """The run.json content except the training figures."""
     starts = np.array([s[0, QUAT] for s in train_seqs])
     targets = np.array([s[0, TARGET] for s in train_seqs])
@@ -959,7 +848,7 @@ def _check_out(out: Path, inputs: tuple[Path, ...] = (), overwrite: bool | None 
     )
 
 
-def _write_run(out: Path, net: PolicyNet, info: dict[str, Any], history: list[dict]) -> None:
+def _write_run(out: Path, net: PolicyNet, info: RunInfo, history: list[dict]) -> None:
     """Write the run folder under a temporary name, then rename it into place."""
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_dir(out) as tmp:
@@ -978,7 +867,7 @@ def _write_loss_csv(path: Path, history: list[dict]) -> None:
             )
 
 
-def _plot_loss(path: Path, history: list[dict], info: dict[str, Any]) -> None:
+def _plot_loss(path: Path, history: list[dict], info: RunInfo) -> None:
     """Training and validation loss curves (log scale), without touching pyplot's global state."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
