@@ -48,14 +48,14 @@ def demo_figure(
     axs = fig.subplots(2, 2)
     fig.subplots_adjust(left=0.07, right=0.93, bottom=0.07, top=0.92, wspace=0.38, hspace=0.3)
     title = f"{info.id}  {info.status}" + (f" ({info.reason})" if info.reason else "")
-    fig.suptitle(title if len(title) < 140 else title[:137] + "...", fontsize=10)
+    fig.suptitle(title if len(title) < 140 else title[:137] + "...", fontsize=12)
 
     ax = axs[0, 0]
     for j, (c, lab) in enumerate(zip("rgb", "xyz", strict=True)):
         ax.plot(t, pe[:, j], c, lw=1.2, label=f"effector {lab}")
         ax.plot(t, po[:, j], c + "--", lw=1.0, label=f"object {lab}")
     ax.set(xlabel="time since motion start (s)", ylabel="position (m)", title="positions")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=9, ncol=2)
 
     ax = axs[0, 1]
     ax.plot(t, rec.speed[sl], "k", lw=1.2, label="effector speed")
@@ -64,7 +64,7 @@ def demo_figure(
     )
     ax.axhline(ev.rest_speed_mps, color="tab:gray", ls=":", label=f"rest {ev.rest_speed_mps} m/s")
     ax.set(xlabel="time since motion start (s)", ylabel="speed (m/s)", title="Eq. 12: motion start")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=9)
 
     ax = axs[1, 0]
     if "distance_dd" in demo.signals:
@@ -77,7 +77,7 @@ def demo_figure(
         ax2 = ax.twinx()
         ax2.plot(t, demo.signals["distance"][loc], "tab:blue", lw=0.8)
         ax2.set_ylabel("distance (m)", color="tab:blue")
-        ax.legend(fontsize=7, loc="upper left")
+        ax.legend(fontsize=9, loc="upper left")
     ax.set(xlabel="time since motion start (s)", ylabel="m/s²", title="Eq. 13: release")
 
     for a in (axs[0, 0], axs[0, 1], axs[1, 0]):
@@ -111,7 +111,7 @@ def demo_figure(
         ylabel="z (m)",
         title="Fig. 4: flight and target",
     )
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=9)
     _save(fig, path)
 
 
@@ -144,5 +144,5 @@ def targets_figure(recs: list[RecordingAnalysis], config: SessionConfig, path: P
         title=f"targets (world frame, plane z = {config.target.plane_z:g} m)",
     )
     ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=9)
     _save(fig, path)
