@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from typer.testing import CliRunner
 
+from mimic.cli import app
 from mimic.end_to_end.browser import find_chromium, measure_layout
 from mimic.end_to_end.html_report import ReportSection, write_report
 from mimic.evaluation.report import make_report
@@ -175,6 +177,12 @@ def test_the_sweep_report_notes_a_best_run_whose_loss_rose(throw_session, tmp_pa
     _rewrite_val_loss(run, [1.0, 0.5, 0.6, 0.8])
     text = make_report(sweep).read_text()
     assert "run r6: the validation loss rose after the shipped epoch 2" in text
+    # the terminal says it too
+    res = CliRunner().invoke(app, ["report", str(sweep), "--out", str(tmp_path / "r1")])
+    assert res.exit_code == 0, res.output
+    assert "note: run r6: the validation loss rose after the shipped epoch 2" in " ".join(
+        res.output.split()
+    )
     # a table file alone (no run folders): no note, no error
     assert (
         "validation loss rose"

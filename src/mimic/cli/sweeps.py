@@ -99,7 +99,20 @@ def report_cmd(
             left=(1,),
             notes=[*notes, "A difference smaller than about two sd is within seed noise."],
         )
+    for note in _best_run_loss_notes(sweep_dir, index):
+        console.print(f"note: {note}", markup=False, highlight=False)
     console.print(f"report -> {index}")
+
+
+def _best_run_loss_notes(sweep_dir: Path, index: Path) -> list[str]:
+    """The page's notes of a validation loss that rose after the shipped epoch, for the
+    terminal too (read back from the report's best_runs.csv)."""
+    import pandas as pd
+
+    from mimic.evaluation.report import best_run_notes
+
+    best = index.parent / "best_runs.csv"
+    return best_run_notes(Path(sweep_dir), pd.read_csv(best)) if best.is_file() else []
 
 
 #: the commands of this group, each built on first use (mimic.cli.load_command)
