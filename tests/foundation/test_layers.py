@@ -25,6 +25,7 @@ LAYERS: dict[str, int] = {
     "mimic.flight": 0,
     "mimic.terminal": 0,
     "mimic.sniff": 0,
+    "mimic.lazy": 0,
     "mimic.plan": 0,
     "mimic.recording": 1,
     "mimic.dataset": 1,
@@ -48,6 +49,7 @@ SIM_BELOW = (
     "mimic.flight",
     "mimic.io_utils",
     "mimic.physics",
+    "mimic.lazy",
     "mimic.quaternions",
     "mimic.recording",
 )

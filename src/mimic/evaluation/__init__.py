@@ -10,10 +10,11 @@ not load torch.
 
 from __future__ import annotations
 
-import importlib
 import sys
 import types
 from typing import TYPE_CHECKING, Any
+
+from mimic.lazy import lazy_getattr
 
 #: public name -> the module that defines it
 _EXPORTS = {
@@ -28,14 +29,7 @@ if TYPE_CHECKING:
     from mimic.evaluation.metrics import METRIC_KEYS
 
 
-def __getattr__(name: str) -> Any:
-    """Load a public name's module on first use."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
 
 
 class _Package(types.ModuleType):

@@ -13,8 +13,9 @@ the simulator and SciPy.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from mimic.lazy import lazy_getattr
 
 #: public name -> the module that defines it
 _EXPORTS = {
@@ -66,14 +67,7 @@ if TYPE_CHECKING:
     from mimic.physics import Bottle
 
 
-def __getattr__(name: str) -> Any:
-    """Load a public name's module on first use."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
 
 
 __all__ = [

@@ -13,7 +13,9 @@ load torch; the first name that needs the networks registers the built-in archit
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from mimic.lazy import lazy_getattr
 
 #: public name -> the module that defines it
 _EXPORTS = {
@@ -40,17 +42,14 @@ if TYPE_CHECKING:
     from mimic.policies.training import TrainResult, train
 
 
-def __getattr__(name: str) -> Any:
-    """Load a public name's module on first use (registering the built-in architectures first,
-    as importing the package did before, so a user's ``register`` adds to them)."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+def _register_builtins(name: str) -> None:
+    """Register the built-in architectures before loading a name (as importing the package did
+    before, so a user's ``register`` adds to them); settings-only names need none."""
     if name not in _SETTINGS_ONLY:
         importlib.import_module("mimic.policies.registry").discover_builtin()
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+
+
+__getattr__ = lazy_getattr(__name__, _EXPORTS, _register_builtins)
 
 
 __all__ = [

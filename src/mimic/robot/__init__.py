@@ -12,8 +12,9 @@ the planner and SciPy.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from mimic.lazy import lazy_getattr
 
 #: public name -> the module that defines it
 _EXPORTS = {
@@ -43,14 +44,7 @@ if TYPE_CHECKING:
     from mimic.robot.trigger import ReleaseTrigger
 
 
-def __getattr__(name: str) -> Any:
-    """Load a public name's module on first use."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
 
 
 __all__ = [

@@ -9,9 +9,10 @@ sim-throw --help`` does to build its options) does not load MuJoCo and the plann
 
 from __future__ import annotations
 
-import importlib
 import os
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from mimic.lazy import lazy_getattr
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -41,14 +42,7 @@ if TYPE_CHECKING:
     from mimic.robot_sim.trajectory import SimulationError, load_trajectory, trajectory_dict
 
 
-def __getattr__(name: str) -> Any:
-    """Load a public name's module on first use."""
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _EXPORTS)
 
 
 __all__ = [
