@@ -236,16 +236,18 @@ def refine_release_flight(
         return t
     gap = np.linalg.norm(attached - flight_position, axis=1)
     gap = np.where(np.isfinite(gap) & (times <= latest), gap, np.inf)
-    j = int(np.argmin(gap))
-    if (
-        not np.isfinite(gap[j])
-        or not 0 < j < len(times) - 1
-        or not np.isfinite(gap[j - 1 : j + 2]).all()
-    ):
+    return _parabola_minimum(times, gap, int(np.argmin(gap)), dt)
+
+
+def _parabola_minimum(times: np.ndarray, values: np.ndarray, j: int, dt: float) -> float | None:
+    """The time of the minimum of a parabola through sample ``j`` of ``values`` and its two
+    neighbours (within half a step of ``times[j]``); None at an edge or beside an untracked
+    sample."""
+    if not (0 < j < len(times) - 1 and np.isfinite(values[j - 1 : j + 2]).all()):
         return None
-    g0, g1, g2 = gap[j - 1], gap[j], gap[j + 1]
-    curv = g0 - 2 * g1 + g2
-    shift = 0.5 * (g0 - g2) / curv if curv > 0 else 0.0
+    v0, v1, v2 = values[j - 1], values[j], values[j + 1]
+    curv = v0 - 2 * v1 + v2
+    shift = 0.5 * (v0 - v2) / curv if curv > 0 else 0.0
     return float(times[j] + np.clip(shift, -0.5, 0.5) * dt)
 
 
@@ -316,12 +318,7 @@ def _velocity_match(
     if t_star in (fine[0], fine[-1]):
         # no minimum of the local model inside its window (a mistimed sample bends it): the
         # sample nearest the match, refined by a parabola through it and its neighbours
-        if not (0 < i0 < len(times) - 1 and np.isfinite(mag[i0 - 1 : i0 + 2]).all()):
-            return None
-        m0, m1, m2 = mag[i0 - 1], mag[i0], mag[i0 + 1]
-        curv = m0 - 2 * m1 + m2
-        shift = 0.5 * (m0 - m2) / curv if curv > 0 else 0.0
-        return float(times[i0] + np.clip(shift, -0.5, 0.5) * dt)
+        return _parabola_minimum(times, mag, i0, dt)
     return float(times[i0] + t_star)
 
 
