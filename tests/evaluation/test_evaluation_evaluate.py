@@ -82,3 +82,46 @@ def test_missing_plane_is_a_dataset_error(tmp_path):
     ds.meta["config"] = {}
     with pytest.raises(DatasetError, match="plane_z"):
         evaluate(ReplayPolicy(ds), ds, "val")
+
+
+class LatePolicy(ReplayPolicy):
+    """Replays each demo ``delay`` steps late (it waits at the initial state first), as a policy
+    whose backswing is slower than its demonstration's; ``plan`` steps in run.json."""
+
+    delay = 10
+
+    def __init__(self, dataset, plan: int | None) -> None:
+        super().__init__(dataset)
+        if plan is not None:
+            self.info = {"rollout_defaults": {"steps": plan}}
+
+    def rollout(self, initial, steps):
+        out = super().rollout(initial, steps)
+        late = np.concatenate([np.repeat(out[:, :1], self.delay, axis=1), out], axis=1)
+        late = late[:, : steps + 1].copy()
+        late[:, :, 0] = out[:, :, 0]  # the time signal still advances
+        return late
+
+
+def test_a_throw_after_its_demo_ends_counts_within_the_plan_horizon(dataset):
+    longest = max(len(s) for s in dataset.sequences("all"))
+    on_time = evaluate(ReplayPolicy(dataset), dataset, "all")
+    res = evaluate(LatePolicy(dataset, plan=longest + 15), dataset, "all")
+    m, rows = res.metrics, res.per_demo
+    # every demo releases 8 steps before its end: 10 steps late is after it (the paper's horizon)
+    assert m["release_rate"] == 0.0 and m["throw_error"] == np.inf
+    # ... but within the plan horizon, where the same throw lands where the demo's does
+    assert m["release_rate_plan"] == 1.0
+    assert (rows["release_step_plan"] == rows["release_step_demo"] + LatePolicy.delay).all()
+    assert (rows["plan_steps"] == longest + 16).all()
+    assert m["target_miss"] == pytest.approx(on_time.metrics["target_miss"], abs=1e-9)
+    assert np.isfinite(m["target_miss"])
+    assert not any("target_miss is inf" in line for line in res.infinite_reasons())
+
+
+def test_without_a_recorded_plan_horizon_the_demo_length_judges_the_throw(dataset):
+    res = evaluate(LatePolicy(dataset, plan=None), dataset, "all")
+    assert res.metrics["release_rate_plan"] == res.metrics["release_rate"] == 0.0
+    assert res.metrics["target_miss"] == np.inf
+    line = next(x for x in res.infinite_reasons() if x.startswith("target_miss is inf"))
+    assert "within its plan horizon" in line

@@ -4,6 +4,16 @@ initial state for as many steps as the demonstration has (Eq. 17–18) and compa
 All demonstrations of the split run as one batch: the rollout is as long as the longest
 demonstration and each trajectory is then cut to its own demonstration's length, so the cost is
 one batched rollout instead of one per demonstration.
+
+Two horizons. The paper's metrics (similarity, stepwise errors, ``release_rate``,
+``throw_error``, ``throw_error_robust``) judge each rollout over its demonstration's length, as
+Eq. 17-18 define it. ``target_miss``, ``release_rate_plan`` and the robot chain judge the throw
+the robot would make: each rollout over its *plan horizon*, the longer of its demonstration's
+length and the steps ``mimic plan`` rolls a policy out for (run.json
+``rollout_defaults.steps``: the longest training demonstration). A human's backswing takes a
+duration no initial state tells (0.35-0.75 s in the simulator), so a rollout that throws a little
+later than its short demonstration, after that recording ends, is a throw the paper's horizon
+counts as never released while a plan throws it.
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ from mimic.evaluation.metrics import (
     global_metrics,
     stepwise_metrics,
 )
-from mimic.features import FEATURES, RELEASE_THRESHOLD, TARGET
+from mimic.features import FEATURES, RELEASE_THRESHOLD, TARGET, G, release_index
 from mimic.io_utils import atomic_path, write_json_atomic
 from mimic.physics import GRAVITY
 from mimic.throw_physics import ThrowPhysics, plane_height, throw_physics
@@ -97,10 +107,11 @@ class EvalResult:
         lines = []
         pd_ = self.per_demo
         n = len(pd_)
-        never = int((~pd_["released"].astype(bool)).sum()) if "released" in pd_ else 0
         for key, value in self.metrics.items():
             if not (isinstance(value, float) and np.isinf(value)):
                 continue
+            flag = "released_plan" if key == "target_miss" else "released"  # its horizon
+            never = int((~pd_[flag].astype(bool)).sum()) if flag in pd_ else 0
             col = pd_[key].to_numpy(dtype=np.float64) if key in pd_ else np.array([])
             bad = int(np.isinf(col).sum())
             released_key = {
@@ -110,7 +121,8 @@ class EvalResult:
             verb = "never releases" if never == 1 else "never release"
             why = f"{bad} of {n} rollouts {'has' if bad == 1 else 'have'} no landing"
             if never:
-                why += f" ({never} {verb}: the release output stays below 0.5"
+                within = "its plan horizon" if flag == "released_plan" else "its demo's length"
+                why += f" ({never} {verb} within {within}: the release output stays below 0.5"
                 why += (
                     "; the others' flight never descends to the target plane)"
                     if bad > never
@@ -127,21 +139,34 @@ class EvalResult:
         return lines
 
 
-def batched_rollout(policy: RolloutPolicy, sequences: Sequence[np.ndarray]) -> list[np.ndarray]:
+def batched_rollout(
+    policy: RolloutPolicy, sequences: Sequence[np.ndarray], min_steps: int = 0
+) -> list[np.ndarray]:
     """Roll out from each sequence's initial state in one batch, padded to the longest sequence;
-    return one trajectory per sequence cut to that sequence's length."""
+    return one trajectory per sequence cut to the longer of that sequence's length and
+    ``min_steps`` + 1 rows (0: its own length)."""
     if not sequences:
         return []
     lengths = [len(s) for s in sequences]
     if min(lengths) < 1:
         raise DatasetError("a demonstration has no steps")
     initial = np.stack([np.asarray(s[0], dtype=np.float64) for s in sequences])
-    steps = max(lengths) - 1
+    steps = max(max(lengths) - 1, min_steps)
     out = np.asarray(policy.rollout(initial, steps), dtype=np.float64)
     expected = (len(sequences), steps + 1, len(FEATURES))
     if out.shape != expected:
         raise MimicError(f"policy rollout returned shape {out.shape}, expected {expected}")
-    return [out[i, :n] for i, n in enumerate(lengths)]
+    return [out[i, : max(n, min_steps + 1)] for i, n in enumerate(lengths)]
+
+
+def plan_steps(policy: RolloutPolicy) -> int:
+    """The steps ``mimic plan`` rolls ``policy`` out for (run.json ``rollout_defaults.steps``,
+    the longest training demonstration); 0 for a policy that records none."""
+    info = getattr(policy, "info", None)
+    try:
+        return max(0, int(info["rollout_defaults"]["steps"]))  # type: ignore[index]
+    except (TypeError, KeyError, ValueError):
+        return 0
 
 
 def evaluate(
@@ -183,16 +208,17 @@ def evaluate(
     seqs = [dataset.sequence(d.id) for d in demos]
     planes = [plane_height(dataset, d) for d in demos]
     physics = throw_physics(dataset)
-    rollouts = batched_rollout(policy, seqs)
+    throws = batched_rollout(policy, seqs, plan_steps(policy))  # over each plan horizon
+    rollouts = [t[: len(s)] for t, s in zip(throws, seqs, strict=True)]  # the paper's horizon
 
     metrics: dict[str, float] = {}
     metrics.update(global_metrics(seqs, rollouts))
     stepwise, per_demo_errors = stepwise_metrics(seqs, rollouts, threshold)
     metrics.update(stepwise)
     rows = [
-        _demo_row(demo, seq, roll, plane, errs, physics, gravity, threshold)
-        for demo, seq, roll, plane, errs in zip(
-            demos, seqs, rollouts, planes, per_demo_errors, strict=True
+        _demo_row(demo, seq, roll, throw, plane, errs, physics, gravity, threshold)
+        for demo, seq, roll, throw, plane, errs in zip(
+            demos, seqs, rollouts, throws, planes, per_demo_errors, strict=True
         )
     ]
     per_demo = pd.DataFrame(rows)
@@ -200,7 +226,7 @@ def evaluate(
     metrics = {k: float(metrics[k]) for k in METRIC_KEYS}
     chain = None
     if robot is not None and robot is not False:
-        chain = _robot_chain(policy, dataset, demos, rollouts, robot, physics, progress)
+        chain = _robot_chain(policy, dataset, demos, throws, robot, physics, progress)
         per_demo = per_demo.merge(chain.per_demo, on="demo", how="left", validate="one_to_one")
     return EvalResult(
         metrics=metrics,
@@ -242,6 +268,7 @@ def _demo_row(
     demo: DemoInfo,
     seq: np.ndarray,
     roll: np.ndarray,
+    throw: np.ndarray,
     plane: float,
     errs: StepErrors,
     physics: ThrowPhysics,
@@ -249,7 +276,9 @@ def _demo_row(
     threshold: float,
 ) -> dict[str, Any]:
     """One demo's row of ``per_demo``: its stepwise errors, release steps, the paper's landings
-    (``gravity``) and the robust ones (``physics``), and the distances the throw metrics mean."""
+    (``gravity``) and the robust ones (``physics``), and the distances the throw metrics mean.
+    ``roll`` is the rollout over the demo's length, ``throw`` the same rollout over its plan
+    horizon (module doc): ``target_miss`` and ``released_plan`` are judged on ``throw``."""
     g_r = physics.gravity
     r_demo, land_demo = trajectory_landing(seq, plane, gravity, threshold)
     r_roll, land_roll = trajectory_landing(roll, plane, gravity, threshold)
@@ -257,6 +286,10 @@ def _demo_row(
     st_demo, rob_demo = robust_landing(seq, plane, k_demo, off_demo, g_r, threshold=threshold)
     st_roll, rob_roll = robust_landing(
         roll, plane, physics.drag_k, physics.object_offset, g_r, threshold=threshold
+    )
+    r_plan = release_index(throw[:, G], threshold)
+    st_plan, rob_plan = robust_landing(
+        throw, plane, physics.drag_k, physics.object_offset, g_r, threshold=threshold
     )
     target = np.asarray(seq[0, TARGET], dtype=np.float64)
     return {
@@ -266,6 +299,9 @@ def _demo_row(
         "released": r_roll is not None,
         "release_step_demo": -1 if r_demo is None else r_demo,
         "release_step_rollout": -1 if r_roll is None else r_roll,
+        "released_plan": r_plan is not None,
+        "release_step_plan": -1 if r_plan is None else r_plan,
+        "plan_steps": len(throw),
         "plane_z": plane,
         "landing_demo_x": land_demo[0],
         "landing_demo_y": land_demo[1],
@@ -278,12 +314,13 @@ def _demo_row(
         "drag_k_rollout": physics.drag_k,
         "release_speed_demo": _speed(st_demo),
         "release_speed_rollout": _speed(st_roll),
+        "release_speed_plan": _speed(st_plan),
         "landing_demo_robust_x": rob_demo[0],
         "landing_demo_robust_y": rob_demo[1],
         "landing_rollout_robust_x": rob_roll[0],
         "landing_rollout_robust_y": rob_roll[1],
         "throw_error_robust": _landing_distance(rob_demo, rob_roll),
-        "target_miss": _landing_distance(target, rob_roll, horizontal=True),
+        "target_miss": _landing_distance(target, rob_plan, horizontal=True),
         "target_miss_demo": _landing_distance(target, rob_demo, horizontal=True),
     }
 
@@ -355,18 +392,21 @@ def _mean_summary(err: np.ndarray, released: np.ndarray) -> tuple[float, float]:
 
 
 def _throw_summary(per_demo: pd.DataFrame) -> dict[str, float]:
-    """release_rate and the means of the throw metrics (inf if any rollout misses the plane)."""
+    """release_rate(_plan) and the means of the throw metrics (inf if any rollout misses the
+    plane); target_miss_released is over the rollouts that release within their plan horizon."""
     released = per_demo["released"].to_numpy(dtype=bool)
+    released_plan = per_demo["released_plan"].to_numpy(dtype=bool)
 
     def col(name: str) -> np.ndarray:
         return per_demo[name].to_numpy(dtype=np.float64)
 
     paper, paper_rel = _mean_summary(col("throw_error"), released)
     robust, _ = _mean_summary(col("throw_error_robust"), released)
-    miss, miss_rel = _mean_summary(col("target_miss"), released)
+    miss, miss_rel = _mean_summary(col("target_miss"), released_plan)
     floor, _ = _mean_summary(col("target_miss_demo"), np.ones(len(per_demo), dtype=bool))
     return {
         "release_rate": float(released.mean()),
+        "release_rate_plan": float(released_plan.mean()),
         "throw_error": paper,
         "throw_error_released": paper_rel,
         "throw_error_robust": robust,

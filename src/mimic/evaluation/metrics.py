@@ -39,6 +39,7 @@ METRIC_UNITS: dict[str, str] = {
     "release_error": "share of steps",
     "release_cross_entropy": "nats",
     "release_rate": "share of rollouts",
+    "release_rate_plan": "share of rollouts",
     "throw_error": "m",
     "throw_error_released": "m",
     "throw_error_robust": "m",

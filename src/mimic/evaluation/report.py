@@ -89,18 +89,23 @@ def best_table(table: pd.DataFrame) -> pd.DataFrame:
 
 def release_share(table: pd.DataFrame) -> pd.DataFrame:
     """Per architecture: number of models and the share releasing on every rollout, per split
-    (release_rate = 1) and on both splits."""
+    (release_rate = 1) and on both splits; ``_plan``: the same within each rollout's plan
+    horizon (release_rate_plan = 1, ``mimic.evaluation.evaluate``'s module doc)."""
     rows = []
     for model, sub in table.groupby("model", sort=True):
         row: dict[str, object] = {"model": model, "models": len(sub)}
-        always = np.ones(len(sub), dtype=bool)
-        for split in SPLITS:
-            col = f"{split}_release_rate"
-            if col in sub:
-                full = sub[col].to_numpy(dtype=np.float64) >= 1.0
-                always &= full
-                row[f"{split}_share_always_release"] = float(full.mean())
-        row["share_always_release_both"] = float(always.mean())
+        for suffix in ("", "_plan"):
+            always = np.ones(len(sub), dtype=bool)
+            seen = False
+            for split in SPLITS:
+                col = f"{split}_release_rate{suffix}"
+                if col in sub:
+                    full = sub[col].to_numpy(dtype=np.float64) >= 1.0
+                    always &= full
+                    seen = True
+                    row[f"{split}_share_always_release{suffix}"] = float(full.mean())
+            if seen or not suffix:
+                row[f"share_always_release_both{suffix}"] = float(always.mean())
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -140,14 +145,16 @@ def seed_terminal_table(
 ) -> tuple[list[str], list[list[str]], list[str]] | None:
     """The seed table ``mimic report`` prints, as (headers, rows, notes): one row per setting,
     keyed by its number and model, with the number of seeds, each of SEED_METRICS as
-    "mean ± sd" and how many seeds release on every rollout; ``notes`` spell out each numbered
+    "mean ± sd" and how many seeds release on every rollout (and, where more do, within the
+    plan horizon); ``notes`` spell out each numbered
     setting (its varying settings), which would not fit a cell at 80 columns. None when no
     setting has more than one seed (nothing to average)."""
     summary = seed_summary(ok_runs(table), split)
     if not len(summary) or int(summary["seeds"].max()) < 2:
         return None
     shown = seed_display(summary)
-    skip = {*SEED_METRICS, "model", "group", "seeds", "seed_values", "share_always_release"}
+    skip = {*SEED_METRICS, "model", "group", "seeds", "seed_values", "share_always_release",
+            "share_always_release_plan"}  # fmt: skip
     settings = [c for c in shown.columns if c not in skip]
     metrics = [m for m in SEED_METRICS if m in shown]
     headers = ["setting", "model", "seeds", *(SEED_HEADERS[m] for m in metrics)]
@@ -157,6 +164,9 @@ def seed_terminal_table(
         always = float(summary.loc[i].get("share_always_release", float("nan")))
         k = int(r["seeds"])
         always_txt = "-" if not np.isfinite(always) else f"{round(always * k)}/{k}"
+        plan = float(summary.loc[i].get("share_always_release_plan", float("nan")))
+        if np.isfinite(plan) and plan != always:  # more release within their plan horizon
+            always_txt += f" ({round(plan * k)}/{k} plan)"
         rows.append([str(n), str(r["model"]), str(k), *(str(r[m]) for m in metrics), always_txt])
         values = ", ".join(f"{c} {_fmt(r[c])}" for c in settings if _fmt(r[c]) != "")
         notes.append(f"setting {n}: {r['model']}" + (f", {values}" if values else ""))

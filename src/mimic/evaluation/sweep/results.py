@@ -74,7 +74,8 @@ def seed_summary(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
     for each of SEED_METRICS on ``split`` the mean and sample standard deviation over the seeds
     (``{metric}_mean``, ``{metric}_sd``; over the finite values, ``{metric}_inf`` counts the
     seeds whose value is infinite: some rollout never released), and ``share_always_release``
-    (the share of seeds releasing on every rollout). Settings with one seed have sd NaN."""
+    (the share of seeds releasing on every rollout; ``share_always_release_plan``: within each
+    rollout's plan horizon). Settings with one seed have sd NaN."""
     if "setting_id" not in table.columns:  # a table from before seeds: every run its own
         table = table.assign(setting_id=table["run_id"])
     shown = [c for c in varying_settings(table) if c != "seed"]
@@ -93,9 +94,11 @@ def seed_summary(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
             row[f"{key}_mean"] = float(fin.mean()) if fin.size else float("nan")
             row[f"{key}_sd"] = float(fin.std(ddof=1)) if fin.size > 1 else float("nan")
             row[f"{key}_inf"] = int(np.isinf(v).sum())
-        rate = f"{split}_release_rate"
-        if rate in sub:
-            row["share_always_release"] = float((sub[rate].to_numpy(dtype=float) >= 1.0).mean())
+        for suffix in ("", "_plan"):  # every rollout releases: in its demo's length, its plan's
+            rate = f"{split}_release_rate{suffix}"
+            if rate in sub:
+                full = sub[rate].to_numpy(dtype=float) >= 1.0
+                row[f"share_always_release{suffix}"] = float(full.mean())
         rows.append(row)
     return pd.DataFrame(rows)
 
