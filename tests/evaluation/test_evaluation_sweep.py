@@ -372,6 +372,10 @@ def test_seeds_run_each_setting_several_times_and_give_mean_and_sd(sweep_folder)
         assert row["release_rate_mean"] == pytest.approx(rates.mean())
         assert row["release_rate_sd"] == pytest.approx(np.std(rates, ddof=1), nan_ok=True)
         assert row["seed_values"] == "5 6 7" and len(vals) == 3
+        assert row["release_rate_median"] == pytest.approx(np.median(rates))
+        assert row["release_rate_best"] == pytest.approx(rates.max())
+        misses = table[table["hidden"] == hidden]["val_target_miss"].to_numpy()
+        assert row["target_miss_best"] == pytest.approx(misses.min())  # inf ranks last
     assert np.isnan(by[by["hidden"] == 4].iloc[0]["release_rate_sd"])  # one seed: no sd
     from mimic.evaluation.report import make_report
 

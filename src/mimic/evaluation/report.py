@@ -113,7 +113,8 @@ def release_share(table: pd.DataFrame) -> pd.DataFrame:
 def seed_display(summary: pd.DataFrame) -> pd.DataFrame:
     """``seed_summary`` with each metric as one "mean ± sd" text column (what the report and
     ``mimic report`` show); "(k inf)" when k seeds never released on some rollout."""
-    out = summary[[c for c in summary.columns if not c.endswith(("_mean", "_sd", "_inf"))]].copy()
+    stats = ("_mean", "_sd", "_inf", "_median", "_best")
+    out = summary[[c for c in summary.columns if not c.endswith(stats)]].copy()
     for key in SEED_METRICS:
         if f"{key}_mean" not in summary:
             continue

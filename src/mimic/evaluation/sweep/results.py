@@ -73,7 +73,8 @@ def seed_summary(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
     finished runs: its model, group and varying settings, the number of seeds, the seeds, and
     for each of SEED_METRICS on ``split`` the mean and sample standard deviation over the seeds
     (``{metric}_mean``, ``{metric}_sd``; over the finite values, ``{metric}_inf`` counts the
-    seeds whose value is infinite: some rollout never released), and ``share_always_release``
+    seeds whose value is infinite: some rollout never released), the median and the best seed's
+    value over all seeds, infinite ones included (``{metric}_median``, ``{metric}_best``), and ``share_always_release``
     (the share of seeds releasing on every rollout; ``share_always_release_plan``: within each
     rollout's plan horizon). Settings with one seed have sd NaN."""
     if "setting_id" not in table.columns:  # a table from before seeds: every run its own
@@ -94,6 +95,11 @@ def seed_summary(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
             row[f"{key}_mean"] = float(fin.mean()) if fin.size else float("nan")
             row[f"{key}_sd"] = float(fin.std(ddof=1)) if fin.size > 1 else float("nan")
             row[f"{key}_inf"] = int(np.isinf(v).sum())
+            # the median and the best over all seeds, an infinite one included (it ranks last)
+            known = v[~np.isnan(v)]
+            row[f"{key}_median"] = float(np.median(known)) if known.size else float("nan")
+            best = known.max() if key == "release_rate" else known.min()
+            row[f"{key}_best"] = float(best) if known.size else float("nan")
         for suffix in ("", "_plan"):  # every rollout releases: in its demo's length, its plan's
             rate = f"{split}_release_rate{suffix}"
             if rate in sub:
