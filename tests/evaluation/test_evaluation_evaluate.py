@@ -124,4 +124,4 @@ def test_without_a_recorded_plan_horizon_the_demo_length_judges_the_throw(datase
     assert res.metrics["release_rate_plan"] == res.metrics["release_rate"] == 0.0
     assert res.metrics["target_miss"] == np.inf
     line = next(x for x in res.infinite_reasons() if x.startswith("target_miss is inf"))
-    assert "within its plan horizon" in line
+    assert "within their plan horizons" in line

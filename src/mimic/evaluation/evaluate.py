@@ -121,7 +121,13 @@ class EvalResult:
             verb = "never releases" if never == 1 else "never release"
             why = f"{bad} of {n} rollouts {'has' if bad == 1 else 'have'} no landing"
             if never:
-                within = "its plan horizon" if flag == "released_plan" else "its demo's length"
+                within = (
+                    ("its plan horizon" if flag == "released_plan" else "its demo's length")
+                    if never == 1
+                    else (
+                        "their plan horizons" if flag == "released_plan" else "their demos' lengths"
+                    )
+                )
                 why += f" ({never} {verb} within {within}: the release output stays below 0.5"
                 why += (
                     "; the others' flight never descends to the target plane)"

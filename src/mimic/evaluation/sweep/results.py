@@ -74,9 +74,10 @@ def seed_summary(table: pd.DataFrame, split: str = "val") -> pd.DataFrame:
     for each of SEED_METRICS on ``split`` the mean and sample standard deviation over the seeds
     (``{metric}_mean``, ``{metric}_sd``; over the finite values, ``{metric}_inf`` counts the
     seeds whose value is infinite: some rollout never released), the median and the best seed's
-    value over all seeds, infinite ones included (``{metric}_median``, ``{metric}_best``), and ``share_always_release``
-    (the share of seeds releasing on every rollout; ``share_always_release_plan``: within each
-    rollout's plan horizon). Settings with one seed have sd NaN."""
+    value over all seeds, infinite ones included (``{metric}_median``, ``{metric}_best``), and
+    ``share_always_release`` (the share of seeds releasing on every rollout;
+    ``share_always_release_plan``: within each rollout's plan horizon). Settings with one
+    seed have sd NaN."""
     if "setting_id" not in table.columns:  # a table from before seeds: every run its own
         table = table.assign(setting_id=table["run_id"])
     shown = [c for c in varying_settings(table) if c != "seed"]
