@@ -114,6 +114,9 @@ def test_a_throw_after_its_demo_ends_counts_within_the_plan_horizon(dataset):
     assert m["release_rate_plan"] == 1.0
     assert (rows["release_step_plan"] == rows["release_step_demo"] + LatePolicy.delay).all()
     assert (rows["plan_steps"] == longest + 16).all()
+    assert rows["landing_rollout_robust_x"].isna().all()  # no landing within the demo's length
+    want = on_time.per_demo["landing_rollout_robust_x"].to_numpy()
+    assert rows["landing_plan_robust_x"].to_numpy() == pytest.approx(want, abs=1e-9)
     assert m["target_miss"] == pytest.approx(on_time.metrics["target_miss"], abs=1e-9)
     assert np.isfinite(m["target_miss"])
     assert not any("target_miss is inf" in line for line in res.infinite_reasons())

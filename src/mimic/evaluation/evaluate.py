@@ -121,13 +121,11 @@ class EvalResult:
             verb = "never releases" if never == 1 else "never release"
             why = f"{bad} of {n} rollouts {'has' if bad == 1 else 'have'} no landing"
             if never:
-                within = (
-                    ("its plan horizon" if flag == "released_plan" else "its demo's length")
-                    if never == 1
-                    else (
-                        "their plan horizons" if flag == "released_plan" else "their demos' lengths"
-                    )
-                )
+                one = never == 1
+                if flag == "released_plan":
+                    within = "its plan horizon" if one else "their plan horizons"
+                else:
+                    within = "its demo's length" if one else "their demos' lengths"
                 why += f" ({never} {verb} within {within}: the release output stays below 0.5"
                 why += (
                     "; the others' flight never descends to the target plane)"
@@ -325,6 +323,8 @@ def _demo_row(
         "landing_demo_robust_y": rob_demo[1],
         "landing_rollout_robust_x": rob_roll[0],
         "landing_rollout_robust_y": rob_roll[1],
+        "landing_plan_robust_x": rob_plan[0],
+        "landing_plan_robust_y": rob_plan[1],
         "throw_error_robust": _landing_distance(rob_demo, rob_roll),
         "target_miss": _landing_distance(target, rob_plan, horizontal=True),
         "target_miss_demo": _landing_distance(target, rob_demo, horizontal=True),
