@@ -187,7 +187,10 @@ def refine_release(
     pe, qe = grid.positions["effector"], grid.orientations["effector"]
     po = grid.positions["object"] if po is None else po  # the centre of mass where it differs
     ms = d.motion_start
-    rest = slice(max(0, ms - samples(config.events.hold_window_s, dt)), ms + 1)
+    # the held offset from the demonstration's own samples: a grid of cut windows skips the
+    # untracked time between them, so the indices before a window's start are another window's
+    first = max(d.segment.rest_start, ms - samples(config.events.hold_window_s, dt))
+    rest = slice(first, ms + 1)
     ok = np.isfinite(pe[rest]).all(1) & np.isfinite(qe[rest]).all(1) & np.isfinite(po[rest]).all(1)
     if not ok.any():
         return None
