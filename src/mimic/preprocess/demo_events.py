@@ -22,7 +22,13 @@ from mimic.preprocess.events import (
 )
 from mimic.preprocess.signals import samples
 from mimic.preprocess.split import Segment, runs
-from mimic.preprocess.stages import RecordingGrid, Segmentation, nanmedian_rows, reject
+from mimic.preprocess.stages import (
+    RecordingGrid,
+    Segmentation,
+    contained,
+    nanmedian_rows,
+    reject,
+)
 
 
 def find_demos(
@@ -35,20 +41,38 @@ def find_demos(
     cut = split.mode == "windows"
     stem = Path(rec.source).stem
     for seg in split.segments:
-        demo = _demo_of(rec, seg, f"{stem}:{len(demos):03d}", cut)
+        demo_id = f"{stem}:{len(demos):03d}"
+        found: list[DemoAnalysis | None] = []
+        holder = _unstarted(rec, seg, demo_id)  # rejected in its place if the search fails
+        if not contained(holder, rec, "motion start",
+                         lambda: found.append(_demo_of(rec, seg, demo_id, cut))):  # fmt: skip
+            demos.append(holder)
+            continue
+        demo = found[0]
         if demo is None:
             continue
         demos.append(demo)
         if not demo.info.ok:  # no motion start in a cut window
             continue
-        try:
-            _find_events(demo, rec)
-        except EventError as exc:
-            demo.signals = demo.signals or exc.signals
-            reject(demo, exc.code, exc.detail, rec)
+        contained(demo, rec, "events", lambda demo=demo: _events_or_reject(demo, rec))
         if progress:
             progress(0.5 * len(demos) / max(1, len(split.segments)))
     return demos
+
+
+def _events_or_reject(demo: DemoAnalysis, rec: RecordingGrid) -> None:
+    """``demo``'s events, or its rejection with the reason they could not be found."""
+    try:
+        _find_events(demo, rec)
+    except EventError as exc:
+        demo.signals = demo.signals or exc.signals
+        reject(demo, exc.code, exc.detail, rec)
+
+
+def _unstarted(rec: RecordingGrid, seg: Segment, demo_id: str) -> DemoAnalysis:
+    """A demonstration of ``seg`` with no motion start yet (its rest's start in its place)."""
+    info = DemoInfo(id=demo_id, source=rec.source, start_time=float(rec.times[seg.rest_start]))
+    return DemoAnalysis(info=info, segment=seg, motion_start=seg.rest_start)
 
 
 def _demo_of(rec: RecordingGrid, seg: Segment, demo_id: str, cut: bool) -> DemoAnalysis | None:
@@ -62,8 +86,7 @@ def _demo_of(rec: RecordingGrid, seg: Segment, demo_id: str, cut: bool) -> DemoA
     except EventError as exc:
         if not cut:
             return None
-        info = DemoInfo(id=demo_id, source=rec.source, start_time=float(times[seg.rest_start]))
-        demo = DemoAnalysis(info=info, segment=seg, motion_start=seg.rest_start)
+        demo = _unstarted(rec, seg, demo_id)
         reject(demo, exc.code, exc.detail, rec)
         return demo
     info = DemoInfo(id=demo_id, source=rec.source, start_time=float(times[ms]))

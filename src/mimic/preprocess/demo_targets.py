@@ -26,7 +26,7 @@ from mimic.preprocess.flight import (
     session_pivot,
 )
 from mimic.preprocess.signals import samples
-from mimic.preprocess.stages import RecordingGrid, reject
+from mimic.preprocess.stages import RecordingGrid, contained, reject
 from mimic.preprocess.target import TargetError, shrink_drag
 
 #: A free flight fit: (state [6], k, k's standard error), as ``fit_free_flight`` returns it.
@@ -67,7 +67,9 @@ def fit_flights(
     for j, d in enumerate(demos):
         if j not in free or d.events is None:
             continue
-        if _target_demo(d, rec, pool.k_of[j], free[j], pool.spread) and progress:
+        contained(d, rec, "target",
+                  lambda d=d, j=j: _target_demo(d, rec, pool.k_of[j], free[j], pool.spread))  # fmt: skip
+        if progress:
             progress(0.5 + 0.5 * (j + 1) / max(1, len(demos)))
     return Flights(
         pool.k_rec,
@@ -101,23 +103,30 @@ def _free_flights(rec: RecordingGrid, demos: list[DemoAnalysis]) -> dict[int, Fr
     """The free fit (k within its bounds) of every demonstration with events (demo index ->
     fit); a flight the net began (found by the fit) is first grown to where the fit says it
     ends. A demonstration whose fit fails is rejected."""
-    times, po, ev, tg = rec.times, rec.po, rec.ev, rec.tg
     free: dict[int, FreeFit] = {}
     for j, d in enumerate(demos):
         if d.events is None:
             continue
-        if d.info.extra.get("freefall_by") == "fit":  # the net began it: the fit says where it ends
-            a, b = d.events.freefall
-            b = grow_flight(times, po, a, b, d.info.extra["freefall_stop"], ev, tg, rec.k_bounds,
-                            rec.timing_noise)  # fmt: skip
-            d.events.freefall = (a, b)
-            d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
-            d.info.extra["freefall_end"] = b
-        try:
-            free[j] = fit_free_flight(d, times, po, ev, tg, rec.k_bounds, rec.dt, rec.timing_noise)
-        except TargetError as exc:
-            reject(d, exc.code, exc.detail, rec)
+        contained(d, rec, "flight fit", lambda d=d, j=j: _free_flight(d, j, rec, free))
     return free
+
+
+def _free_flight(d: DemoAnalysis, j: int, rec: RecordingGrid, free: dict[int, FreeFit]) -> None:
+    """``d``'s free fit into ``free[j]`` (a flight the net began grown first to where the fit
+    says it ends), or its rejection."""
+    times, po, ev, tg = rec.times, rec.po, rec.ev, rec.tg
+    assert d.events is not None
+    if d.info.extra.get("freefall_by") == "fit":  # the net began it: the fit says where it ends
+        a, b = d.events.freefall
+        b = grow_flight(times, po, a, b, d.info.extra["freefall_stop"], ev, tg, rec.k_bounds,
+                        rec.timing_noise)  # fmt: skip
+        d.events.freefall = (a, b)
+        d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
+        d.info.extra["freefall_end"] = b
+    try:
+        free[j] = fit_free_flight(d, times, po, ev, tg, rec.k_bounds, rec.dt, rec.timing_noise)
+    except TargetError as exc:
+        reject(d, exc.code, exc.detail, rec)
 
 
 def _pool_drag(rec: RecordingGrid, free: dict[int, FreeFit]) -> DragPool:

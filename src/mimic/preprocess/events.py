@@ -105,6 +105,9 @@ def find_motion_start(
         during = during[np.isfinite(during)]
         if len(during):
             rest = max(rest, cfg.rest_noise_factor * float(np.median(during)))
+    # a "rest" that moves (a datum inside the throws) must not reach the motion threshold:
+    # still and fast samples stay apart, so a still sample always precedes the motion
+    rest = min(rest, cfg.motion_speed_mps)
     with np.errstate(invalid="ignore"):
         still = np.flatnonzero(seg <= rest)
         if not len(still):

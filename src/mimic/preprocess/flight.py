@@ -210,9 +210,7 @@ def refine_release(
         att[good] = pe[win][good] + Rotation.from_quat(qe[win][good]).apply(r_local)
     k = np.array([fit.drag_k or 0.0])
     g = config.events.gravity
-    back = integrate_drag(fit.state[None], k, g, -dt, f0 - lo)[0, ::-1]  # lo .. f0
-    fwd = integrate_drag(fit.state[None], k, g, dt, hi - 1 - f0)[0, 1:]  # f0+1 .. hi-1
-    flight = np.vstack([back, fwd])
+    flight = _flight_on_grid(fit.state, float(k[0]), g, times, f0, lo, hi)
     latest = float(d.info.extra.get("release_eq13_time", np.inf))
     t_r = refine_release_flight(
         times[win], att, flight[:, 3:], dt, config.events, flight[:, :3], latest, po[win]
@@ -258,6 +256,19 @@ def refine_release(
             "flight_occluded", "too little free flight is seen after the release to fit it"
         )
     return start
+
+
+def _flight_on_grid(
+    state: np.ndarray, k: float, g: float, times: np.ndarray, f0: int, lo: int, hi: int
+) -> np.ndarray:
+    """The drag flight through ``state`` (p, v at grid index ``f0``) on the grid's own times
+    ``times[lo:hi]`` [hi - lo, 6], traced back and forward from ``f0`` wherever it lies (a flight
+    segment may start before the window's first index)."""
+    first, last = min(lo, f0), max(hi - 1, f0)
+    back = integrate_drag(state[None], np.array([k]), g, -np.diff(times[first : f0 + 1])[::-1])
+    fwd = integrate_drag(state[None], np.array([k]), g, np.diff(times[f0 : last + 1]))
+    flight = np.vstack([back[0, ::-1], fwd[0, 1:]])  # first .. last
+    return flight[lo - first : hi - first]
 
 
 def session_pivot(

@@ -232,6 +232,12 @@ def _read_recordings(
                 {"path": src, "status": "error", "reason": str(exc), "found": 0, "kept": 0}
             )
             continue
+        except Exception as exc:  # a bug met by one file: that file is lost, never the others
+            first = (str(exc).strip().splitlines() or [""])[0][:200]
+            reason = f"internal error: {type(exc).__name__}: {first} (please report it)"
+            read.files.append({"path": src, "status": "error", "reason": reason, "found": 0,
+                               "kept": 0})  # fmt: skip
+            continue
         read.analyses.append(rec)
         read.warnings += rec.warnings
         read.files.append(_file_row(src, rec))

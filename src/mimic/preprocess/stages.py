@@ -11,7 +11,10 @@ net, the drag bounds, the session config with its throw axis resolved) travels a
 
 from __future__ import annotations
 
+import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -268,30 +271,54 @@ def reject(demo: DemoAnalysis, code: str, detail: str, rec: RecordingGrid) -> No
     demo.features = None
 
 
+def contained(demo: DemoAnalysis, rec: RecordingGrid, step: str, work: Callable[[], None]) -> bool:
+    """Run one demonstration's ``work`` so that an unexpected exception (a bug, an input no
+    test foresaw) rejects only that demonstration, as ``internal_error`` with the exception's
+    one-line text and where it was raised, and never costs the session. Returns whether
+    ``work`` finished. Expected failures (EventError, TargetError) are the callers' to catch."""
+    try:
+        work()
+    except Exception as exc:  # one demonstration's failure, expected or not, is local to it
+        frame = traceback.extract_tb(exc.__traceback__)[-1]
+        first = (str(exc).strip().splitlines() or [""])[0][:200]
+        where = f"{Path(frame.filename).name}:{frame.lineno} in {frame.name}"
+        reject(demo, "internal_error", f"{step}: {type(exc).__name__}: {first} ({where})", rec)
+        demo.events = None
+        return False
+    return True
+
+
 def assemble_demos(rec: RecordingGrid, demos: list[DemoAnalysis]) -> list[str]:
     """Eq. 16: the feature rows of every demonstration with a target (rejected when they
     cannot be assembled); returns the warnings of the kept ones' flags."""
     for d in demos:
         if d.events is None or d.info.target is None:
             continue
-        e = d.events
-        try:
-            feats, origin, release_step = assemble_features(
-                rec.times,
-                rec.pe,
-                rec.grid.orientations["effector"],
-                e.motion_start,
-                e.net_passed,
-                e.release_time,
-                np.asarray(d.info.target),
-                rec.config.resample.rate_hz,
-            )
-        except EventError as exc:
-            reject(d, exc.code, exc.detail, rec)
-            continue
-        d.features = feats
-        d.info.origin = origin.tolist()
-        d.info.n_steps = len(feats)
-        d.info.extra["release_step"] = release_step
-        d.info.extra["target_relative"] = (np.asarray(d.info.target) - origin).tolist()
+        contained(d, rec, "features", lambda d=d: _assemble_one(d, rec))
     return [f"{d.info.id}: {flag}" for d in demos for flag in d.info.extra.get("flags", [])]
+
+
+def _assemble_one(d: DemoAnalysis, rec: RecordingGrid) -> None:
+    """Eq. 16 for one demonstration with a target: its features, origin and release step, or
+    its rejection when they cannot be assembled."""
+    e = d.events
+    assert e is not None and d.info.target is not None
+    try:
+        feats, origin, release_step = assemble_features(
+            rec.times,
+            rec.pe,
+            rec.grid.orientations["effector"],
+            e.motion_start,
+            e.net_passed,
+            e.release_time,
+            np.asarray(d.info.target),
+            rec.config.resample.rate_hz,
+        )
+    except EventError as exc:
+        reject(d, exc.code, exc.detail, rec)
+        return
+    d.features = feats
+    d.info.origin = origin.tolist()
+    d.info.n_steps = len(feats)
+    d.info.extra["release_step"] = release_step
+    d.info.extra["target_relative"] = (np.asarray(d.info.target) - origin).tolist()

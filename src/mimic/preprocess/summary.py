@@ -28,6 +28,16 @@ def no_demo_reason(rec: RecordingAnalysis, config: SessionConfig) -> str:
     """Why a recording gave no demonstration: what it holds and which key to set."""
     spots = ", ".join(sp.describe() for sp in rec.spots[:4]) or "none"
     head = f"{rec.source}: dwell spots {spots}"
+    if rec.split_mode == "windows":
+        if not rec.demos:
+            return f"{rec.source}: no tracked stretch of the effector is a window"
+        reasons = Counter(d.code for d in rec.demos)
+        listed = ", ".join(f"{c} x{n}" for c, n in reasons.most_common())
+        first = next((d.info.reason for d in rec.demos if d.info.reason), "")
+        return (
+            f"{rec.source}: {len(rec.demos)} windows, all rejected ({listed}; the first: "
+            f"{first})"
+        )
     if rec.datum_xy is None:
         return (
             f"{head}; no rest spot is followed by a throw: set [split] datum_xy = [x, y] (where "
