@@ -4,6 +4,7 @@ start, release, net passage and free fall, or the reason it is rejected."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -44,8 +45,8 @@ def find_demos(
         demo_id = f"{stem}:{len(demos):03d}"
         found: list[DemoAnalysis | None] = []
         holder = _unstarted(rec, seg, demo_id)  # rejected in its place if the search fails
-        if not contained(holder, rec, "motion start",
-                         lambda: found.append(_demo_of(rec, seg, demo_id, cut))):  # fmt: skip
+        search = partial(_demo_of, rec, seg, demo_id, cut)
+        if not contained(holder, rec, "motion start", lambda: found.append(search())):  # noqa: B023
             demos.append(holder)
             continue
         demo = found[0]
@@ -54,7 +55,7 @@ def find_demos(
         demos.append(demo)
         if not demo.info.ok:  # no motion start in a cut window
             continue
-        contained(demo, rec, "events", lambda demo=demo: _events_or_reject(demo, rec))
+        contained(demo, rec, "events", partial(_events_or_reject, demo, rec))
         if progress:
             progress(0.5 * len(demos) / max(1, len(split.segments)))
     return demos

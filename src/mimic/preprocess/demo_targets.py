@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 
@@ -67,8 +68,8 @@ def fit_flights(
     for j, d in enumerate(demos):
         if j not in free or d.events is None:
             continue
-        contained(d, rec, "target",
-                  lambda d=d, j=j: _target_demo(d, rec, pool.k_of[j], free[j], pool.spread))  # fmt: skip
+        target = partial(_target_demo, d, rec, pool.k_of[j], free[j], pool.spread)
+        contained(d, rec, "target", target)
         if progress:
             progress(0.5 + 0.5 * (j + 1) / max(1, len(demos)))
     return Flights(
@@ -107,7 +108,7 @@ def _free_flights(rec: RecordingGrid, demos: list[DemoAnalysis]) -> dict[int, Fr
     for j, d in enumerate(demos):
         if d.events is None:
             continue
-        contained(d, rec, "flight fit", lambda d=d, j=j: _free_flight(d, j, rec, free))
+        contained(d, rec, "flight fit", partial(_free_flight, d, j, rec, free))
     return free
 
 

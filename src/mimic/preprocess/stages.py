@@ -14,6 +14,7 @@ from __future__ import annotations
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -271,7 +272,9 @@ def reject(demo: DemoAnalysis, code: str, detail: str, rec: RecordingGrid) -> No
     demo.features = None
 
 
-def contained(demo: DemoAnalysis, rec: RecordingGrid, step: str, work: Callable[[], None]) -> bool:
+def contained(
+    demo: DemoAnalysis, rec: RecordingGrid, step: str, work: Callable[[], object]
+) -> bool:
     """Run one demonstration's ``work`` so that an unexpected exception (a bug, an input no
     test foresaw) rejects only that demonstration, as ``internal_error`` with the exception's
     one-line text and where it was raised, and never costs the session. Returns whether
@@ -294,7 +297,7 @@ def assemble_demos(rec: RecordingGrid, demos: list[DemoAnalysis]) -> list[str]:
     for d in demos:
         if d.events is None or d.info.target is None:
             continue
-        contained(d, rec, "features", lambda d=d: _assemble_one(d, rec))
+        contained(d, rec, "features", partial(_assemble_one, d, rec))
     return [f"{d.info.id}: {flag}" for d in demos for flag in d.info.extra.get("flags", [])]
 
 

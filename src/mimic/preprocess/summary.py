@@ -35,8 +35,7 @@ def no_demo_reason(rec: RecordingAnalysis, config: SessionConfig) -> str:
         listed = ", ".join(f"{c} x{n}" for c, n in reasons.most_common())
         first = next((d.info.reason for d in rec.demos if d.info.reason), "")
         return (
-            f"{rec.source}: {len(rec.demos)} windows, all rejected ({listed}; the first: "
-            f"{first})"
+            f"{rec.source}: {len(rec.demos)} windows, all rejected ({listed}; the first: {first})"
         )
     if rec.datum_xy is None:
         return (
