@@ -199,7 +199,7 @@ def refine_release(
     d.info.extra["object_offset"] = r_local.tolist()  # object in the effector frame, held (m)
     f0 = e.freefall[0]
     ev = config.events
-    lo = max(ms + 1, e.release_index - samples(ev.refine_lead_s, dt))
+    lo = max(ms + 1, min(e.release_index, f0) - samples(ev.refine_lead_s, dt))
     hi = min(len(times), f0 + samples(ev.refine_after_s + ev.freefall_lookback_s, dt))
     if hi - lo < 6:
         return None
