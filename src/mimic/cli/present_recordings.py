@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from mimic.mocap_sim.config import SimConfig
     from mimic.mocap_sim.truth import TruthFile
-    from mimic.preprocess.records import FileRow, PreprocessSummary
+    from mimic.preprocess.records import FileRow, PreprocessSummary, SessionRow
 
 
 def describe_truth(truth: TruthFile, out: str | os.PathLike[str], config: SimConfig) -> str:
@@ -43,8 +43,27 @@ def describe_truth(truth: TruthFile, out: str | os.PathLike[str], config: SimCon
     )
 
 
-def describe_file_summary(f: FileRow) -> str:
-    """One line on what pre-processing found in a file: datum, clock, drag."""
+def describe_session(session: SessionRow) -> str:
+    """One line on what the files of one ``preprocess`` share: the drag, the held offset and
+    a tumbling object's pivot, pooled over all of them."""
+    parts = [f"the {session['recordings']} recordings are one session"]
+    if session["drag_k"] is not None:
+        parts.append(
+            f"drag k {session['drag_k']:.3f} 1/m pooled over all their throws, between throws "
+            f"+-{session['drag_spread']:.3f}"
+        )
+    if session["held_offset_m"] is not None:
+        held = ", ".join(f"{x:+.3f}" for x in session["held_offset_m"])
+        parts.append(f"object held at ({held}) m in the effector frame (median)")
+    if session["pivot_offset_m"] is not None:
+        pivot = ", ".join(f"{x:+.3f}" for x in session["pivot_offset_m"])
+        parts.append(f"pivot ({pivot}) m from the object's centre of mass")
+    return "; ".join(parts)
+
+
+def describe_file_summary(f: FileRow, drag: bool = True) -> str:
+    """One line on what pre-processing found in a file: datum, clock, drag (``drag`` False:
+    the session's line gives it)."""
     parts = []
     if f.get("split") == "windows":
         parts.append("split by windows (already cut: each tracked stretch is one demonstration)")
@@ -54,7 +73,7 @@ def describe_file_summary(f: FileRow) -> str:
     if c:
         rate = f", {c['rate_hz']:.3f} Hz" if c.get("rate_hz") else ""
         parts.append(f"{c['kind']} stamps{rate} ({c['action']})")
-    if f.get("drag_k") is not None:
+    if drag and f.get("drag_k") is not None:
         parts.append(f"drag k {f['drag_k']:.3f} 1/m, between throws +-{f['drag_spread']:.3f}")
     return "; ".join(parts)
 
@@ -90,7 +109,15 @@ def summary_rows(summary: PreprocessSummary) -> list[tuple[str, str]]:
 def summary_lines(summary: PreprocessSummary, dataset_id: str | None, out: object) -> list[str]:
     """One line per file read (what was found in it), then where the dataset went (if any)."""
     files = summary["files"]
-    lines = [f"{f['path']}: {describe_file_summary(f)}" for f in files if f["status"] == "ok"]
+    session = summary.get("session")
+    pooled = session is not None and session["recordings"] > 1
+    lines = [
+        f"{f['path']}: {describe_file_summary(f, drag=not pooled)}"
+        for f in files
+        if f["status"] == "ok"
+    ]
+    if session is not None and pooled:
+        lines.append(describe_session(session))
     if dataset_id is not None:
         bad = sum(f["status"] != "ok" for f in files)
         skipped = f" ({bad} of {len(files)} files skipped)" if bad else ""

@@ -19,12 +19,14 @@ from mimic.preprocess.analysis import DemoAnalysis
 from mimic.preprocess.config import TargetConfig
 from mimic.preprocess.flight import (
     centre_of_mass,
+    combine_pivots,
     fit_free_flight,
     fit_targets,
     flight_uncertainty,
     grow_flight,
+    held_offset,
+    pivot_evidence,
     refine_release,
-    session_pivot,
 )
 from mimic.preprocess.signals import samples
 from mimic.preprocess.stages import RecordingGrid, contained, reject
@@ -57,14 +59,111 @@ class Flights:
     warnings: list[str]
 
 
+@dataclass
+class FlightStage:
+    """One recording between its events and its targets: the grid to fit on (the object's
+    centre of mass where the session's pivot was found), its demonstrations and their free
+    fits (demo index -> fit)."""
+
+    rec: RecordingGrid
+    demos: list[DemoAnalysis]
+    free: dict[int, FreeFit]
+
+
+@dataclass
+class SessionFlights:
+    """What the recordings of one session share for their flights: the pivot offset of a
+    tumbling object (m, body frame; None if not found or not searched) and how many flights it
+    rests on, and the held object's offset in the effector frame (m; the median over the
+    demonstrations that measured theirs), used where a demonstration cannot measure its own."""
+
+    pivot: np.ndarray | None = None
+    n_pivot: int = 0
+    held_offset: np.ndarray | None = None
+
+
 def fit_flights(
     rec: RecordingGrid, demos: list[DemoAnalysis], progress: Callable[[float], None] | None = None
 ) -> Flights:
-    """Fit every demonstration's flight and target (rejecting those that fail); ``progress``
-    is told the fraction done (0.5..1, the second half of the demos' work)."""
-    rec, pivot, warnings = _on_centre_of_mass(rec, demos)
-    free = _free_flights(rec, demos)
-    pool = _pool_drag(rec, free)
+    """Fit every demonstration's flight and target of one recording on its own (rejecting
+    those that fail); ``progress`` is told the fraction done (0.5..1, the second half of the
+    demos' work). ``preprocess`` runs the same phases over all its files at once, so that the
+    files of one session share their drag, pivot and held offset."""
+    share = share_session([rec], [demos])
+    stage = free_flights(rec, demos, share)
+    (pool,) = pool_drag([stage])
+    return target_flights(stage, pool, share, progress)
+
+
+def share_session(recs: list[RecordingGrid], demos: list[list[DemoAnalysis]]) -> SessionFlights:
+    """The session's pivot offset (``target.pivot = "auto"``: from the tumbling flights of all
+    its recordings) and held offset (from every demonstration's rest)."""
+    share = SessionFlights()
+    held = [h for rec, ds in zip(recs, demos, strict=True) for d in ds
+            if (h := held_offset(d, rec.grid, rec.config)) is not None]  # fmt: skip
+    if held:
+        share.held_offset = np.median(np.asarray(held), axis=0)
+    if not recs or recs[0].tg.pivot != "auto":
+        return share
+    offsets: list[tuple[np.ndarray, np.ndarray]] = []
+    turning = 0
+    for rec, ds in zip(recs, demos, strict=True):
+        qo = rec.grid.orientations["object"]
+        o, n = pivot_evidence(ds, rec.times, rec.po, qo, rec.ev, rec.tg, rec.k_bounds)
+        offsets += o
+        turning += n
+    share.pivot, share.n_pivot = combine_pivots(offsets, turning)
+    return share
+
+
+def free_flights(
+    rec: RecordingGrid, demos: list[DemoAnalysis], share: SessionFlights
+) -> FlightStage:
+    """The recording on the object's centre of mass (where the session has a pivot), and the
+    free fit of each of its demonstrations with events."""
+    if share.pivot is not None:
+        qo = rec.grid.orientations["object"]
+        rec = replace(rec, po=centre_of_mass(rec.po, qo, share.pivot))
+    return FlightStage(rec, demos, _free_flights(rec, demos))
+
+
+def pool_drag(stages: list[FlightStage]) -> list[DragPool]:
+    """The drag of each throw of every recording (one pool per stage): given, or its free fit's
+    shrunk toward the session's estimate over all the recordings (``target.shrink_drag``)."""
+    keys = [(i, j) for i, st in enumerate(stages) for j in sorted(st.free)]
+    if not stages:
+        return []
+    tg, rec = stages[0].rec.tg, stages[0].rec
+    if tg.drag_k is not None:
+        k = float(tg.drag_k)
+        return [DragPool(dict.fromkeys(st.free, k), k, 0.0) for st in stages]
+    if not keys:
+        return [DragPool({}, None, 0.0) for _ in stages]
+    fits = [stages[i].free[j] for i, j in keys]
+    shrunk, k_s, k_spread = shrink_drag(
+        np.array([f[1] for f in fits]), np.array([f[2] for f in fits]), rec.k_bounds
+    )
+    pools = [DragPool({}, k_s, k_spread) for _ in stages]
+    for (i, j), k in zip(keys, shrunk, strict=True):
+        pools[i].k_of[j] = float(k)
+    if k_s is None:
+        where = rec.source if len(stages) == 1 else f"{len(stages)} recordings"
+        pools[0].warnings.append(
+            f"{where}: no flight identifies the drag; each throw keeps its fit"
+        )
+    return pools
+
+
+def target_flights(
+    stage: FlightStage,
+    pool: DragPool,
+    share: SessionFlights,
+    progress: Callable[[float], None] | None = None,
+) -> Flights:
+    """Each demonstration's target with its pooled drag (rejecting those that fail)."""
+    rec, demos, free = stage.rec, stage.demos, stage.free
+    if share.held_offset is not None:
+        rec = replace(rec, held_offset=share.held_offset)
     for j, d in enumerate(demos):
         if j not in free or d.events is None:
             continue
@@ -72,32 +171,20 @@ def fit_flights(
         contained(d, rec, "target", target)
         if progress:
             progress(0.5 + 0.5 * (j + 1) / max(1, len(demos)))
+    warnings = list(pool.warnings)
+    if share.pivot is not None:
+        warnings.append(
+            f"{rec.source}: the object's tracked point is "
+            f"{100 * np.linalg.norm(share.pivot):.1f} cm from its centre of mass (o = "
+            f"{np.round(share.pivot, 3).tolist()} m in its body frame, from {share.n_pivot} "
+            "tumbling flights): targets are where the centre of mass lands"
+        )
     return Flights(
         pool.k_rec,
         pool.spread,
-        None if pivot is None else pivot.tolist(),
-        warnings + pool.warnings,
+        None if share.pivot is None else share.pivot.tolist(),
+        warnings,
     )
-
-
-def _on_centre_of_mass(
-    rec: RecordingGrid, demos: list[DemoAnalysis]
-) -> tuple[RecordingGrid, np.ndarray | None, list[str]]:
-    """With ``target.pivot = "auto"``: a tumbling object's tracked point circles its centre of
-    mass, so the offset is found from the tumbling flights and the object's positions become
-    its centre of mass's. Returns the grid to fit on, the offset (or None) and a warning."""
-    if rec.tg.pivot != "auto":
-        return rec, None, []
-    qo = rec.grid.orientations["object"]
-    pivot, n_pivot = session_pivot(demos, rec.times, rec.po, qo, rec.ev, rec.tg, rec.k_bounds)
-    if pivot is None:
-        return rec, None, []
-    warning = (
-        f"{rec.source}: the object's tracked point is {100 * np.linalg.norm(pivot):.1f} cm "
-        f"from its centre of mass (o = {np.round(pivot, 3).tolist()} m in its body frame, "
-        f"from {n_pivot} tumbling flights): targets are where the centre of mass lands"
-    )
-    return replace(rec, po=centre_of_mass(rec.po, qo, pivot)), pivot, [warning]
 
 
 def _free_flights(rec: RecordingGrid, demos: list[DemoAnalysis]) -> dict[int, FreeFit]:
@@ -128,26 +215,6 @@ def _free_flight(d: DemoAnalysis, j: int, rec: RecordingGrid, free: dict[int, Fr
         free[j] = fit_free_flight(d, times, po, ev, tg, rec.k_bounds, rec.dt, rec.timing_noise)
     except TargetError as exc:
         reject(d, exc.code, exc.detail, rec)
-
-
-def _pool_drag(rec: RecordingGrid, free: dict[int, FreeFit]) -> DragPool:
-    """The drag coefficient of each throw: given, or its free fit's shrunk toward the
-    recording's estimate (``target.shrink_drag``)."""
-    tg = rec.tg
-    if tg.drag_k is not None:
-        return DragPool(dict.fromkeys(free, float(tg.drag_k)), float(tg.drag_k), 0.0)
-    if not free:
-        return DragPool({}, None, 0.0)
-    idx = sorted(free)
-    shrunk, k_s, k_spread = shrink_drag(
-        np.array([free[j][1] for j in idx]), np.array([free[j][2] for j in idx]), rec.k_bounds
-    )
-    pool = DragPool({j: float(k) for j, k in zip(idx, shrunk, strict=True)}, k_s, k_spread)
-    if k_s is None:
-        pool.warnings.append(
-            f"{rec.source}: no flight identifies the drag; each throw keeps its fit"
-        )
-    return pool
 
 
 def _target_demo(
@@ -215,7 +282,7 @@ def _refine_release_once(
     times, ev, tg, e = rec.times, rec.ev, rec.tg, d.events
     assert e is not None
     try:
-        return refine_release(d, times, rec.grid, rec.config, rec.po)
+        return refine_release(d, times, rec.grid, rec.config, rec.po, rec.held_offset)
     except TargetError:
         # held samples may lead a segment searched from before the Eq. 13 release:
         # once more from just after it (the conservative start), if flight is left
@@ -229,7 +296,7 @@ def _refine_release_once(
         errors.update(fit_targets(d, times, rec.po, k, None, ev, tg))
         if tg.method in errors:
             raise errors[tg.method] from None
-        return refine_release(d, times, rec.grid, rec.config, rec.po)
+        return refine_release(d, times, rec.grid, rec.config, rec.po, rec.held_offset)
 
 
 def _settle_fit_flight(d: DemoAnalysis, rec: RecordingGrid, k: float) -> dict[str, TargetError]:
@@ -265,7 +332,7 @@ def _settle_fit_flight(d: DemoAnalysis, rec: RecordingGrid, k: float) -> dict[st
         if tg.method in errors or not moved:
             break
         try:
-            refine_release(d, times, rec.grid, rec.config, po)
+            refine_release(d, times, rec.grid, rec.config, po, rec.held_offset)
         except TargetError:
             break  # keep the release of the previous round
     return errors

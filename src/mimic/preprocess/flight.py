@@ -170,14 +170,37 @@ def fit_targets(
     return errors
 
 
+def held_offset(
+    d: DemoAnalysis, grid: Grid, config: SessionConfig, po: np.ndarray | None = None
+) -> np.ndarray | None:
+    """The object's position in the effector frame while held (m): the median over the
+    demonstration's tracked samples in the ``hold_window_s`` before its motion start, None
+    where none is tracked. Only the demonstration's own samples: a grid of cut windows skips
+    the untracked time between them, so the indices before a window's start are another's."""
+    if d.motion_start is None:
+        return None
+    dt = 1.0 / config.resample.rate_hz
+    pe, qe = grid.positions["effector"], grid.orientations["effector"]
+    po = grid.positions["object"] if po is None else po
+    ms = d.motion_start
+    rest = slice(max(d.segment.rest_start, ms - samples(config.events.hold_window_s, dt)), ms + 1)
+    ok = np.isfinite(pe[rest]).all(1) & np.isfinite(qe[rest]).all(1) & np.isfinite(po[rest]).all(1)
+    if not ok.any():
+        return None
+    rot = Rotation.from_quat(qe[rest][ok])
+    return np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
+
+
 def refine_release(
     d: DemoAnalysis,
     times: np.ndarray,
     grid: Grid,
     config: SessionConfig,
     po: np.ndarray | None = None,
+    session_offset: np.ndarray | None = None,
 ) -> int | None:
-    """Replace the Eq. 13 release time by the held/flying switch (events.refine_release_flight).
+    """Replace the Eq. 13 release time by the held/flying switch (events.refine_release_flight);
+    the held offset is the demonstration's own, else the session's (``session_offset``).
 
     Returns the grid index the free-fall segment must start from when the release falls after
     its first sample (held samples that passed the drag test at a low rate), else None."""
@@ -187,16 +210,13 @@ def refine_release(
     pe, qe = grid.positions["effector"], grid.orientations["effector"]
     po = grid.positions["object"] if po is None else po  # the centre of mass where it differs
     ms = d.motion_start
-    # the held offset from the demonstration's own samples: a grid of cut windows skips the
-    # untracked time between them, so the indices before a window's start are another window's
-    first = max(d.segment.rest_start, ms - samples(config.events.hold_window_s, dt))
-    rest = slice(first, ms + 1)
-    ok = np.isfinite(pe[rest]).all(1) & np.isfinite(qe[rest]).all(1) & np.isfinite(po[rest]).all(1)
-    if not ok.any():
+    own = held_offset(d, grid, config, po)
+    r_local = own if own is not None else session_offset
+    if r_local is None:
         return None
-    rot = Rotation.from_quat(qe[rest][ok])
-    r_local = np.median(rot.inv().apply(po[rest][ok] - pe[rest][ok]), axis=0)
     d.info.extra["object_offset"] = r_local.tolist()  # object in the effector frame, held (m)
+    if own is None:
+        d.info.extra["object_offset_from"] = "session"
     f0 = e.freefall[0]
     ev = config.events
     lo = max(ms + 1, min(e.release_index, f0) - samples(ev.refine_lead_s, dt))
@@ -271,7 +291,7 @@ def _flight_on_grid(
     return flight[lo - first : hi - first]
 
 
-def session_pivot(
+def pivot_evidence(
     demos: list[DemoAnalysis],
     times: np.ndarray,
     po: np.ndarray,
@@ -279,19 +299,13 @@ def session_pivot(
     ev: EventsConfig,
     tg: TargetConfig,
     k_bounds: tuple[float, float],
-) -> tuple[np.ndarray | None, int]:
-    """The offset ``o`` (m, body frame) of the tracked point from the object's centre of mass,
-    ``tracked = com + R(t) o``, or None where the session shows none.
-
-    A rigid body's pivot is one point of it for the whole session: each flight that turns by
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], int]:
+    """One recording's evidence of the offset ``o`` (m, body frame) of the tracked point from
+    the object's centre of mass, ``tracked = com + R(t) o``: each flight that turns by
     ``pivot_min_rotation_deg`` or more is fitted with and without the offset
     (:func:`mimic.flight.fit_drag_flight`, k free); those where the offset earns its three
-    parameters (BIC) give an ``o`` each with its covariance. The session's ``o`` is their
-    precision-weighted mean (throws beyond 3 robust deviations of the median left out), when
-    most turning flights (and at least three) show one, its standard error from the scatter
-    between throws is under half its length, and it is over 5 mm. Pooling keeps one throw's
-    noise (which an offset always absorbs a little of) from moving its own target.
-    Returns (o, the number of throws it rests on)."""
+    parameters (BIC) give an ``o`` each with its covariance. Returns those (o, covariance)
+    pairs and the number of turning flights; :func:`combine_pivots` pools them."""
     offsets = []
     turning = 0
     for d in demos:
@@ -319,6 +333,21 @@ def session_pivot(
             cov = fit.cov[i : i + 3, i : i + 3]
             if np.isfinite(cov).all():
                 offsets.append((fit.offset, cov))
+    return offsets, turning
+
+
+def combine_pivots(
+    offsets: list[tuple[np.ndarray, np.ndarray]], turning: int
+) -> tuple[np.ndarray | None, int]:
+    """The session's pivot offset from every flight's evidence (:func:`pivot_evidence`, over
+    all the session's recordings), or None where the session shows none.
+
+    A rigid body's pivot is one point of it for the whole session: the session's ``o`` is the
+    flights' precision-weighted mean (throws beyond 3 robust deviations of the median left
+    out), when most turning flights (and at least three) show one, its standard error from the
+    scatter between throws is under half its length, and it is over 5 mm. Pooling keeps one
+    throw's noise (which an offset always absorbs a little of) from moving its own target.
+    Returns (o, the number of throws it rests on)."""
     if len(offsets) < max(3, turning / 2):  # most turning flights must show it
         return None, len(offsets)
     o = np.asarray([x for x, _ in offsets])

@@ -39,10 +39,18 @@ from mimic.preprocess.assemble import split_train_val
 from mimic.preprocess.bodies import infer_roles, read_bodies
 from mimic.preprocess.config import SessionConfig
 from mimic.preprocess.demo_events import find_demos
-from mimic.preprocess.demo_targets import fit_flights
-from mimic.preprocess.records import FileRow, PreprocessSummary
+from mimic.preprocess.demo_targets import (
+    free_flights,
+    pool_drag,
+    share_session,
+    target_flights,
+)
+from mimic.preprocess.records import FileRow, PreprocessSummary, SessionRow
 from mimic.preprocess.resample import resample_bodies
 from mimic.preprocess.stages import (
+    Clocked,
+    RecordingGrid,
+    Segmentation,
     assemble_demos,
     on_capture_clock,
     split_recording,
@@ -83,6 +91,17 @@ class _Laps:
         self.clock = now
 
 
+@dataclass
+class _Found:
+    """One recording up to its demonstrations' events: its clock, grid, split and demos."""
+
+    source: str
+    clocked: Clocked
+    rec: RecordingGrid
+    split: Segmentation
+    demos: list[DemoAnalysis]
+
+
 def analyse_recording(
     tracks: dict[str, BodyTrack],
     config: SessionConfig,
@@ -93,8 +112,22 @@ def analyse_recording(
     """Find, check and assemble every demonstration of one recording (role -> track): the
     capture clock, the grid (Eq. 8), the split (Eq. 9), each demonstration's events (Eq.
     10-15), flight and target (Fig. 4) and features (Eq. 16); ``timings`` gets each step's
-    seconds, ``progress`` the fraction done."""
+    seconds, ``progress`` the fraction done. The recording is its own session (``preprocess``
+    pools the flights of all its files)."""
     lap = _Laps(timings if timings is not None else dict.fromkeys(STEPS, 0.0))
+    found = _find_events(tracks, config, source, lap, progress)
+    return _analyse_session([found], lap, progress)[0][0]
+
+
+def _find_events(
+    tracks: dict[str, BodyTrack],
+    config: SessionConfig,
+    source: str,
+    lap: _Laps,
+    progress: Callable[[float], None] | None = None,
+) -> _Found:
+    """One recording's capture clock, grid (Eq. 8), split (Eq. 9) and its demonstrations'
+    events (Eq. 10-15)."""
     clocked = on_capture_clock(tracks, config, source)
     rs = config.resample
     grid = resample_bodies(clocked.tracks, rs.rate_hz, rs.method, rs.max_gap_s)
@@ -103,26 +136,52 @@ def analyse_recording(
     lap("split")
     demos = find_demos(rec, split, progress)
     lap("events")
-    flights = fit_flights(rec, demos, progress)
-    lap("target")
-    flags = assemble_demos(rec, demos)
-    lap("assemble")
-    return RecordingAnalysis(
-        source,
-        grid,
-        rec.v,
-        rec.net_all,
-        demos,
-        clocked.warnings + flights.warnings + flags,
-        flights.drag_k,
-        datum_xy=split.datum,
-        throw_axis=split.axis,
-        clock=clocked.clock,
-        spots=split.spots,
-        drag_spread=flights.drag_spread,
-        split_mode=split.mode,
-        pivot_offset=flights.pivot_offset,
-    )
+    return _Found(source, clocked, rec, split, demos)
+
+
+def _analyse_session(
+    found: list[_Found], lap: _Laps, progress: Callable[[float], None] | None = None
+) -> tuple[list[RecordingAnalysis], SessionRow]:
+    """The flights, targets (Fig. 4) and features (Eq. 16) of the recordings of one session:
+    what they share (the drag, a tumbling object's pivot, the held offset) pooled over all of
+    them, then each recording's own. Returns the analyses and what they share."""
+    share = share_session([f.rec for f in found], [f.demos for f in found])
+    stages = [free_flights(f.rec, f.demos, share) for f in found]
+    pools = pool_drag(stages)
+    out = []
+    for f, stage, pool in zip(found, stages, pools, strict=True):
+        flights = target_flights(stage, pool, share, progress)
+        lap("target")
+        flags = assemble_demos(f.rec, f.demos)
+        lap("assemble")
+        out.append(
+            RecordingAnalysis(
+                f.source,
+                f.rec.grid,
+                f.rec.v,
+                f.rec.net_all,
+                f.demos,
+                f.clocked.warnings + flights.warnings + flags,
+                flights.drag_k,
+                datum_xy=f.split.datum,
+                throw_axis=f.split.axis,
+                clock=f.clocked.clock,
+                spots=f.split.spots,
+                drag_spread=flights.drag_spread,
+                split_mode=f.split.mode,
+                pivot_offset=flights.pivot_offset,
+                pooled_files=len(found),
+            )
+        )
+    first = pools[0] if pools else None
+    row: SessionRow = {
+        "recordings": len(found),
+        "drag_k": first.k_rec if first else None,
+        "drag_spread": first.spread if first else 0.0,
+        "pivot_offset_m": None if share.pivot is None else share.pivot.tolist(),
+        "held_offset_m": None if share.held_offset is None else share.held_offset.tolist(),
+    }
+    return out, row
 
 
 def preprocess(
@@ -169,12 +228,14 @@ def preprocess(
 @dataclass
 class _Read:
     """What reading and analysing the recordings gave: a summary row per file (``files``,
-    summary.json's), the analyses of those read, the warnings and each step's seconds."""
+    summary.json's), the analyses of those read, the warnings, each step's seconds and what
+    the files share (``session``)."""
 
     files: list[FileRow] = field(default_factory=list)
     analyses: list[RecordingAnalysis] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STEPS, 0.0))
+    session: SessionRow | None = None
 
 
 def _check_request(
@@ -213,6 +274,8 @@ def _read_recordings(
     when no file could be read."""
     read = _Read()
     n = len(paths)
+    lap = _Laps(read.timings)
+    found: list[_Found] = []
     for i, path in enumerate(paths):
         src = str(path)
 
@@ -222,33 +285,42 @@ def _read_recordings(
 
         if progress:
             progress(f"reading {Path(src).name}", i / n)
-        clock = time.perf_counter()
+        lap.clock = time.perf_counter()
         try:
             tracks = read_bodies(src, config, read.warnings)
-            read.timings["read"] += time.perf_counter() - clock
-            rec = analyse_recording(tracks, config, src, read.timings, report)
-        except MimicError as exc:
-            read.files.append(
-                {"path": src, "status": "error", "reason": str(exc), "found": 0, "kept": 0}
-            )
-            continue
-        except Exception as exc:  # a bug met by one file: that file is lost, never the others
-            first = (str(exc).strip().splitlines() or [""])[0][:200]
-            reason = f"internal error: {type(exc).__name__}: {first} (please report it)"
-            read.files.append({"path": src, "status": "error", "reason": reason, "found": 0,
-                               "kept": 0})  # fmt: skip
-            continue
+            lap("read")
+            found.append(_find_events(tracks, config, src, lap, report))
+        except Exception as exc:  # this file is lost, never the others
+            read.files.append(_error_row(src, exc))
+    if progress and found:
+        progress("fitting the flights of the session", 0.9)
+    lap.clock = time.perf_counter()
+    analyses, read.session = _analyse_session(found, lap)
+    for rec in analyses:
         read.analyses.append(rec)
         read.warnings += rec.warnings
-        read.files.append(_file_row(src, rec))
+        read.files.append(_file_row(rec.source, rec))
         if fig_dir is not None:
             _demo_figures(rec, config, fig_dir, read)
+    order = {str(p): i for i, p in enumerate(paths)}
+    read.files.sort(key=lambda f: order.get(f["path"], 0))
     if not read.analyses:
         why = "; ".join(f["reason"] for f in read.files)
         raise RecordingError(
             ", ".join(str(p) for p in paths), f"no recording could be read ({why})"
         )
     return read
+
+
+def _error_row(src: str, exc: Exception) -> FileRow:
+    """summary.json's row of a file that could not be used: a MimicError's reason, or an
+    unexpected exception's one line (a bug met by this file)."""
+    if isinstance(exc, MimicError):
+        reason = str(exc)
+    else:
+        first = (str(exc).strip().splitlines() or [""])[0][:200]
+        reason = f"{src}: internal error: {type(exc).__name__}: {first} (please report it)"
+    return {"path": src, "status": "error", "reason": reason, "found": 0, "kept": 0}
 
 
 def _file_row(src: str, rec: RecordingAnalysis) -> FileRow:
@@ -305,7 +377,7 @@ def _summary(read: _Read, kept: list[DemoAnalysis]) -> PreprocessSummary:
     same ``timings`` dict, so the figures and write steps still to come are in it)."""
     demos = [d for rec in read.analyses for d in rec.demos]
     reasons = Counter(d.code for d in demos if not d.info.ok)
-    return {
+    summary: PreprocessSummary = {
         "found": len(demos),
         "kept": len(kept),
         "rejected": dict(sorted(reasons.items())),
@@ -317,6 +389,9 @@ def _summary(read: _Read, kept: list[DemoAnalysis]) -> PreprocessSummary:
         "warnings": read.warnings,
         "timings_s": read.timings,
     }
+    if read.session is not None:
+        summary["session"] = read.session
+    return summary
 
 
 def _write(

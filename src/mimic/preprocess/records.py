@@ -37,11 +37,21 @@ class FileRow(_FileRowKeys, total=False):
     dwell_spots: list[str]
 
 
-class PreprocessSummary(TypedDict):
-    """summary.json of a dataset (and ``PreprocessResult.summary``): the demonstrations found,
-    kept (train / val) and flagged, the rejections by reason, the trust figures
-    (``target_sigma_m``, ``flight_tail_error_m``), one row per file, the warnings and each
-    step's seconds."""
+class SessionRow(TypedDict):
+    """What the recordings of one ``preprocess`` call share, pooled over all of them: their
+    count, the drag (the session's k, 1/m, and its spread between throws; None where no flight
+    identifies it), a tumbling object's pivot offset (m, body frame) and the held object's
+    offset in the effector frame (m, the median over the demonstrations)."""
+
+    recordings: int
+    drag_k: float | None
+    drag_spread: float
+    pivot_offset_m: list[float] | None
+    held_offset_m: list[float] | None
+
+
+class _SummaryKeys(TypedDict):
+    """The keys of every summary (:class:`PreprocessSummary`)."""
 
     found: int
     kept: int
@@ -53,3 +63,12 @@ class PreprocessSummary(TypedDict):
     files: list[FileRow]
     warnings: list[str]
     timings_s: dict[str, float]
+
+
+class PreprocessSummary(_SummaryKeys, total=False):
+    """summary.json of a dataset (and ``PreprocessResult.summary``): the demonstrations found,
+    kept (train / val) and flagged, the rejections by reason, the trust figures
+    (``target_sigma_m``, ``flight_tail_error_m``), one row per file, the warnings and each
+    step's seconds, and what the files share (``session``; summaries before it lack it)."""
+
+    session: SessionRow
