@@ -297,6 +297,14 @@ class EventsConfig(StrictModel):
     min_freefall_s: float = Field(
         0.1, gt=0, description="A free-fall segment shorter than this is no segment (s)."
     )
+    net_reach_m: float = Field(
+        0.1,
+        ge=0,
+        le=1.0,
+        description="An object that travels toward the net and stops within this of the net "
+        "body's coordinate along the throw axis has passed it: a net catches the tracked point "
+        "a few cm short of its own origin (m).",
+    )
     after_net_s: float = Field(
         0.5,
         ge=0,

@@ -3,17 +3,20 @@
 * motion start (Eq. 12): the effector speed first exceeds ``motion_speed_mps`` after the rest,
   traced back to the last sample whose speed was at most ``rest_speed_mps``;
 * release (Eq. 13): while the object is in the hand its distance to the effector is constant;
-  after release it grows, so the second derivative of the distance jumps. We find the first
-  sustained growth of the distance by ``release_distance_m`` and go back through the run of
-  samples where the second derivative exceeds ``release_accel_mps2``. That estimate is refined
-  either by ``refine_release_flight`` (default, run by the pipeline once the flight is fitted:
-  where the held object's velocity meets the fitted flight's) or by a hinge fit of the distance;
+  after release it changes, so the second derivative of the distance jumps. We find the first
+  sustained change of the distance by ``release_distance_m`` (growth, or a shrink: an object
+  held below the tool and thrown upward first closes on the hand's path) and go back through
+  the run of samples where the second derivative exceeds ``release_accel_mps2`` in size. That
+  estimate is refined either by ``refine_release_flight`` (default, run by the pipeline once
+  the flight is fitted: where the held object's velocity meets the fitted flight's) or by a
+  hinge fit of the distance;
 * free fall (Eq. 14): the first run after release in which the object's acceleration stays
   within ``freefall_accel_tol_mps2`` of gravity plus a drag deceleration along -v of a physical
   size (k within the bounds of a terminal speed of 4-30 m/s); the search ends ``after_net_s``
   after the net is passed, so a catch, a slide down the net or a drop off it is never taken for
   flight;
-* net passed (Eq. 15): the object's coordinate along the throw axis passes the net's.
+* net passed (Eq. 15): the object's coordinate along the throw axis passes the net's (or stops
+  within ``net_reach_m`` of it: the net caught its tracked point just short of its origin).
 
 Failures raise ``EventError`` with a short reason code (used in the summary table) and a detail.
 """
@@ -156,7 +159,9 @@ def find_release(
     d0 = float(np.median(hold))
     stop = min(stop, start + samples(cfg.max_throw_s, dt))
     with np.errstate(invalid="ignore"):
-        grown = (d - d0) > cfg.release_distance_m
+        # the distance leaves its held value either way: a bottle held below the tool and
+        # thrown upward first closes on the hand's path (the distance shrinks), then grows
+        grown = np.abs(d - d0) > cfg.release_distance_m
     grown[:start] = False
     grown[stop:] = False
     sustain = samples(cfg.release_sustain_s, dt)
@@ -175,7 +180,7 @@ def find_release(
     # back through the run where the distance's second derivative exceeds the threshold
     i_r = i_c
     with np.errstate(invalid="ignore"):
-        while i_r - 1 > start and dd[i_r - 1] > cfg.release_accel_mps2:
+        while i_r - 1 > start and abs(dd[i_r - 1]) > cfg.release_accel_mps2:
             i_r -= 1
     t_r = float(times[i_r])
     # "flight" refines later (pipeline), from this conservative estimate: the growth was seen, so
@@ -452,6 +457,25 @@ def find_freefall(
     return (i0 + a, i0 + b), dev
 
 
+def _stopped_at_net(s: np.ndarray, s_net: float, reach: float) -> np.ndarray:
+    """Where an object that travelled toward the net stops within ``reach`` of its coordinate
+    ``s_net`` along the throw axis (``s``: the object's coordinate on that axis): a net catches
+    the tracked point a few cm short of its own body's origin, and a flight that reaches the net
+    and stops there has passed it. The indices from its first sample within 1 cm of its furthest
+    point on (empty when it fell short by more, or barely moved toward the net after ``s``'s
+    first sample, the release Eq. 13 saw, which may lag the true one by a good part of a short
+    flight)."""
+    ok = np.isfinite(s)
+    if ok.sum() < 2:
+        return np.array([], dtype=int)
+    far = float(np.max(s[ok]))
+    first = float(s[ok][0])
+    if s_net - far > reach or far - first < 0.5 * reach:
+        return np.array([], dtype=int)
+    with np.errstate(invalid="ignore"):
+        return np.flatnonzero(s >= far - 0.01)
+
+
 def find_net_passed(
     times: np.ndarray,
     p_obj: np.ndarray,
@@ -471,6 +495,8 @@ def find_net_passed(
     s_net = float(net_xyz @ axis)
     with np.errstate(invalid="ignore"):
         past = np.flatnonzero(s >= s_net)
+    if not len(past):
+        past = _stopped_at_net(s, s_net, cfg.net_reach_m)
     if not len(past):
         raise EventError("net_not_passed", "the object never passes the net")
     i = int(past[0])
