@@ -187,10 +187,11 @@ def test_exact_repeats_are_a_forward_fill_and_are_dropped():
                       tr.orientations)  # fmt: skip
     same, rep2 = drop_repeats(noisy)
     assert not rep2.filled and len(same.times) == len(t)
-    # a body that never moves keeps its first and last samples
+    # a body that never moves is static, not filled: it keeps every sample
     still = BodyTrack("net", t, np.ones((len(t), 3)), tr.orientations)
     kept, rep3 = drop_repeats(still)
-    np.testing.assert_allclose(kept.times, [t[0], t[-1]])
+    assert not rep3.filled
+    np.testing.assert_allclose(kept.times, t)
 
 
 def test_windows_are_the_tracked_stretches_between_gaps():

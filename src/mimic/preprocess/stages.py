@@ -28,9 +28,9 @@ from mimic.preprocess.events import AXES, EventError, effector_speed
 from mimic.preprocess.resample import Grid, clean_track
 from mimic.preprocess.split import DwellSpot, Segment, dwell_spots, split_at_datum, split_windows
 from mimic.preprocess.target import drag_bounds
-from mimic.recording.clock import ClockReport, recover_capture_clock, shift_times
+from mimic.recording.clock import ClockReport, grid_ticks, recover_capture_clock
 from mimic.recording.model import BodyTrack
-from mimic.recording.stale import RepeatReport, drop_repeats
+from mimic.recording.stale import RepeatReport, drop_fill_repeats
 
 #: No mocap volume for a person throwing is larger than this (m): beyond it, the units are wrong.
 MAX_WORKSPACE_M = 50.0
@@ -56,7 +56,9 @@ class RecordingGrid:
     its sections); ``pe``, ``po``, ``pn`` the effector, object and net positions [N, 3] (``po``
     the tracked point, or the object's centre of mass once ``demo_targets`` found the pivot);
     ``v`` the effector speed; ``net_all`` the net's median position; ``k_bounds`` the drag
-    range (1/m) of the configured terminal speeds; ``timing_noise`` as in ``Clocked``."""
+    range (1/m) of the configured terminal speeds; ``timing_noise`` as in ``Clocked``;
+    ``held_offset`` the session's held object offset (m, effector frame), for a demonstration
+    that cannot measure its own."""
 
     source: str
     config: SessionConfig
@@ -69,6 +71,7 @@ class RecordingGrid:
     net_all: np.ndarray
     k_bounds: tuple[float, float]
     timing_noise: float
+    held_offset: np.ndarray | None = None  # the session's held object offset, once pooled
 
     @property
     def times(self) -> np.ndarray:
@@ -113,8 +116,11 @@ def on_capture_clock(tracks: dict[str, BodyTrack], config: SessionConfig, source
     warnings: list[str] = []
     filled: dict[str, RepeatReport] = {}
     fresh = {}
-    for role in ROLES:  # a forward fill's repeats are no observations: they go first
-        fresh[role], rep = drop_repeats(tracks[role])
+    # a forward fill's repeats are no observations: they go first (a fill repeats every body at
+    # once, so a still body's repeats where the others moved are observations, kept)
+    dropped = drop_fill_repeats({role: tracks[role] for role in ROLES})
+    for role in ROLES:
+        fresh[role], rep = dropped[role]
         if rep.filled:
             filled[role] = rep
             warnings.append(f"{source}: {tracks[role].name}: {rep.describe()}; repeats dropped")
@@ -144,19 +150,13 @@ def _filled_grid_clock(
     tracks: dict[str, BodyTrack], filled: dict[str, RepeatReport]
 ) -> tuple[dict[str, BodyTrack], ClockReport]:
     """Grid ticks, not camera times: each pose first appeared up to a step late, so the stamps
-    of a forward-filled grid are kept and moved half a step earlier."""
+    of a forward-filled grid are kept and moved half a step earlier (``grid_ticks``, as for
+    stamps that are a fine grid's ticks without the fill)."""
     on_clock, clock_report = recover_capture_clock(tracks, "stamps")
     step = float(np.median([r.grid_step_s for r in filled.values()]))
-    on_clock = {role: shift_times(tr, -0.5 * step) for role, tr in on_clock.items()}
     clock_report.kind = "filled"
     clock_report.rate_hz = clock_report.nominal_rate_hz = 1.0 / step  # the grid's
-    clock_report.jitter_s = step / np.sqrt(12.0)
-    clock_report.action = (
-        f"stamps of a forward-filled {1 / step:.0f} Hz grid kept, moved half a step earlier "
-        f"(each pose first appeared up to {1e3 * step:.0f} ms after it was taken; timing "
-        f"noise {1e3 * step / np.sqrt(12):.1f} ms rms)"
-    )
-    return on_clock, clock_report
+    return grid_ticks(on_clock, step, clock_report, f"a forward-filled {1 / step:.0f} Hz grid")
 
 
 def _check_scale(tracks: dict[str, BodyTrack], source: str) -> None:
@@ -207,8 +207,8 @@ def split_recording(
     datum, segments, mode = _windows_or_datum(grid.times, pe, config, datum, segments)
     net_all = nanmedian_rows(pn)
     axis: str = ev.throw_axis
-    if axis == "auto":
-        axis = _throw_axis(datum, net_all)
+    if axis == "auto":  # from the datum, or (cut windows: none) where the windows start
+        axis = _throw_axis(datum if datum is not None else _start_xy(pe, segments), net_all)
         config = config.model_copy(update={"events": ev.model_copy(update={"throw_axis": axis})})
     k_bounds = drag_bounds(config.target.terminal_speed_range_mps, ev.gravity)
     rec = RecordingGrid(source, config, grid, dt, pe, po, pn, v, net_all, k_bounds, timing_noise)
@@ -239,6 +239,15 @@ def _windows_or_datum(
         if mode == "windows":  # already cut: each tracked stretch is one demonstration
             datum, segments = None, windows
     return datum, segments, mode
+
+
+def _start_xy(pe: np.ndarray, segments: list[Segment]) -> tuple[float, float] | None:
+    """The median x, y of the effector where the segments start (None: none tracked there)."""
+    starts = [pe[s.rest_start] for s in segments if np.isfinite(pe[s.rest_start]).all()]
+    if not starts:
+        return None
+    m = np.median(starts, axis=0)
+    return float(m[0]), float(m[1])
 
 
 def _throw_axis(datum: tuple[float, float] | None, net: np.ndarray) -> str:

@@ -26,6 +26,11 @@ stamps by the capture times of their frames. The estimator:
    (bursts and late frames excluded); the capture time of sample i is ``a + b k_i``, on one line
    shared by all bodies, so they stay aligned. ``a`` keeps the median latency (a constant offset
    of a few ms that no stamp can reveal).
+
+Stamps that are ticks of a fine grid (a driver stamping each pose with the 10 ms tick where it
+first appeared, ~25 poses a second: :func:`stamp_grid`) are no lattice: their clock is the
+grid's, kept and moved half a step earlier with the quantisation as timing noise
+(:func:`grid_ticks`, which a forward-filled grid's clock shares).
 """
 
 from __future__ import annotations
@@ -53,7 +58,9 @@ ARRIVAL_JITTER_FRACTION = 0.04
 class ClockReport:
     """What the stamps of a recording say about its clock."""
 
-    kind: str  # "exposure" (on the camera lattice), "arrival" (bursty), "irregular", "unknown"
+    # "exposure" (on the camera lattice), "arrival" (bursty), "irregular", "grid" (ticks of a
+    # fine grid, :func:`stamp_grid`), "filled" (a forward-filled grid's), "unknown"
+    kind: str
     rate_hz: float | None  # camera rate fitted to the stamps (recorder's clock)
     nominal_rate_hz: float | None  # nearest common camera rate
     drift_ppm: float | None  # fitted rate against the nominal one, parts per million
@@ -61,9 +68,16 @@ class ClockReport:
     jitter_s: float | None  # robust scatter of the stamps around the lattice
     dropped_frames: int  # frames missing between the first and the last sample (all bodies)
     action: str = "stamps kept"  # what pre-processing did
+    grid_step_s: float | None = None  # the grid the stamps are ticks of (grid, filled)
 
     def describe(self) -> str:
         """One line for ``mimic inspect`` and the pre-processing summary."""
+        if self.kind.startswith("grid") and self.grid_step_s and self.rate_hz:
+            return (
+                f"clock {self.kind}: stamps on a {1e3 * self.grid_step_s:.3g} ms grid, "
+                f"{self.rate_hz:.0f} Hz distinct poses: grid-stamped delivery, no camera lattice "
+                f"({100 * self.burst_share:.2f} % burst gaps); {self.action}"
+            )
         if self.rate_hz is None:
             return f"clock {self.kind}: too few samples to fit a camera lattice ({self.action})"
         if self.drift_ppm is None:  # no lattice: the rate is the mean frame spacing's
@@ -386,6 +400,134 @@ def fit_lattice(stamps: list[np.ndarray]) -> Lattice | None:
     return Lattice(a, b, t_ref, frames, residuals)
 
 
+#: Stamps are grid ticks when the grid's step is at most this share of their typical gap: a
+#: lattice of that period would have lost over half its frames, below the lattice search's
+#: ``PERIOD_SEARCH_LOW`` (its period is never searched there) ...
+GRID_MAX_STEP = 0.4
+#: ... and at least this share (finer grids are the stamps' own resolution, e.g. microseconds).
+GRID_MIN_STEP = 0.01
+#: A stamp lies on the grid when it is within this share of a step of a grid point ...
+GRID_TOLERANCE = 1e-3
+#: ... and this share of the stamps must (one odd message does not undo a grid).
+GRID_ON_SHARE = 0.99
+#: A lattice still explains quantised stamps when this share of its on-time stamps lie within
+#: ``GRID_LATTICE_SLACK`` of a grid step of it: a lattice's times rounded to the grid are off by
+#: at most half a step, while a lattice forced on grid ticks that no periodic clock made
+#: scatters them over its whole period (longer than 1.375 steps: ``PERIOD_SEARCH_LOW`` of a
+#: typical gap of at least 2.5 steps), leaving at most 1.2 / 1.375 = 87 % of them that close.
+GRID_LATTICE_SHARE = 0.95
+GRID_LATTICE_SLACK = 0.6
+#: Candidate grid steps are the median gap over 1, 2, ... this many.
+GRID_MAX_DIVISOR = 100
+
+
+def _grid_share(t: np.ndarray, step: float, tol: float) -> float:
+    """The share of the sorted stamps ``t`` (from 0) within ``tol`` of a grid of about ``step``.
+
+    The grid's phase is the stamps' own (an odd first stamp does not move it) and its step is
+    refined by a line of stamp against tick on spans that triple until they cover the stamps,
+    so a step known only to the float resolution of one gap never slips a tick."""
+    x = t / step
+    a = step * np.angle(np.mean(np.exp(2j * np.pi * x[t <= 1000 * step]))) / (2 * np.pi)
+    span = 1000 * step
+    while True:
+        m = t <= span
+        k = np.rint((t[m] - a) / step)
+        near = np.abs(t[m] - a - step * k) <= 0.25 * step
+        if near.sum() >= 2 and np.ptp(k[near]) > 0:
+            step, a = (float(v) for v in np.polyfit(k[near], t[m][near], 1))
+        if span >= t[-1]:
+            break
+        span *= 3
+    r = t - a - step * np.rint((t - a) / step)
+    return float(np.mean(np.abs(r) <= tol))
+
+
+def stamp_grid(stamps: list[np.ndarray]) -> float | None:
+    """The step (s) of the fine grid the stamps of these bodies all lie on, or None.
+
+    A driver that stamps each pose with the grid tick where it first appeared (e.g. a 10 ms
+    grid, ``ceil(t / 0.01) * 0.01``) while publishing ~25 poses a second writes stamps whose
+    remainders modulo the step are zero, and gaps of 10-50 ms: no camera lattice made them,
+    and one fitted to them drops phantom frames. The step is the coarsest that
+    ``GRID_ON_SHARE`` of the distinct stamps lie on (within ``GRID_TOLERANCE`` of a step, or
+    the stamps' own float resolution), among the median gap over 1, 2, ... (a grid's gaps are
+    all multiples of its step); it counts only between ``GRID_MIN_STEP`` and ``GRID_MAX_STEP``
+    of the typical gap (a camera lattice's stamps lie on their own period, about one gap)."""
+    usable = [s for s in stamps if len(s) >= 20]
+    typical = [typical_gap(s) for s in usable]
+    typical = [g for g in typical if np.isfinite(g) and g > 0]
+    if not typical:
+        return None
+    gap = float(np.median(typical))
+    u = np.unique(np.concatenate(usable))
+    resolution = 8 * float(np.spacing(max(abs(u[0]), abs(u[-1]))))
+    t = u - u[0]
+    g = np.diff(t)
+    g = g[(g > resolution) & (g <= LONG_GAP_S)]
+    if len(g) < 20:
+        return None
+    base = float(np.median(g))
+    head = t[: 20 * GRID_MAX_DIVISOR]  # candidates are tried on the first stamps, then all
+    for n in range(1, GRID_MAX_DIVISOR + 1):
+        step = base / n
+        tol = max(GRID_TOLERANCE * step, resolution)
+        if step < GRID_MIN_STEP * gap or tol > 0.05 * step:
+            return None
+        if _grid_share(head, step, tol) >= GRID_ON_SHARE and _grid_share(t, step, tol) >= (
+            GRID_ON_SHARE
+        ):
+            return step if step <= GRID_MAX_STEP * gap else None
+    return None
+
+
+def _lattice_explains(stamps: list[np.ndarray], lat: Lattice | None, step: float) -> bool:
+    """Whether the lattice ``lat`` explains stamps that lie on a grid of ``step``: its on-time
+    stamps are the lattice's times rounded to the grid (``GRID_LATTICE_SHARE`` within
+    ``GRID_LATTICE_SLACK`` of a step of it, about their median offset)."""
+    if lat is None:
+        return False
+    on = [
+        res[on_time(s, lat.b)] for s, res in zip(stamps, lat.residuals, strict=True) if len(s) > 1
+    ]
+    r = np.concatenate(on) if on else np.zeros(0)
+    if not len(r):
+        return False
+    return bool(
+        np.mean(np.abs(r - np.median(r)) <= GRID_LATTICE_SLACK * step) >= GRID_LATTICE_SHARE
+    )
+
+
+def grid_ticks(
+    tracks: dict[str, BodyTrack], step: float, report: ClockReport, grid: str
+) -> tuple[dict[str, BodyTrack], ClockReport]:
+    """Stamps that are ticks of a grid of ``step`` (s), not camera times: each pose first
+    appeared on the grid up to a step after it was taken, so the stamps are kept and moved half
+    a step earlier, and their timing noise is the quantisation's, step/sqrt(12) (2.9 ms rms on
+    a 10 ms grid). ``report`` gets the step, the noise and the action (``grid``: what grid,
+    for the action's words). Forward-filled grids (:mod:`mimic.recording.stale`) and
+    grid-stamped delivery (:func:`stamp_grid`) both come here."""
+    out = {name: shift_times(tr, -0.5 * step) for name, tr in tracks.items()}
+    noise = step / np.sqrt(12.0)
+    report.grid_step_s = step
+    report.jitter_s = noise
+    report.action = (
+        f"stamps of {grid} kept, moved half a step earlier (each pose first appeared up to "
+        f"{1e3 * step:.0f} ms after it was taken; timing noise {1e3 * noise:.1f} ms rms)"
+    )
+    return out, report
+
+
+def _grid_report(stamps: list[np.ndarray], step: float) -> ClockReport:
+    """The report of a clock whose stamps are ticks of a grid of ``step``: the rate of the
+    distinct poses (the typical gap's), no lattice, nothing dropped."""
+    typical = [typical_gap(s) for s in stamps if len(s) >= 20]
+    rate = 1.0 / float(np.median([g for g in typical if np.isfinite(g) and g > 0]))
+    gaps = np.concatenate([np.diff(s) for s in stamps if len(s) > 1] or [np.zeros(0)])
+    burst = float(np.mean(gaps < BURST_FRACTION * step)) if len(gaps) else 0.0
+    return ClockReport("grid", rate, None, None, burst, step / np.sqrt(12.0), 0, grid_step_s=step)
+
+
 def _nominal(rate: float) -> float:
     best = min(COMMON_RATES_HZ, key=lambda r: abs(r - rate))
     return float(best) if abs(best - rate) <= 0.02 * best else float(rate)
@@ -463,7 +605,11 @@ def analyse_clock(
     for members in _clock_groups(stamps):
         sub = [stamps[j] for j in members]
         lat = fit_lattice(sub)
-        fits.append((members, lat, _report(sub, lat)))
+        rep = _report(sub, lat)
+        step = stamp_grid(sub)
+        if step is not None and not _lattice_explains(sub, lat, step):
+            rep = _grid_report(sub, step)  # ticks of a fine grid, not a lattice's rounded times
+        fits.append((members, lat, rep))
     main = fits[0][2] if fits else _report([], None)
     if len(fits) > 1:
         main.kind += f" (+{len(fits) - 1} other clocks)"
@@ -478,7 +624,9 @@ def recover_capture_clock(
     ``mode``: "auto" replaces the stamps by the capture times of their frames when a camera
     lattice explains them (arrival stamps: the bursts and latency jitter go; exposure stamps:
     their timing jitter goes, which at throwing speed is a millimetre of position noise) and
-    keeps irregular stamps; "capture" always snaps to the fitted lattice; "stamps" keeps them.
+    keeps irregular stamps; stamps that are ticks of a fine grid (:func:`stamp_grid`) are kept
+    and moved half a step earlier (:func:`grid_ticks`); "capture" always snaps to the fitted
+    lattice (where one was fitted); "stamps" keeps them.
     """
     names = list(tracks)
     ordered = {}
@@ -492,8 +640,14 @@ def recover_capture_clock(
         return ordered, report
     out = dict(ordered)
     snapped = spread = 0
+    ticks: list[str] = []
     for members, lat, rep in fits:
-        if lat is not None and (mode == "capture" or rep.kind in ("arrival", "exposure")):
+        if rep.grid_step_s is not None and not (mode == "capture" and lat is not None):
+            group = {names[j]: ordered[names[j]] for j in members}
+            on_grid, _ = grid_ticks(group, rep.grid_step_s, rep, _grid_words(rep.grid_step_s))
+            out.update(on_grid)
+            ticks += [rep.action] * len(members)
+        elif lat is not None and (mode == "capture" or rep.kind in ("arrival", "exposure")):
             for i, j in enumerate(members):
                 tr = ordered[names[j]]
                 times = tr.times.copy()
@@ -509,8 +663,10 @@ def recover_capture_clock(
                 times[ok] = deburst(times[ok], 1.0 / rep.rate_hz)
                 out[names[j]] = _replace_times(tr, times)
                 spread += 1
-    kept = len(names) - snapped - spread
+    kept = len(names) - snapped - spread - len(ticks)
     parts = []
+    if ticks:
+        parts.append(ticks[0] if len(ticks) == len(names) else f"{len(ticks)} bodies: {ticks[0]}")
     if snapped:
         parts.append(
             "stamps replaced by the fitted capture clock"
@@ -531,6 +687,10 @@ def recover_capture_clock(
         )
     report.action = "; ".join(parts)
     return out, report
+
+
+def _grid_words(step: float) -> str:
+    return f"the {1e3 * step:.3g} ms grid"
 
 
 def deburst(s: np.ndarray, period: float) -> np.ndarray:

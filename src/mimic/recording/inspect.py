@@ -4,8 +4,8 @@ rich table.
 For each body/topic: message type, sample count, mean rate ((N - 1) / duration over all samples),
 duration, the largest gap between consecutive *tracked* samples (seconds, and where it starts,
 relative to the track's first sample), and the number of NaN (occluded / lost) samples; for the
-file, which clock its stamps are on (``mimic.recording.clock``: exposure, arrival or irregular,
-the fitted camera rate and drift, burst gaps, jitter, dropped frames) and what ``mimic
+file, which clock its stamps are on (``mimic.recording.clock``: exposure, arrival, irregular or
+grid, the fitted camera rate and drift, burst gaps, jitter, dropped frames) and what ``mimic
 preprocess`` does about it. Bags also list their other (non-pose) topics; C3D files and
 Qualisys 3D exports also summarise their raw markers; Motive and Qualisys exports and paper-layout
 CSVs show a few header facts.
@@ -131,9 +131,9 @@ def summarize_recording(
         out["format"] = rec.format
         out["bodies"] = [summarize_track(tr) for tr in rec.bodies.values()]
         if rec.bodies:
-            from mimic.recording.stale import drop_repeats
+            from mimic.recording.stale import drop_fill_repeats
 
-            fills = {n: drop_repeats(tr) for n, tr in rec.bodies.items()}
+            fills = drop_fill_repeats(rec.bodies)
             for body, (_, rep) in zip(out["bodies"], fills.values(), strict=True):
                 body["distinct_samples"] = rep.distinct
                 body["distinct_rate_hz"] = rep.distinct_rate_hz
@@ -145,6 +145,7 @@ def summarize_recording(
             report.action = {
                 "arrival": "preprocess recovers the capture clock",
                 "exposure": "preprocess snaps the stamps to the lattice",
+                "grid": "preprocess keeps the stamps, moved half a step earlier",
             }.get(report.kind.split()[0], "preprocess keeps the stamps")
             out["clock"] = report.to_dict()
             out["clock"]["summary"] = report.describe()

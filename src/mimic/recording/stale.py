@@ -8,6 +8,9 @@ Real mocap noise makes two consecutive observations of even a still body differ 
 bits, so an exact repeat of position *and* orientation marks a fill. :func:`drop_repeats` keeps
 the first sample of every run of repeats (the grid time at which that pose first appeared) and
 reports what it found; pre-processing calls it before anything else, ``mimic inspect`` says it.
+A fill repeats every body at once, so a body whose repeats lie mostly where the other bodies
+delivered a new pose, or that never moves at all, is still, not filled, and keeps all its
+samples (:func:`drop_fill_repeats`): a still net exported with rounding is static, not missing.
 """
 
 from __future__ import annotations
@@ -64,13 +67,20 @@ def repeat_mask(track: BodyTrack) -> np.ndarray:
     return np.r_[False, same]
 
 
-def drop_repeats(track: BodyTrack) -> tuple[BodyTrack, RepeatReport]:
-    """``track`` (sorted by stamp) without exact repeats of the previous pose, and the report.
+def drop_repeats(
+    track: BodyTrack, fresh: np.ndarray | None = None
+) -> tuple[BodyTrack, RepeatReport]:
+    """``track`` (sorted by stamp) without the forward fill's repeats, and the report.
 
-    A body whose pose never changes at all keeps its first and last samples (a static object
-    exported without noise: its pose is known over the whole span). Tracks with fewer than
-    ``FILLED_SHARE`` repeats are returned unchanged (a repeat or two is a coincidence or a
-    duplicated message, which the cleaning step handles)."""
+    A fill repeats the whole row at once, every body at the same grid ticks. A body whose
+    repeats do not follow that pattern is no fill and keeps every sample: one whose pose never
+    changes at all (a still net exported with rounding: nothing tells its fill from its
+    observations, and its pose is known at every stamp), or one whose repeats lie mostly at
+    ``fresh`` stamps, where the recording's other bodies delivered a new pose
+    (:func:`fresh_stamps`; a fill's repeats lie where the others repeat too, so even a body
+    frozen while it was lost stays a fill's). Tracks with fewer than ``FILLED_SHARE`` repeats
+    are returned unchanged (a repeat or two is a coincidence or a duplicated message, which the
+    cleaning step handles)."""
     order = np.argsort(track.times, kind="stable")
     t = np.asarray(track.times, dtype=np.float64)[order]
     tr = track
@@ -81,12 +91,42 @@ def drop_repeats(track: BodyTrack) -> tuple[BodyTrack, RepeatReport]:
     step = float(np.median(gaps[gaps > 0])) if np.any(gaps > 0) else 0.0
     span = float(gaps[gaps <= LONG_GAP_S].sum())
     keep = ~rep
-    if keep.sum() == 1 and len(t) > 1:
-        keep[-1] = True
     report = RepeatReport(len(t), int(keep.sum()), step, span)
-    if not report.filled:  # as given: the cleaning step reports stamps out of order
-        return track, RepeatReport(len(t), len(t), step, span)
+    unfilled = RepeatReport(len(t), len(t), step, span)
+    if not report.filled or _never_changes(tr):  # as given: the cleaning step reports order
+        return track, unfilled
+    if fresh is not None and len(fresh) and np.mean(np.isin(t[rep], fresh)) > 0.5:
+        return track, unfilled  # it repeats where the others moved: a still body, no fill
     return _subset(tr, np.flatnonzero(keep)), report
+
+
+def fresh_stamps(track: BodyTrack) -> np.ndarray:
+    """The stamps at which ``track`` delivered a new pose (tracked, and not an exact repeat of
+    the one before): where a forward fill's grid had a new frame, if the track moves (a lost
+    body's NaN rows say nothing of the grid)."""
+    order = np.argsort(track.times, kind="stable")
+    tr = track if np.all(order == np.arange(len(order))) else _subset(track, order)
+    seen = np.isfinite(tr.positions).all(axis=1) & np.isfinite(tr.orientations).all(axis=1)
+    return np.asarray(tr.times, dtype=np.float64)[seen & ~repeat_mask(tr)]
+
+
+def drop_fill_repeats(tracks: dict[str, BodyTrack]) -> dict[str, tuple[BodyTrack, RepeatReport]]:
+    """:func:`drop_repeats` of every body, each told the stamps where the others delivered a
+    new pose (a body repeating mostly there follows no fill: the fill repeats every body at
+    once)."""
+    fresh = {name: fresh_stamps(tr) for name, tr in tracks.items()}
+    out = {}
+    for name, tr in tracks.items():
+        others = [f for other, f in fresh.items() if other != name]
+        out[name] = drop_repeats(tr, np.unique(np.concatenate(others)) if others else None)
+    return out
+
+
+def _never_changes(tr: BodyTrack) -> bool:
+    """Whether every tracked sample of ``tr`` has one and the same pose, bit for bit."""
+    p, q = np.asarray(tr.positions), np.asarray(tr.orientations)
+    ok = np.isfinite(p).all(axis=1) & np.isfinite(q).all(axis=1)
+    return bool(ok.sum() > 1 and (p[ok] == p[ok][0]).all() and (q[ok] == q[ok][0]).all())
 
 
 def _subset(tr: BodyTrack, idx: np.ndarray) -> BodyTrack:
