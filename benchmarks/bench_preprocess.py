@@ -73,6 +73,8 @@ INDEPENDENT = {
         "--msg", "pose", "--rate", "100", "--names", "Hand,PET,Bin", "--prefix", "/vicon/{}",
     ],
 }  # fmt: skip
+#: The generator's regime of the paper authors' real session (``--paper FORM``).
+PAPER_FORMS = ("paper-csv", "paper-bag")
 
 SUFFIX = {"ros1": ".bag", "ros2": "", "ros2-mcap": ".mcap", "motive-csv": ".csv", "c3d": ".c3d"}
 
@@ -193,6 +195,60 @@ def independent_accuracy(name: str, n: int, seed: int) -> dict[str, object]:
     return score(name, res, rows)
 
 
+def paper_accuracy(name: str, n: int, seed: int) -> dict[str, object]:
+    """A ``--paper csv|bag`` session of the independent generator (one CSV per window of a
+    forward-filled 100 Hz grid, or one bag of the distinct samples), all its files given to one
+    ``preprocess`` with no config, against its truth; with the oracle's figure beside it."""
+    form = name.removeprefix("paper-")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / name
+        cmd = [sys.executable, str(GENERATOR), str(out), "--paper", form, "--seed", str(seed),
+               "--demos", str(n)]  # fmt: skip
+        subprocess.run(cmd, check=True, capture_output=True)
+        truth_file = out / ("truth.json" if form == "csv" else "s.bag.truth.json")
+        truth = json.loads(truth_file.read_text())
+        paths = sorted(out.glob("*.csv")) if form == "csv" else [out / "s.bag"]
+        oracle = paper_oracle(sorted(out.glob("*.csv")), truth) if form == "csv" else []
+        try:
+            res = preprocess(paths, figures=False)
+        except MimicError as exc:
+            return {"family": name, "error": str(exc)}
+    rows = [
+        {**t, "start": t["start_time"], "valid": t["status"] == "valid"} for t in truth["demos"]
+    ]
+    r = score(name, res, rows)
+    r["oracle"] = oracle
+    return r
+
+
+def paper_oracle(csvs: list[Path], truth: dict[str, Any], k: float = 0.30) -> list[float]:
+    """How well the information in the files can place the targets: each window's distinct
+    bottle samples (the forward fill's repeats dropped, stamps moved half a grid step earlier)
+    from the true release to the true net passage, fitted by mimic's own ``fit_drag_flight``
+    with the session's k (the generator's 0.25-0.35 1/m), flown to the plane; the distance (m)
+    to the true target per throw."""
+    import pandas as pd
+
+    from mimic.flight import descend_to_plane, fit_drag_flight
+
+    errs = []
+    for path, t in zip(csvs, truth["demos"], strict=False):
+        table = pd.read_csv(path)
+        cols = [f"Bottle.position.{a}" for a in "xyz"]
+        p = table[cols].to_numpy()
+        fresh = np.r_[True, np.any(p[1:] != p[:-1], axis=1)]
+        times = table["Time"].to_numpy()[fresh] - 0.005
+        p = p[fresh]
+        sel = (times > t["release_time"]) & (p[:, 0] > truth["net_x"])
+        if sel.sum() < 4:
+            continue
+        t0 = float(times[sel][0])
+        fit = fit_drag_flight(times[sel] - t0, p[sel], drag_k=k)
+        hit = descend_to_plane(fit.state, k, truth["plane_z"])
+        errs.append(float(np.linalg.norm(hit.point - np.asarray(t["target"]))))
+    return errs
+
+
 def accuracy(
     families: list[str],
     n: int,
@@ -216,7 +272,8 @@ def accuracy(
         print(f"(independent generator not found at {GENERATOR}: its sessions are skipped)")
         independent = []
     for i, name in enumerate(independent):
-        runs.append((name, lambda name=name, i=i: independent_accuracy(name, n, indep_seed + i)))
+        run = paper_accuracy if name in PAPER_FORMS else independent_accuracy
+        runs.append((name, lambda name=name, i=i, run=run: run(name, n, indep_seed + i)))
     if independent:
         print(f"(independent generator seeds {indep_seed}..{indep_seed + len(independent) - 1})")
     for fam, run in runs:
@@ -240,6 +297,8 @@ def accuracy(
         print(f"{'':12s} rejected: {r['rejected']}; flagged {r['flagged']}; {wall:.1f} s wall")
         print(f"{'':12s} {trust}")
         print(f"{'':12s} {describe_file_summary(r['file'])}")
+        if r.get("oracle"):
+            print(f"{'':12s} oracle (true flight samples, k 0.30): {_stats(r['oracle'], 100)} cm")
 
 
 def main() -> None:
@@ -253,8 +312,9 @@ def main() -> None:
     )
     ap.add_argument(
         "--independent",
-        default=",".join(INDEPENDENT),
-        help=f"independent-generator configurations ({', '.join(INDEPENDENT)}; 'none': none)",
+        default=",".join([*INDEPENDENT, *PAPER_FORMS]),
+        help="independent-generator configurations "
+        f"({', '.join([*INDEPENDENT, *PAPER_FORMS])}; 'none': none)",
     )
     ap.add_argument(
         "--indep-seed", type=int, default=None, help="first generator seed (default: fresh)"
