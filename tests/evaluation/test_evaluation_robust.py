@@ -117,7 +117,8 @@ def test_object_point_follows_the_orientation():
     s = 39.5 * DT
     r_o = Rotation.from_euler("z", w * s).apply(off)
     expect = cubic_state(39.5)[1] + np.cross([0.0, 0.0, w], r_o)
-    np.testing.assert_allclose(st.velocity, expect, atol=2e-4)  # the circle is not a cubic
+    # the circle is not a polynomial: each side's quadratic over 0.1 s of a 3 rad/s turn
+    np.testing.assert_allclose(st.velocity, expect, atol=1e-3)
 
 
 def test_a_stalled_tracker_does_not_bend_the_velocity():
@@ -128,8 +129,8 @@ def test_a_stalled_tracker_does_not_bend_the_velocity():
     st = robust_release_state(bad)
     np.testing.assert_allclose(st.velocity, clean.velocity, atol=1e-6)
     lo, hi = 40 - RELEASE_WINDOW[0], 40 + RELEASE_WINDOW[1] + 1
-    plain = np.polyfit(np.arange(lo, hi) - 39.5, bad[lo:hi, POS], 3)[-2] / DT
-    assert np.linalg.norm(plain - clean.velocity) > 0.3  # a plain fit is off by m/s
+    plain = robust_release_state(bad, robust=False).velocity
+    assert np.linalg.norm(plain - clean.velocity) > 0.1  # a plain fit is off by decimetres/s
     # and noise under the floor keeps every weight: the plain least-squares fit
     rng = np.random.default_rng(1)
     pts = seq[lo:hi, POS] + 0.0005 * rng.standard_normal((hi - lo, 3))
@@ -138,6 +139,47 @@ def test_a_stalled_tracker_does_not_bend_the_velocity():
         np.polyfit(np.arange(lo, hi) - 39.5, pts, 3),
         atol=1e-12,
     )
+
+
+def kinked_throw(n: int = 60, release: int = 40) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A release where the arm stops pushing and the wrist stops turning (as the independent
+    generator's): the tool's path is C1 with its acceleration jumping from +20 to −30 m/s² at the
+    release instant (step 39.5), the tool turns at 4 rad/s about y until then and not after.
+    The bottle, 0.2 m below the tool, leaves with the tool's velocity (the rate it carries from
+    the release on is 0). Returns the trajectory, the bottle's true position and velocity."""
+    t = np.arange(n) * DT
+    tr = 39.5 * DT
+    v0, a_before, a_after = np.array([2.5, 0.1, 1.2]), 20.0, -30.0
+    u = v0 / np.linalg.norm(v0)
+    dt_ = t - tr
+    acc = np.where(dt_ < 0, a_before, a_after)
+    pos = 0.1 + v0 * dt_[:, None] + 0.5 * (acc * dt_**2)[:, None] * u
+    angle = np.where(dt_ < 0, 4.0 * dt_, 0.0)
+    rot = Rotation.from_euler("y", angle[:, None])
+    seq = np.zeros((n, 12))
+    seq[:, 0] = t
+    seq[:, POS] = pos
+    seq[:, QUAT] = rot.as_quat()
+    seq[release:, G] = 1.0
+    off = np.array([0.0, 0.0, -0.2])
+    return seq, 0.1 + off, v0
+
+
+def test_a_kinked_release_gives_the_bottle_its_carried_velocity():
+    seq, p_true, v_true = kinked_throw()
+    off = np.array([0.0, 0.0, -0.2])
+    st = robust_release_state(seq, off)
+    np.testing.assert_allclose(st.position, p_true, atol=1e-9)
+    np.testing.assert_allclose(st.velocity, v_true, atol=1e-6)
+    # one polynomial across the release bends toward the mean of the two sides: dm/s off
+    old = robust_release_state(seq, off, knot=False, window=(6, 6))
+    assert np.linalg.norm(old.velocity - v_true) > 0.2
+    # and with the turn continuing through the release, its rate is added: w x R o
+    t = np.arange(len(seq)) * DT
+    turning = seq.copy()
+    turning[:, QUAT] = Rotation.from_euler("y", (4.0 * (t - 0.395))[:, None]).as_quat()
+    st = robust_release_state(turning, off)
+    np.testing.assert_allclose(st.velocity, v_true + np.cross([0, 4.0, 0], off), atol=1e-6)
 
 
 # ------------------------------------------------------------------------------- flight
@@ -197,7 +239,9 @@ def test_demo_landing_matches_the_simulator_truth(arrival_session):
         paper.append(np.linalg.norm(landing_point(p, v, plane, GRAVITY)[:2] - true))
     assert len(robust) >= 8
     assert np.median(robust) < 0.03 and np.max(robust) < 0.08
-    assert np.median(speed) < 0.05
+    # the knot costs a little variance on the simulator's motion, smooth through the release
+    # (0.01 m/s without it); the independent generator's kinked release below needs it
+    assert np.median(speed) < 0.08
     assert np.median(robust) < 0.5 * np.median(paper)
 
 
@@ -254,3 +298,46 @@ def test_never_released_rollouts_have_infinite_target_miss(dataset, tmp_path):
     assert data["target_miss"] is None and data["throw_error_robust"] is None
     rows = pd.read_csv(csv)
     assert {"target_miss", "throw_error_robust", "drag_k_demo", "target_x"} <= set(rows.columns)
+
+
+def test_demo_landing_on_the_independent_generator(tmp_path):
+    """The estimator on data mimic did not make (``shared/tools/independent_session.py``), given
+    the true release time and a drag k that flies the true release state to the true crossing:
+    its own error, the labels aside. The generator's release is kinked (arm and wrist stop at
+    it) and its bottle leaves with the tool's translational velocity."""
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+
+    gen = REPO.parent / "shared" / "tools" / "independent_session.py"
+    if not gen.exists():
+        pytest.skip(f"independent generator not found at {gen}")
+    bag = tmp_path / "s.bag"
+    cmd = [sys.executable, str(gen), str(bag), "--seed", "5", "--demos", "10"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    truth = json.loads((tmp_path / "s.bag.truth.json").read_text())
+    ds = preprocess([bag], out=tmp_path / "ds", figures=False).dataset
+    rows = [t for t in truth["demos"] if t["status"] == "valid"]
+    pairs = [
+        (d, min(rows, key=lambda r: abs(r["release_time"] - d.release_time)))
+        for d in ds.kept("all")
+    ]
+    clock = float(np.median([d.release_time - t["release_time"] for d, t in pairs]))
+    new, old = [], []
+    for d, t in pairs:
+        seq, plane, origin = ds.sequence(d.id), plane_height(ds, d), np.asarray(d.origin)
+        true = np.asarray(t["target"]) - origin
+        p0, v0 = np.asarray(t["release_position"]) - origin, np.asarray(t["release_velocity"])
+        ks = np.linspace(0.0, 0.4, 401)  # the k whose flight of the true state lands on the truth
+        lands = drag_landing(np.tile(p0, (len(ks), 1)), np.tile(v0, (len(ks), 1)), plane, ks)
+        k = ks[np.argmin(np.linalg.norm(lands[:, :2] - true[:2], axis=1))]
+        s = (t["release_time"] + clock - d.start_time) * ds.rate_hz
+        off = d.extra["object_offset"]
+        for out, kw in ((new, {}), (old, {"knot": False, "window": (6, 6)})):
+            st = robust_release_state(seq, off, instant=s, **kw)
+            land = drag_landing(st.position, st.velocity, plane, k)
+            out.append(np.linalg.norm(land[:2] - true[:2]))
+    assert len(new) >= 7
+    assert np.median(new) < 0.03 and np.max(new) < 0.06
+    assert np.median(old) > 0.04  # one polynomial through the kink, the wrist's rate before it

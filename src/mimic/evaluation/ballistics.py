@@ -16,17 +16,31 @@ demonstrations and rollouts alike:
 1. the release instant is where the release signal crosses the threshold, linearly interpolated
    between steps r−1 and r (r − 0.5 for a 0/1 demonstration signal: the true release lies
    anywhere in that step);
-2. the point followed is the bottle's: p + R(q)·o with o the object's position in the effector frame
-   while held (``object_offset`` of ``dataset.json``, measured by pre-processing), R(q) the step's
-   orientation;
-3. position and velocity at the release instant come from a local polynomial (degree
-   ``RELEASE_FIT_DEGREE``) over the steps ``r − RELEASE_WINDOW[0] .. r + RELEASE_WINDOW[1]``
-   (a Savitzky–Golay estimate evaluated at the release instant instead of a grid step), which
-   averages the mocap noise out of the velocity; the fit is robust (``robust_polyfit``: samples
-   centimetres off the motion, e.g. a tracker that stalled and jumped, lose their weight);
-4. the flight is ``a = −g e_z − k|v|v`` (the session's drag, k from pre-processing), integrated with
+2. the point followed is the bottle's: b = p + R(q)·o with o the object's position in the
+   effector frame while held (``object_offset`` of ``dataset.json``, measured by pre-processing),
+   R(q) the step's orientation;
+3. the tool's position p and velocity at the release instant come from a local fit over the steps
+   ``r − RELEASE_WINDOW[0] .. r + RELEASE_WINDOW[1]`` (a Savitzky–Golay-like estimate evaluated at
+   the release instant instead of a grid step) of a piecewise polynomial with a knot at the
+   release instant: position and velocity shared by both sides, the powers 2..``RELEASE_FIT_DEGREE``
+   free on each side (``release_design``). Why: releasing is where the arm stops pushing and
+   starts braking, so the hand's acceleration changes there while its velocity does not; one
+   polynomial across that kink bends its slope toward the mean of the two sides. The fit is
+   robust (``robust_lstsq``: samples centimetres off the motion, e.g. a tracker that stalled and
+   jumped, lose their weight);
+4. the held offset R(q)·o at the release instant, and the velocity ω × R·o it adds, from a second
+   fit of the same window (value shared, powers 1..``ROTATION_FIT_DEGREE`` free on each side):
+   the rate is the one the tool carries from the release on (its steps at and after the
+   instant). On a smooth motion the two sides' rates agree; where the tool's turning stops at the
+   release (the independent generator, whose bottle leaves with the tool's translational velocity),
+   the rate before it would add ω × R·o the bottle never had (0.3 m/s, 5–10 cm of landing);
+5. the flight is ``a = −g e_z − k|v|v`` (the session's drag, k from pre-processing), integrated with
    the RK4 of :mod:`mimic.flight` (pre-processing's) and cut at the descending plane crossing
    on its cubic Hermite (:func:`mimic.flight.fly_to_plane`).
+
+Where the window is cut short by the trajectory's ends so that a side keeps too few steps for
+its own powers, that fit falls back to one polynomial over the window (degree lowered when fewer
+than ``degree + 2`` steps remain).
 
 Positions are relative to the demonstration's motion start (as in the feature vector); the plane
 height ``h`` is given in the same frame (``plane_z − origin_z``).
@@ -35,6 +49,7 @@ height ``h`` is given in the same frame (``plane_z − origin_z``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -148,10 +163,12 @@ def throw_error(
 
 # ------------------------------------------------------------------------------- robust
 
-#: Degree of the local polynomial of the robust release state.
+#: Degree of the local piecewise polynomial of the tool's position (both sides of the release).
 RELEASE_FIT_DEGREE = 3
-#: Steps fitted before and after the release step r (r itself included): 7 steps, 70 ms.
-RELEASE_WINDOW: tuple[int, int] = (6, 6)
+#: Steps fitted before and after the release step r (r itself included): 21 steps, 210 ms.
+RELEASE_WINDOW: tuple[int, int] = (10, 10)
+#: Degree of each side's polynomial of the held offset R(q)·o (its rate: ω × R·o).
+ROTATION_FIT_DEGREE = 1
 #: RK4 step of the robust flight (s) and the longest flight followed (s), as pre-processing.
 FLIGHT_STEP_S = 0.01
 MAX_FLIGHT_S = 3.0
@@ -208,15 +225,17 @@ def robust_release_state(
     threshold: float = RELEASE_THRESHOLD,
     instant: float | None = None,
     robust: bool = True,
+    knot: bool = True,
+    rotation_degree: int = ROTATION_FIT_DEGREE,
 ) -> ReleaseState:
-    """Robust release state of a trajectory ``[T, 12]`` (see the module docstring, steps 1–3).
+    """Robust release state of a trajectory ``[T, 12]`` (see the module docstring, steps 1–4).
 
     ``instant`` (fractional steps) overrides the release instant found from the signal (e.g. a
     release time known from elsewhere); the window stays around the step r = ceil(instant) then.
-    ``robust=False`` fits plain least squares instead of ``robust_polyfit`` (for comparison).
-    The window is cut at the trajectory's ends and the degree lowered when fewer than
-    ``degree + 2`` steps remain. Raises ValueError if the trajectory never releases or has fewer
-    than two steps.
+    ``robust=False`` fits plain least squares instead of ``robust_lstsq``; ``knot=False`` fits one
+    polynomial of ``degree`` across the release to the bottle's point (the estimator before the
+    knot, for comparison). The window is cut at the trajectory's ends. Raises ValueError if the
+    trajectory never releases or has fewer than two steps.
     """
     seq = np.asarray(seq, dtype=np.float64)
     if instant is None:
@@ -233,11 +252,73 @@ def robust_release_state(
     lo, hi = max(0, r - window[0]), min(len(seq), r + window[1] + 1)
     if hi - lo < 2:  # a one-step window (window (0, 0)): widen to two steps
         lo, hi = (r - 1, r + 1) if r > 0 else (0, 2)
-    pts = object_points(seq[lo:hi], object_offset)
-    deg = int(min(degree, max(1, hi - lo - 2)))
+    dt = step_seconds(seq)
     s = np.arange(lo, hi) - s0
-    coef = robust_polyfit(s, pts, deg) if robust else np.polyfit(s, pts, deg)  # highest first
-    return ReleaseState(r, s0, coef[-1].copy(), coef[-2] / step_seconds(seq))
+    fit = robust_lstsq if robust else _lstsq
+    if not knot:
+        pts = object_points(seq[lo:hi], object_offset)
+        deg = int(min(degree, max(1, hi - lo - 2)))
+        c = fit(release_design(s, deg, deg), pts)
+        return ReleaseState(r, s0, c[0].copy(), c[1] / dt)
+    tool = seq[lo:hi, POS]
+    c = fit(release_design(s, *_knot_degrees(s, degree, smooth=1)), tool)
+    position, velocity = c[0].copy(), c[1] / dt
+    if object_offset is not None:
+        u0, w = _held_offset(
+            seq[lo:hi], s, np.asarray(object_offset, dtype=np.float64), rotation_degree, fit
+        )
+        position = position + u0
+        velocity = velocity + np.cross(w / dt, u0)
+    return ReleaseState(r, s0, position, velocity)
+
+
+def _held_offset(
+    seq: np.ndarray, s: np.ndarray, offset: np.ndarray, degree: int, fit: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """The held offset R·o at the knot (s = 0) and the tool's rotation rate there (rad per step,
+    world frame) from the steps at and after it: the rotation vectors of R(q_i)·R_ref⁻¹ (R_ref the
+    orientation of the step nearest the knot) fitted with ``release_design`` (value shared, powers
+    1..``degree`` free on each side; one polynomial where a side is too short). A turn at a
+    constant rate is then exact (its rotation vectors are linear in time)."""
+    q = seq[:, QUAT] / np.linalg.norm(seq[:, QUAT], axis=1, keepdims=True)
+    rot = Rotation.from_quat(q)
+    ref = rot[int(np.argmin(np.abs(s)))]
+    vec = (rot * ref.inv()).as_rotvec()
+    deg, smooth = _knot_degrees(s, degree, smooth=0)
+    c = fit(release_design(s, deg, smooth), vec)
+    rate = c[2] if smooth < deg else c[1]  # the s >= 0 side's slope (the shared one, no knot)
+    r0 = Rotation.from_rotvec(c[0]) * ref
+    return r0.apply(offset), rate
+
+
+def _knot_degrees(s: np.ndarray, degree: int, smooth: int) -> tuple[int, int]:
+    """(degree, smooth) of ``release_design`` for the samples at ``s``: the knot where each side
+    has at least ``degree − smooth + 1`` samples, else one polynomial (smooth = degree) of a degree
+    the window can carry (at most n − 2)."""
+    left, right = int(np.count_nonzero(s < 0)), int(np.count_nonzero(s >= 0))
+    if degree > smooth and min(left, right) >= degree - smooth + 1:
+        return degree, smooth
+    deg = int(min(degree, max(1, len(s) - 2)))
+    return deg, deg
+
+
+def release_design(s: np.ndarray, degree: int, smooth: int) -> np.ndarray:
+    """Design matrix [n, smooth + 1 + 2·(degree − smooth)] of a piecewise polynomial in ``s`` with a
+    knot at s = 0: the powers 0..``smooth`` shared by both sides (its value and first ``smooth``
+    derivatives continuous there), each higher power up to ``degree`` once for s < 0 and once
+    for s ≥ 0 (in that order). ``smooth = degree``: one polynomial (increasing powers). The
+    coefficients of s⁰ and s¹ are the value and slope at the knot (the slope from the s ≥ 0 side
+    is the column after the s < 0 one when ``smooth`` is 0)."""
+    s = np.asarray(s, dtype=np.float64)
+    cols = [s**j for j in range(smooth + 1)]
+    left = s < 0
+    for j in range(smooth + 1, degree + 1):
+        cols += [np.where(left, s**j, 0.0), np.where(left, 0.0, s**j)]
+    return np.stack(cols, axis=1)
+
+
+def _lstsq(design: np.ndarray, points: np.ndarray) -> np.ndarray:
+    return np.linalg.lstsq(design, points, rcond=None)[0]
 
 
 def robust_polyfit(
@@ -249,36 +330,54 @@ def robust_polyfit(
     iterations: int = ROBUST_ITERATIONS,
     max_block: int = ROBUST_MAX_BLOCK,
 ) -> np.ndarray:
-    """Polynomial of ``degree`` in ``s`` fitted to ``points`` [n, 3] (all three axes with one
-    weight per sample), robust to a short run of bad samples.
+    """``robust_lstsq`` of one polynomial of ``degree`` in ``s``: ``[degree + 1, 3]``, highest
+    power first (``numpy.polyfit`` order)."""
+    coef = robust_lstsq(
+        np.vander(np.asarray(s, dtype=np.float64), degree + 1),
+        points,
+        scale_floor=scale_floor,
+        iterations=iterations,
+        max_block=max_block,
+    )
+    return coef
+
+
+def robust_lstsq(
+    design: np.ndarray,
+    points: np.ndarray,
+    *,
+    scale_floor: float = ROBUST_SCALE_FLOOR_M,
+    iterations: int = ROBUST_ITERATIONS,
+    max_block: int = ROBUST_MAX_BLOCK,
+) -> np.ndarray:
+    """Least-squares coefficients [m, 3] of ``design`` [n, m] fitted to ``points`` [n, 3] (all
+    three axes with one weight per sample), robust to a short run of bad samples.
 
     Why: with arrival-time stamps a tracker's samples can stall for a few steps and then jump to
     catch up (a burst delivered late); those samples are centimetres off the motion and a plain
     least-squares fit bends toward them. Start: of the least-squares fits that leave out no
     block, or one block of up to ``max_block`` consecutive samples (keeping at least twice as
-    many samples as coefficients), the one with the smallest
-    median residual distance (least median, over all samples). Then, repeatedly, least squares
-    over the samples whose residual distance is under c = 4.685 × max(1.4826 × median residual,
-    ``scale_floor``) (a hard-rejection, "skipped" fit) until that set stops changing. Clean data
-    (noise and model misfit well under the floor) keeps every sample, so the result is then
-    exactly the ordinary least-squares fit. Returns ``[degree + 1, 3]``, highest power first
-    (``numpy.polyfit`` order).
+    many samples as coefficients), the one with the smallest median residual distance (least
+    median, over all samples). Then, repeatedly, least squares over the samples whose residual
+    distance is under c = 4.685 × max(1.4826 × median residual, ``scale_floor``) (a
+    hard-rejection, "skipped" fit) until that set stops changing. Clean data (noise and model
+    misfit well under the floor) keeps every sample, so the result is then exactly the ordinary
+    least-squares fit.
     """
-    s = np.asarray(s, dtype=np.float64)
+    design = np.asarray(design, dtype=np.float64)
     points = np.asarray(points, dtype=np.float64)
-    n = len(s)
-    vander = np.vander(s, degree + 1)
+    n, m = design.shape
 
     def residual(c: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(vander @ c - points, axis=1)
+        return np.linalg.norm(design @ c - points, axis=1)
 
-    coef = np.polyfit(s, points, degree)
+    coef = _lstsq(design, points)
     best = float(np.median(residual(coef)))
     # a left-out block keeps at least twice as many samples as coefficients
-    for length in range(1, max(0, min(max_block, n - 2 * (degree + 1))) + 1):
+    for length in range(1, max(0, min(max_block, n - 2 * m)) + 1):
         for start in range(n - length + 1):
             keep = np.r_[0:start, start + length : n]
-            c = np.linalg.lstsq(vander[keep], points[keep], rcond=None)[0]
+            c = _lstsq(design[keep], points[keep])
             score = float(np.median(residual(c)))
             if score < best - 1e-12:
                 coef, best = c, score
@@ -286,12 +385,12 @@ def robust_polyfit(
     for _ in range(iterations):
         res = residual(coef)
         keep = res < 4.685 * max(1.4826 * float(np.median(res)), scale_floor)
-        if np.count_nonzero(keep) < degree + 2:
+        if np.count_nonzero(keep) < m + 1:
             break
         if inliers is not None and np.array_equal(keep, inliers):
             break
         inliers = keep
-        coef = np.polyfit(s[keep], points[keep], degree)
+        coef = _lstsq(design[keep], points[keep])
     return coef
 
 

@@ -33,6 +33,7 @@ from mimic.errors import DatasetError, MimicError
 from mimic.evaluation.ballistics import (
     RELEASE_FIT_DEGREE,
     RELEASE_WINDOW,
+    ROTATION_FIT_DEGREE,
     robust_landing,
     trajectory_landing,
 )
@@ -366,6 +367,7 @@ def _info(dataset: Dataset, used: DatasetCheck, physics: ThrowPhysics) -> dict[s
             **physics.to_dict(),
             "release_window": list(RELEASE_WINDOW),
             "release_fit_degree": RELEASE_FIT_DEGREE,
+            "rotation_fit_degree": ROTATION_FIT_DEGREE,
         },
     }
 
