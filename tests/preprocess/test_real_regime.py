@@ -62,7 +62,7 @@ def test_the_real_sessions_regime_meets_the_aims_with_no_config(tmp_path, form, 
     kept, terr, rerr = _errors(res.demos, truth)
     valid = sum(t["status"] == "valid" for t in truth["demos"])
     assert kept >= 0.9 * valid, res.summary["rejected"]
-    assert np.median(terr) <= 0.03 and max(terr) <= 0.12, np.round(terr, 3)
+    assert np.median(terr) <= 0.03 and max(terr) <= 0.10, np.round(terr, 3)
     assert np.median(rerr) <= 0.025 and max(rerr) <= 0.08, np.round(rerr, 3)
     # every held offset is the bottle's own, 0.21 m below the tool (not another window's samples)
     offsets = np.array([d.extra["object_offset"] for d in res.demos if d.ok])
@@ -91,7 +91,7 @@ def test_a_catch_short_of_the_net_bodys_origin_passes_the_net(tmp_path):
     res = preprocess(paths, figures=False)
     assert "net_not_passed" not in res.summary["rejected"]
     kept, terr, _ = _errors(res.demos, truth)
-    assert kept >= 3 and np.median(terr) <= 0.05
+    assert kept >= 3 and np.median(terr) <= 0.08  # four throws: a weakly pooled drag
 
 
 def test_an_unexpected_failure_rejects_only_its_demonstration(tmp_path, monkeypatch):

@@ -211,6 +211,16 @@ def _free_flight(d: DemoAnalysis, j: int, rec: RecordingGrid, free: dict[int, Fr
         d.events.freefall = (a, b)
         d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
         d.info.extra["freefall_end"] = b
+    elif d.events.freefall[1] < d.events.net_passed:
+        # the acceleration test ended the flight before the net: at a low sample rate (a
+        # forward fill, ~25 poses a second) its noise cuts flights short, and a short flight
+        # cannot tell its drag; the fit says how far toward the net it goes on
+        a, b = d.events.freefall
+        b = grow_flight(times, po, a, b, d.events.net_passed, ev, tg, rec.k_bounds,
+                        rec.timing_noise)  # fmt: skip
+        if b != d.events.freefall[1]:
+            d.events.freefall = (a, b)
+            d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
     try:
         free[j] = fit_free_flight(d, times, po, ev, tg, rec.k_bounds, rec.dt, rec.timing_noise)
     except TargetError as exc:
