@@ -86,7 +86,42 @@ def fit_free_flight(
     if (a, b) != e.freefall:
         e.freefall = (a, b)
         d.info.extra["freefall"] = [float(times[a]), float(times[b - 1])]
+    if np.isfinite(k_std):
+        k_std = max(k_std, _jackknife_k_std(times[a:b] - times[a], po[a:b], ev, k_bounds, state))
     return state, k, k_std
+
+
+#: Blocks of the delete-a-block jackknife of a flight's drag coefficient.
+JACKKNIFE_BLOCKS = 8
+
+
+def _jackknife_k_std(
+    tau: np.ndarray, p: np.ndarray, ev: EventsConfig, k_bounds: tuple[float, float],
+    state: np.ndarray,
+) -> float:  # fmt: skip
+    """The delete-a-block jackknife standard error of a flight's k (``JACKKNIFE_BLOCKS``
+    contiguous blocks, each left out once). The fit's own error assumes independent white
+    residuals; a grid interpolated between ~25 poses a second repeats each sample's timing error
+    over several rows, and one mistimed or contaminated sample moves k far more than that error
+    says. The jackknife sees both; where it is smaller the fit's own error stands. 0 when too
+    few samples are tracked."""
+    ok = np.isfinite(p).all(axis=1)
+    tau, p = tau[ok], p[ok]
+    if len(tau) < 2 * JACKKNIFE_BLOCKS:
+        return 0.0
+    blocks = np.array_split(np.arange(len(tau)), JACKKNIFE_BLOCKS)
+    ks = []
+    for drop in blocks:
+        keep = np.setdiff1d(np.arange(len(tau)), drop)
+        sub = tau[keep] - tau[keep[0]]
+        warm = None if keep[0] else state
+        try:
+            ks.append(fit_drag_state(sub, p[keep], gravity=ev.gravity, k_bounds=k_bounds,
+                                     initial_state=warm)[1])  # fmt: skip
+        except (ValueError, np.linalg.LinAlgError):
+            return 0.0
+    g = len(ks)
+    return float(np.sqrt((g - 1) / g * np.sum((np.asarray(ks) - np.mean(ks)) ** 2)))
 
 
 def grow_flight(
