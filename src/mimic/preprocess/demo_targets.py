@@ -216,7 +216,10 @@ def _free_flight(d: DemoAnalysis, j: int, rec: RecordingGrid, free: dict[int, Fr
         # forward fill, ~25 poses a second) its noise cuts flights short, and a short flight
         # cannot tell its drag; the fit says how far toward the net it goes on
         a, b = d.events.freefall
-        b = grow_flight(times, po, a, b, d.events.net_passed, ev, tg, rec.k_bounds,
+        # not the rows just before the net: the grid interpolates between the last free sample
+        # and the first caught one, so up to one sample interval before it is part catch
+        stop = d.events.net_passed - int(np.ceil(rec.object_interval_s / rec.dt - 1e-9))
+        b = grow_flight(times, po, a, b, max(b, stop), ev, tg, rec.k_bounds,
                         rec.timing_noise)  # fmt: skip
         if b != d.events.freefall[1]:
             d.events.freefall = (a, b)

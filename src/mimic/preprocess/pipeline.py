@@ -20,7 +20,7 @@ import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mimic.dataset import FORMAT, Dataset, is_dataset_dir, write_dataset
@@ -54,6 +54,7 @@ from mimic.preprocess.stages import (
     assemble_demos,
     on_capture_clock,
     split_recording,
+    typical_interval,
 )
 from mimic.preprocess.summary import (
     jsonable,
@@ -133,6 +134,7 @@ def _find_events(
     grid = resample_bodies(clocked.tracks, rs.rate_hz, rs.method, rs.max_gap_s)
     lap("resample")
     rec, split = split_recording(grid, config, source, clocked.timing_noise)
+    rec = replace(rec, object_interval_s=typical_interval(clocked.tracks["object"]))
     lap("split")
     demos = find_demos(rec, split, progress)
     lap("events")

@@ -58,7 +58,8 @@ class RecordingGrid:
     ``v`` the effector speed; ``net_all`` the net's median position; ``k_bounds`` the drag
     range (1/m) of the configured terminal speeds; ``timing_noise`` as in ``Clocked``;
     ``held_offset`` the session's held object offset (m, effector frame), for a demonstration
-    that cannot measure its own."""
+    that cannot measure its own; ``object_interval_s`` the object's typical interval between its
+    own samples (s; the grid interpolates between them where it is longer than a step)."""
 
     source: str
     config: SessionConfig
@@ -72,6 +73,7 @@ class RecordingGrid:
     k_bounds: tuple[float, float]
     timing_noise: float
     held_offset: np.ndarray | None = None  # the session's held object offset, once pooled
+    object_interval_s: float = 0.0  # the object's typical interval between its own samples
 
     @property
     def times(self) -> np.ndarray:
@@ -174,6 +176,14 @@ def _check_scale(tracks: dict[str, BodyTrack], source: str) -> None:
                 f"{'millimetres' if span > 1000 else 'centimetres'}, not "
                 "metres (check the exporter's units, e.g. Motive's Length Units)",
             )
+
+
+def typical_interval(track: BodyTrack) -> float:
+    """The median interval (s) between a track's tracked samples (0 with fewer than two)."""
+    t = np.asarray(track.times, dtype=np.float64)[np.asarray(track.valid, dtype=bool)]
+    gaps = np.diff(t)
+    gaps = gaps[gaps > 0]
+    return float(np.median(gaps)) if len(gaps) else 0.0
 
 
 def split_recording(
