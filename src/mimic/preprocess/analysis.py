@@ -50,7 +50,6 @@ class RecordingAnalysis:
     drag_spread: float = 0.0  # between-throw standard deviation of k (1/m)
     split_mode: str = "datum"  # how demonstrations were split: "datum" or "windows"
     pivot_offset: list[float] | None = None  # tracked point from the object's centre of mass (m)
-    pooled_files: int = 1  # the recordings of the session its drag and pivot were pooled over
 
 
 @dataclass

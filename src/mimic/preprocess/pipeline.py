@@ -172,7 +172,6 @@ def _analyse_session(
                 drag_spread=flights.drag_spread,
                 split_mode=f.split.mode,
                 pivot_offset=flights.pivot_offset,
-                pooled_files=len(found),
             )
         )
     first = pools[0] if pools else None
