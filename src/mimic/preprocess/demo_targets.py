@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 from functools import partial
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from mimic.preprocess.analysis import DemoAnalysis
 from mimic.preprocess.config import TargetConfig
@@ -283,7 +284,60 @@ def _refine_on_flight(
         e.freefall = (start, e.freefall[1])
         d.info.extra["freefall"][0] = float(rec.times[start])
         return fit_targets(d, rec.times, rec.po, k, None, rec.ev, tg)
+    if any(f.startswith("release_inconsistent") for f in d.info.extra.get("flags", [])):
+        _release_without_held_head(d, rec, k)
     return errors
+
+
+#: An object this close to where the effector holds it (m) is still held.
+HELD_TOLERANCE_M = 0.01
+
+
+def _release_without_held_head(d: DemoAnalysis, rec: RecordingGrid, k: float) -> None:
+    """For a release the evidence disputes (``release_inconsistent``): where the flight segment
+    begins with samples still where the effector holds the object (within
+    ``HELD_TOLERANCE_M``; at a low rate a held sample passes the drag test), the release is
+    refined once more on a fit without them, and that release is kept when the flight traced
+    back then meets the held object closer. The targets stay those of the whole segment: the
+    samples just after the release that the head also drops tell the flight best."""
+    e = d.events
+    assert e is not None
+    off = held_offset(d, rec.grid, rec.config, rec.po)
+    if off is None:
+        off = rec.held_offset
+    if off is None:
+        return
+    a, b = e.freefall
+    pe, qe, po = rec.pe[a:b], rec.grid.orientations["effector"][a:b], rec.po[a:b]
+    ok = np.isfinite(pe).all(1) & np.isfinite(qe).all(1) & np.isfinite(po).all(1)
+    sep = np.full(b - a, np.inf)
+    if ok.any():
+        sep[ok] = np.linalg.norm(po[ok] - pe[ok] - Rotation.from_quat(qe[ok]).apply(off), axis=1)
+    lead = int(np.argmax(sep >= HELD_TOLERANCE_M)) if (sep >= HELD_TOLERANCE_M).any() else 0
+    if not lead or b - a - lead < samples(rec.ev.min_freefall_s, rec.dt):
+        return
+    extra = d.info.extra
+    flags, gap = list(extra.get("flags", [])), extra.get("release_gap_m")
+    kept = (e.freefall, e.release_time, e.release_index, d.info.release_time, dict(d.fits),
+            flags, gap, list(extra["freefall"]))  # fmt: skip
+    e.freefall = (a + lead, b)
+    extra["freefall"][0] = float(rec.times[a + lead])
+    better = False
+    if rec.tg.method not in fit_targets(d, rec.times, rec.po, k, None, rec.ev, rec.tg):
+        try:
+            refine_release(d, rec.times, rec.grid, rec.config, rec.po, rec.held_offset)
+            better = float(extra.get("release_gap_m", np.inf)) < float(kept[6] or np.inf)
+        except TargetError:
+            better = False
+    release = (e.release_time, e.release_index, extra.get("flags", []), extra.get("release_gap_m"))
+    e.freefall, e.release_time, e.release_index, d.info.release_time = kept[:4]
+    d.fits = kept[4]
+    extra["flags"], extra["release_gap_m"], extra["freefall"] = kept[5], kept[6], kept[7]
+    for method, fit in d.fits.items():
+        extra[f"target_{method}"] = fit.target.tolist()
+    if better:
+        e.release_time, e.release_index, extra["flags"], extra["release_gap_m"] = release
+        d.info.release_time = e.release_time
 
 
 def _refine_release_once(
