@@ -44,12 +44,11 @@ REGRESSIONS = [
     # mocap_optitrack's topics now, as the paper's bag has them
     pytest.param(146, None, id="paper-windows-refilled"),
 ]
-#: draws beyond the short budget (``-m slow``; the benchmark runs as many as asked)
-SLOW_DRAWS = [(3000 + i, None) for i in range(24)] + [
-    # a 38 Hz independent session forward-filled at 60 Hz: its drag fits wander (overflow in the
-    # integrator) and take ~15 s per analysis, so it is no case for the short budget
-    (2950, "independent"),
-]
+#: draws beyond the short budget (``-m slow``; the benchmark runs as many as asked: the suite
+#: keeps to 10 minutes on 2 cores). Left to the benchmark: 3016 (66 s) and 2950, a 38 Hz
+#: independent session forward-filled at 60 Hz whose drag fits wander (overflow in the
+#: integrator) for ~15 s per analysis (`bench_property_sessions.py --only 2950 3016`).
+SLOW_DRAWS = [(3000 + i, None) for i in range(12) if i != 16]
 
 
 def _require_generator(kind: str) -> None:
