@@ -48,7 +48,7 @@ REGRESSIONS = [
 #: keeps to 10 minutes on 2 cores). Left to the benchmark: 3016 (66 s) and 2950, a 38 Hz
 #: independent session forward-filled at 60 Hz whose drag fits wander (overflow in the
 #: integrator) for ~15 s per analysis (`bench_property_sessions.py --only 2950 3016`).
-SLOW_DRAWS = [(3000 + i, None) for i in range(12) if i != 16]
+SLOW_DRAWS = [(3000 + i, None) for i in range(12)]
 
 
 def _require_generator(kind: str) -> None:
