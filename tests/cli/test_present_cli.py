@@ -131,3 +131,31 @@ def test_run_sweep_tells_each_finished_run(throw_session, tmp_path):
     assert {r["status"] for _, _, r in told[1:]} == {"ok"}  # type: ignore[index]
     again = run_sweep(spec, tmp_path / "out", workers=1, progress=lambda *a: told.append(a))
     assert again.n_skipped == 2 and len(told) == 3  # nothing to run: not told
+
+
+def test_a_warning_many_files_share_is_printed_once_with_the_count():
+    """A session of one CSV per window says the same of every window: the console folds what
+    more than FOLD_FILES files share (the words, their figures aside); summary.json keeps all."""
+    from mimic.cli.present_recordings import FOLD_FILES, summary_lines, summary_warnings
+
+    paths = [f"/d/demo-{i:02d}.csv" for i in range(FOLD_FILES + 3)]
+    shared = [
+        f"{p}: Bottle: 100 Hz grid, {25 + i} Hz distinct samples" for i, p in enumerate(paths)
+    ]
+    own = ["demo-01:000: release_inconsistent: passes 6.1 cm from the held object"]
+    files = [
+        {"path": p, "status": "ok", "reason": "", "found": 1, "kept": 1, "split": "windows"}
+        for p in paths
+    ]
+    summary = {"warnings": shared + own, "files": files, "session": {"recordings": len(paths),
+               "drag_k": 0.3, "drag_spread": 0.03, "pivot_offset_m": None,
+               "held_offset_m": [0.0, 0.0, -0.2]}}  # fmt: skip
+    out = summary_warnings(summary)
+    folded = f"{shared[0]} (and {len(paths) - 1} more files like it: summary.json lists them)"
+    assert out == [folded, own[0]]
+    lines = summary_lines(summary, None, None)
+    assert len(lines) == 2 and f"and {len(paths) - 1} more files like it" in lines[0]
+    assert lines[1].startswith(f"the {len(paths)} recordings are one session; drag k 0.300")
+    # as many files as FOLD_FILES: each says its own
+    summary["warnings"] = shared[:FOLD_FILES]
+    assert summary_warnings(summary) == shared[:FOLD_FILES]

@@ -5,6 +5,7 @@ summary's warnings, demonstrations table and one line per file (datum, clock, dr
 from __future__ import annotations
 
 import os
+import re
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -78,10 +79,47 @@ def describe_file_summary(f: FileRow, drag: bool = True) -> str:
     return "; ".join(parts)
 
 
+#: A warning said of more files than this is printed once, with the count (summary.json
+#: keeps every one).
+FOLD_FILES = 3
+
+
 def summary_warnings(summary: PreprocessSummary) -> list[str]:
-    """The warnings of a ``preprocess`` summary, then one per file that could not be used."""
+    """The warnings of a ``preprocess`` summary, then one per file that could not be used. A
+    warning that many files share (the same words, their figures aside: a session of one CSV
+    per window says the same of every window) is printed once, where it first came, with the
+    number of files."""
     skipped = [f"file skipped: {f['reason']}" for f in summary["files"] if f["status"] != "ok"]
-    return [*summary["warnings"], *skipped]
+    return [*_folded(summary["warnings"], [f["path"] for f in summary["files"]]), *skipped]
+
+
+def _folded(lines: list[str], paths: list[str]) -> list[str]:
+    """``lines`` with each kind that more than ``FOLD_FILES`` lines share (the same words but
+    for the file and the figures) printed once, where it first came, with the count."""
+    paths = sorted(paths, key=len, reverse=True)
+    kinds = [_warning_kind(line, paths) for line in lines]
+    count: dict[str, int] = {}
+    for kind in kinds:
+        count[kind] = count.get(kind, 0) + 1
+    out, said = [], set()
+    for line, kind in zip(lines, kinds, strict=True):
+        if count[kind] <= FOLD_FILES:
+            out.append(line)
+        elif kind not in said:
+            said.add(kind)
+            out.append(
+                f"{line} (and {count[kind] - 1} more files like it: summary.json lists them)"
+            )
+    return out
+
+
+def _warning_kind(warning: str, paths: list[str]) -> str:
+    """``warning`` without the file it names and its figures: what many files may share."""
+    for p in paths:
+        if warning.startswith(f"{p}: "):
+            warning = warning[len(p) + 2 :]
+            break
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", warning)
 
 
 def summary_rows(summary: PreprocessSummary) -> list[tuple[str, str]]:
@@ -111,11 +149,14 @@ def summary_lines(summary: PreprocessSummary, dataset_id: str | None, out: objec
     files = summary["files"]
     session = summary.get("session")
     pooled = session is not None and session["recordings"] > 1
-    lines = [
-        f"{f['path']}: {describe_file_summary(f, drag=not pooled)}"
-        for f in files
-        if f["status"] == "ok"
-    ]
+    lines = _folded(
+        [
+            f"{f['path']}: {describe_file_summary(f, drag=not pooled)}"
+            for f in files
+            if f["status"] == "ok"
+        ],
+        [f["path"] for f in files],
+    )
     if session is not None and pooled:
         lines.append(describe_session(session))
     if dataset_id is not None:
