@@ -92,7 +92,7 @@ def fit_free_flight(
 
 
 #: Blocks of the delete-a-block jackknife of a flight's drag coefficient.
-JACKKNIFE_BLOCKS = 8
+JACKKNIFE_BLOCKS = 5
 
 
 def _jackknife_k_std(

@@ -102,14 +102,6 @@ def fit_parabola(
     return FlightFit("parabola", target, float(root), curve_t, curve_p, rms)
 
 
-def _weighted_median(x: np.ndarray, w: np.ndarray) -> float:
-    """The weighted median of ``x`` (weights ``w`` > 0): robust like the median, and a throw
-    whose flight tells its k well counts for more than one that barely does."""
-    order = np.argsort(x)
-    cum = np.cumsum(w[order])
-    return float(x[order][int(np.searchsorted(cum, 0.5 * cum[-1]))])
-
-
 def shrink_drag(
     k: np.ndarray, k_std: np.ndarray, bounds: tuple[float, float]
 ) -> tuple[np.ndarray, float | None, float]:
@@ -117,7 +109,7 @@ def shrink_drag(
 
     Each throw's free fit gives ``k_i`` with standard error ``s_i`` (inf where the flight does
     not identify k: too short or slow, or the fit ended on a bound). The session estimate
-    ``k_s`` is the precision-weighted median of the identified ``k_i``; the spread between
+    ``k_s`` is the median of the identified ``k_i``; the spread between
     throws ``tau`` is their robust variance (1.4826 MAD squared) less the typical fit variance
     (median ``s_i^2``), at least 0. Each throw then gets the precision-weighted mean
     ``(k_i / s_i^2 + k_s / tau^2) / (1 / s_i^2 + 1 / tau^2)``: a well-identified throw keeps
@@ -130,7 +122,7 @@ def shrink_drag(
     ident = np.isfinite(s) & (s > 0)
     if not ident.any():
         return k, None, 0.0
-    k_s = _weighted_median(k[ident], 1.0 / s[ident] ** 2)
+    k_s = float(np.median(k[ident]))
     if ident.sum() >= 3:
         mad = 1.4826 * float(np.median(np.abs(k[ident] - k_s)))
         tau2 = max(0.0, mad**2 - float(np.median(s[ident] ** 2)))
