@@ -52,6 +52,7 @@ from mimic.preprocess.stages import (
     RecordingGrid,
     Segmentation,
     assemble_demos,
+    exception_line,
     on_capture_clock,
     split_recording,
     typical_interval,
@@ -319,8 +320,9 @@ def _error_row(src: str, exc: Exception) -> FileRow:
     if isinstance(exc, MimicError):
         reason = str(exc)
     else:
-        first = (str(exc).strip().splitlines() or [""])[0][:200]
-        reason = f"{src}: internal error: {type(exc).__name__}: {first} (please report it)"
+        reason = (
+            f"{src}: internal error: {type(exc).__name__}: {exception_line(exc)} (please report it)"
+        )
     return {"path": src, "status": "error", "reason": reason, "found": 0, "kept": 0}
 
 

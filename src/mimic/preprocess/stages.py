@@ -291,6 +291,11 @@ def reject(demo: DemoAnalysis, code: str, detail: str, rec: RecordingGrid) -> No
     demo.features = None
 
 
+def exception_line(exc: BaseException) -> str:
+    """The first line of an exception's text (at most 200 characters), for a one-line reason."""
+    return (str(exc).strip().splitlines() or [""])[0][:200]
+
+
 def contained(
     demo: DemoAnalysis, rec: RecordingGrid, step: str, work: Callable[[], object]
 ) -> bool:
@@ -302,7 +307,7 @@ def contained(
         work()
     except Exception as exc:  # one demonstration's failure, expected or not, is local to it
         frame = traceback.extract_tb(exc.__traceback__)[-1]
-        first = (str(exc).strip().splitlines() or [""])[0][:200]
+        first = exception_line(exc)
         where = f"{Path(frame.filename).name}:{frame.lineno} in {frame.name}"
         reject(demo, "internal_error", f"{step}: {type(exc).__name__}: {first} ({where})", rec)
         demo.events = None
